@@ -1,0 +1,226 @@
+"""Muscle torque generators (MTG): pure, jittable array functions, no MuJoCo.
+
+The laws of the paper's section II.B (after McNally & McPhee's golf swing):
+
+* activation: ``a(t) = H(t - t_on) (1 - exp(-(t - t_on)/t_act))^n
+  - H(t - t_off) (1 - exp(-(t - t_off)/t_deact))^n``, the paper's
+  ``T_isometric / T_max`` with its times read as times since onset and offset;
+* torque-velocity: the concentric hyperbola for shortening rates ``w >= 0``, 0 past
+  ``omega_max``, and the eccentric branch with the misprint of the paper corrected
+  (see ``torque_velocity``);
+* passive: Table III's double exponential with linear damping.
+
+The simulator applies each MTG with its activation averaged over the time step
+(``step_activation``), so that results are continuous in the timings.  A
+smoothed activation (logistic edges of a given width) replaces the exact one
+where gradients with respect to the timings are wanted.
+
+Every function takes arrays of any broadcastable shape; no function makes a NaN,
+in value or gradient, for finite inputs (branches not taken are guarded).
+"""
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from pitchjax import paper
+
+# exp() arguments are clipped here so that a state far outside the range of
+# motion gives a huge but finite passive torque (e^50 ~ 5e21 N m) instead of inf.
+_MAX_EXPONENT = 50.0
+
+
+def activation(t, t_on, t_off, t_act=paper.T_ACT, t_deact=paper.T_DEACT, n=paper.ACTIVATION_N):
+  """The paper's isometric activation fraction, exact.
+
+  Args:
+    t: time (s).
+    t_on: activation time (s).
+    t_off: deactivation time (s).
+    t_act: activation time constant (s).
+    t_deact: deactivation time constant (s).
+    n: exponent of the rise and fall (>= 1 for a finite gradient at the edges).
+
+  Returns:
+    The activation, broadcast over the inputs; in [0, 1] where t_on <= t_off.
+  """
+  return _rise(t - t_on, t_act, n) - _rise(t - t_off, t_deact, n)
+
+
+def _rise(x, tau, n):
+  """(1 - exp(-x / tau))^n for x > 0, else 0."""
+  return jnp.where(x > 0, (-jnp.expm1(-jnp.maximum(x, 0.0) / tau)) ** n, 0.0)
+
+
+def smooth_activation(t, t_on, t_off, width):
+  """Activation with logistic edges of ``width`` seconds, smooth in the timings.
+
+  ``sigmoid((t - t_on)/width) - sigmoid((t - t_off)/width)``.  As ``width -> 0``
+  it converges to ``activation``: their L1 distance over time is ``2 ln 2 width``
+  per edge (plus the nanosecond time constants, which only the exact law has).
+
+  Args:
+    t: time (s).
+    t_on: activation time (s).
+    t_off: deactivation time (s).
+    width: edge width (s), > 0.
+
+  Returns:
+    The activation, broadcast over the inputs.
+  """
+  return jax.nn.sigmoid((t - t_on) / width) - jax.nn.sigmoid((t - t_off) / width)
+
+
+def step_activation(t0, dt, t_on, t_off, width=0.0, t_act=paper.T_ACT, t_deact=paper.T_DEACT):
+  """Mean activation over the step ``[t0, t0 + dt]``, exact or smoothed.
+
+  The mean of ``activation`` (n = 1, the paper's) when ``width == 0``, else the
+  mean of ``smooth_activation``; both in closed form through the integral of
+  one edge.  An MTG switched on a fraction f of the way through a step gives
+  that step (1 - f) of its impulse, so the rollout moves continuously (and, with
+  ``width == 0``, piecewise linearly) with the timings.
+
+  Args:
+    t0: step start (s).
+    dt: step length (s), > 0.
+    t_on: activation time (s).
+    t_off: deactivation time (s).
+    width: edge width (s) of the smoothed law, or 0 for the exact one; may be a
+      traced value.
+    t_act: activation time constant (s), exact law only.
+    t_deact: deactivation time constant (s), exact law only.
+
+  Returns:
+    The mean activation over the step, broadcast over the inputs.
+  """
+  t1 = t0 + dt
+
+  def edge(x, tau):
+    return _edge_integral(x, tau, width)
+
+  on = edge(t1 - t_on, t_act) - edge(t0 - t_on, t_act)
+  off = edge(t1 - t_off, t_deact) - edge(t0 - t_off, t_deact)
+  return (on - off) / dt
+
+
+def _edge_integral(x, tau, width):
+  """Integral over (-inf, x] of one rising edge: exact with time constant tau, or logistic."""
+  xp = jnp.maximum(x, 0.0)
+  exact = jnp.where(x > 0, xp + tau * jnp.expm1(-xp / tau), 0.0)
+  smoothed = width * jax.nn.softplus(x / jnp.where(width > 0, width, 1.0))
+  return jnp.where(width > 0, smoothed, exact)
+
+
+def torque_velocity(omega, omega_max, r=paper.SHAPE_R, tr=paper.ECCENTRIC_TR, s=paper.SLOPE_S):
+  """Torque-velocity factor of an MTG.
+
+  Concentric (``omega >= 0``): ``(omega_max - omega) / (omega_max + r omega)``,
+  and 0 for ``omega > omega_max``.  Eccentric (``omega < 0``):
+  ``((1 - tr) omega_max + s omega tr (r + 1)) / ((1 - tr) omega_max + s omega (r + 1))``.
+
+  The paper prints the eccentric denominator as ``(1 - tr) omega_max - s omega (r + 1)``,
+  which has a pole at ``omega = (1 - tr) omega_max / (s (r + 1))`` (-6 rad/s for
+  the shoulder) and tends to ``-tr``.  The sign of its second term is flipped here
+  (shared/REFERENCE.md): the factor is then 1 at ``omega = 0``, tends to ``tr`` as
+  ``omega -> -inf``, and its slope at 0 is ``s`` times the concentric one.
+
+  Args:
+    omega: shortening rate (rad/s): the MTG's sign times its joint's velocity.
+    omega_max: maximum shortening rate (rad/s), > 0.
+    r: concentric shape factor.
+    tr: ratio of maximum eccentric to isometric torque.
+    s: ratio of eccentric to concentric slope at omega = 0.
+
+  Returns:
+    The factor, broadcast over the inputs.
+  """
+  w_con = jnp.clip(omega, 0.0, omega_max)
+  concentric = (omega_max - w_con) / (omega_max + r * w_con)
+  w_ecc = jnp.minimum(omega, 0.0)
+  base = (1.0 - tr) * omega_max
+  eccentric = (base + s * w_ecc * tr * (r + 1.0)) / (base + s * w_ecc * (r + 1.0))
+  return jnp.where(omega >= 0, concentric, eccentric)
+
+
+def passive_torque(q, qdot, k1, k2, k3, k4, theta1, theta2, c1=paper.DAMPING_C1):
+  """Passive joint torque (N m), Table III's form.
+
+  ``k1 exp(-k2 (q - theta1)) - k3 exp(-k4 (theta2 - q)) - c1 qdot``, with the
+  exponents clipped at 50 so that it stays finite far outside the ROM.
+
+  Args:
+    q: joint angle (rad).
+    qdot: joint velocity (rad/s).
+    k1: lower-limit torque scale (N m).
+    k2: lower-limit stiffness exponent (1/rad).
+    k3: upper-limit torque scale (N m).
+    k4: upper-limit stiffness exponent (1/rad).
+    theta1: lower breakpoint (rad).
+    theta2: upper breakpoint (rad).
+    c1: damping (N m s/rad).
+
+  Returns:
+    The passive torque, broadcast over the inputs.
+  """
+  lower = k1 * jnp.exp(jnp.minimum(-k2 * (q - theta1), _MAX_EXPONENT))
+  upper = k3 * jnp.exp(jnp.minimum(-k4 * (theta2 - q), _MAX_EXPONENT))
+  return lower - upper - c1 * qdot
+
+
+class Params(NamedTuple):
+  """The MTG set of a model: seven MTGs over five joints, and the passive law.
+
+  Every field is an array (a pytree leaf), so that a study can vmap over them.
+
+  Attributes:
+    sign: (7,) +1 or -1: the joint direction each MTG drives.
+    t_max: (7,) maximum isometric torque (N m).
+    omega_max: (7,) maximum shortening rate (rad/s).
+    mtg_to_joint: (5, 7) 0/1 matrix, one 1 per column: the joint each MTG acts on.
+    passive: (5, 6) k1, k2, k3, k4, theta1, theta2 per joint (Table III).
+    c1: passive damping (N m s/rad).
+    r: torque-velocity shape factor.
+    tr: maximum eccentric / isometric torque.
+    s: eccentric / concentric slope ratio.
+    t_act: activation time constant (s).
+    t_deact: deactivation time constant (s).
+  """
+
+  sign: jax.Array
+  t_max: jax.Array
+  omega_max: jax.Array
+  mtg_to_joint: jax.Array
+  passive: jax.Array
+  c1: jax.Array
+  r: jax.Array
+  tr: jax.Array
+  s: jax.Array
+  t_act: jax.Array
+  t_deact: jax.Array
+
+
+def joint_torques(params: Params, t0, dt, q, qdot, t_on, t_off, width=0.0):
+  """Generalized torques over one step, and the torque of each MTG.
+
+  Args:
+    params: the MTG set.
+    t0: step start (s).
+    dt: step length (s).
+    q: (5,) joint angles (rad).
+    qdot: (5,) joint velocities (rad/s).
+    t_on: (7,) activation times (s).
+    t_off: (7,) deactivation times (s).
+    width: activation edge width (s), 0 for the paper's exact law.
+
+  Returns:
+    ``(tau, mtg)``: tau (5,), the total torque on each joint (N m), active and
+    passive; mtg (7,), each MTG's torque on its joint (N m), signed in joint
+    coordinates.
+  """
+  a = step_activation(t0, dt, t_on, t_off, width, params.t_act, params.t_deact)
+  omega = params.sign * (params.mtg_to_joint.T @ qdot)
+  fv = torque_velocity(omega, params.omega_max, params.r, params.tr, params.s)
+  mtg = params.sign * params.t_max * a * fv
+  passive = passive_torque(q, qdot, *params.passive.T, c1=params.c1)
+  return params.mtg_to_joint @ mtg + passive, mtg

@@ -1,0 +1,208 @@
+"""The rollout: ``lax.scan`` over MJX forward dynamics, driven by the MTG torques.
+
+Each step computes the generalized torque of every MTG and passive element from
+the state at the step's start (the activation averaged over the step, see
+``pitchjax.mtg.step_activation``), hands it to ``mjx.forward`` as
+``qfrc_applied``, and integrates.  Two integrators:
+
+* ``"euler"``: MuJoCo's semi-implicit Euler (velocity first, then position with
+  the new velocity), what ``mujoco.mj_step`` does for this model;
+* ``"rk4"``: classic fourth-order Runge-Kutta with the torques evaluated at every
+  stage (MuJoCo's own RK4 would hold ``qfrc_applied`` fixed over the step).
+
+The default integrator and step come from the convergence study in
+``docs/model.md`` (``benchmarks/convergence.py``).
+"""
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from pitchjax import mtg, paper
+from pitchjax import timings as timings_lib
+from pitchjax.model import JOINTS, Model
+from pitchjax.timings import N_MTG
+
+INTEGRATORS = ("euler", "rk4")
+DEFAULT_INTEGRATOR = "rk4"
+# The cheapest setting that keeps the ball speed within 0.1 % and every joint
+# angle within 0.1 deg of a converged reference (docs/model.md, convergence).
+DEFAULT_DT = 5e-4
+
+# Classic RK4: the stage offsets (fractions of the step) and weights.
+_RK4_H = np.array([0.0, 0.5, 0.5, 1.0])
+_RK4_W = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
+
+
+class Trajectory(NamedTuple):
+  """A rollout, sampled at the N + 1 step boundaries; leading batch dims first.
+
+  Attributes:
+    time: (..., N + 1) time (s).
+    q: (..., N + 1, 5) joint angles (rad), ``pitchjax.model.JOINTS`` order.
+    qdot: (..., N + 1, 5) joint velocities (rad/s).
+    ball_pos: (..., N + 1, 3) world position of the ball's centre (m).
+    ball_vel: (..., N + 1, 3) world linear velocity of the ball's centre (m/s).
+    mtg_torque: (..., N, 7) each MTG's torque on its joint over each step (N m),
+      signed in joint coordinates (for RK4, the weighted mean of its stages).
+    joint_torque: (..., N, 5) total torque on each joint over each step (N m),
+      active and passive.
+  """
+
+  time: jax.Array
+  q: jax.Array
+  qdot: jax.Array
+  ball_pos: jax.Array
+  ball_vel: jax.Array
+  mtg_torque: jax.Array
+  joint_torque: jax.Array
+
+
+def steps(duration, dt) -> tuple[int, float]:
+  """The step count and the step that divides ``duration`` evenly, nearest ``dt``.
+
+  Raises:
+    ValueError: a duration or step that is not a positive finite number.
+  """
+  for name, v in (("duration", duration), ("dt", dt)):
+    if not (isinstance(v, (int, float, np.floating)) and np.isfinite(v) and v > 0):
+      raise ValueError(f"{name} must be a positive number of seconds, got {v!r}")
+  n = max(1, int(round(duration / dt)))
+  return n, duration / n
+
+
+def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_INTEGRATOR, width=0.0) -> Trajectory:
+  """One rollout from Table II's state, traceable (no checks on the values of ``x``).
+
+  Args:
+    model: the arm.
+    x: (14,) timing vector (s).
+    n_steps: number of steps (static).
+    dt: step (s, static).
+    integrator: ``"euler"`` or ``"rk4"`` (static).
+    width: activation edge width (s), 0 for the paper's exact law.
+
+  Returns:
+    The trajectory, unbatched.
+  """
+  m, params = model.mjx_model, model.params
+  dtype = params.t_max.dtype
+  t_on, t_off = x[:N_MTG], x[N_MTG:]
+  d0 = mjx.make_data(model.mj_model)
+
+  def torques(t, q, qdot):
+    return mtg.joint_torques(params, t, dt, q, qdot, t_on, t_off, width)
+
+  def forward(q, qdot, tau):
+    return mjx.forward(m, d0.replace(qpos=q, qvel=qdot, qfrc_applied=tau))
+
+  def euler(t, q, qdot):
+    tau, act = torques(t, q, qdot)
+    d = forward(q, qdot, tau)
+    qdot1 = qdot + dt * d.qacc
+    return q + dt * qdot1, qdot1, tau, act, _ball(model, d)
+
+  def rk4(t, q, qdot):
+    # The four stages run as a scan, so that forward dynamics compiles once.
+    def stage(k, coef):
+      h, w = coef
+      qs, vs = q + h * k[0], qdot + h * k[1]
+      tau, act = torques(t, qs, vs)
+      d = forward(qs, vs, tau)
+      k = (vs, d.qacc, tau, act)
+      return k, (jax.tree.map(lambda a: w * a, k), _ball(model, d))
+
+    zero = (jnp.zeros_like(q), jnp.zeros_like(qdot), jnp.zeros(len(JOINTS), dtype), jnp.zeros(N_MTG, dtype))
+    _, (weighted, ball) = jax.lax.scan(stage, zero, (jnp.asarray(_RK4_H * dt, dtype), jnp.asarray(_RK4_W, dtype)))
+    mean = jax.tree.map(lambda a: a.sum(axis=0), weighted)
+    return q + dt * mean[0], qdot + dt * mean[1], mean[2], mean[3], jax.tree.map(lambda a: a[0], ball)
+
+  step = {"euler": euler, "rk4": rk4}[integrator]
+
+  def body(carry, t):
+    q, qdot = carry
+    q1, qdot1, tau, act, ball = step(t, q, qdot)
+    return (q1, qdot1), (q1, qdot1, tau, act, ball)
+
+  q0, qdot0 = jnp.asarray(model.q0, dtype), jnp.asarray(model.qdot0, dtype)
+  time = jnp.arange(n_steps + 1, dtype=dtype) * dt
+  (q_end, qdot_end), (q, qdot, tau, act, (ball_pos, ball_vel)) = jax.lax.scan(body, (q0, qdot0), time[:-1])
+  # The scan records q and qdot after each step and the ball before it (from
+  # that step's forward pass); the ball at the final state needs one more pass.
+  pos_end, vel_end = ball_state(model, q_end, qdot_end)
+  return Trajectory(
+    time,
+    jnp.concatenate([q0[None], q]),
+    jnp.concatenate([qdot0[None], qdot]),
+    jnp.concatenate([ball_pos, pos_end[None]]),
+    jnp.concatenate([ball_vel, vel_end[None]]),
+    act,
+    tau,
+  )
+
+
+def ball_state(model: Model, q, qdot):
+  """World position (3,) and linear velocity (3,) of the ball's centre at state (q, qdot)."""
+  d = mjx.make_data(model.mj_model).replace(qpos=q, qvel=qdot)
+  return _ball(model, mjx.com_pos(model.mjx_model, mjx.kinematics(model.mjx_model, d)))
+
+
+def _ball(model: Model, d: mjx.Data):
+  """The ball's position and velocity ``J(q) qdot`` from data whose kinematics and com_pos are done."""
+  pos = d.site_xpos[model.ball_site]
+  jacp, _ = mjx.jac(model.mjx_model, d, pos, model.mj_model.site_bodyid[model.ball_site])
+  return pos, jacp.T @ d.qvel
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled(model: Model, n_steps: int, dt: float, integrator: str):
+  """A jitted, vmapped rollout over a flat batch (B, 14), closing over the model."""
+  fn = functools.partial(rollout, model, n_steps=n_steps, dt=dt, integrator=integrator)
+  return jax.jit(jax.vmap(lambda x, width: fn(x, width=width), in_axes=(0, None)))
+
+
+def simulate(
+  model: Model,
+  timings,
+  *,
+  duration: float = paper.DURATION,
+  dt: float = DEFAULT_DT,
+  integrator: str = DEFAULT_INTEGRATOR,
+  width: float = 0.0,
+) -> Trajectory:
+  """Simulates the arm acceleration phase for one timing vector or a batch of them.
+
+  Args:
+    model: from ``pitchjax.load_model``.
+    timings: a ``Timings`` or an array of shape (..., 14) (s): seven t_on, then
+      seven t_off, ``pitchjax.model.MTGS`` order.  Any leading batch shape.
+    duration: simulated time (s); the paper's 0.06 by default.
+    dt: the step (s), adjusted to divide ``duration`` evenly.
+    integrator: ``"euler"`` or ``"rk4"``.
+    width: activation edge width (s) of the smoothed law; 0, the default, is the
+      paper's exact law.
+
+  Returns:
+    The trajectory, with the timings' batch shape in front of every field.
+
+  Raises:
+    ValueError: bad timings (see ``pitchjax.timings.validate``), duration, step,
+      integrator or width.
+  """
+  if integrator not in INTEGRATORS:
+    raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+  if not (np.isfinite(width) and width >= 0):
+    raise ValueError(f"width must be a finite number of seconds >= 0, got {width!r}")
+  n_steps, dt = steps(duration, dt)
+  x = timings_lib.as_array(timings)
+  if not isinstance(x, jax.core.Tracer):
+    x = timings_lib.validate(x)
+  batch = x.shape[:-1]
+  dtype = model.params.t_max.dtype
+  flat = jnp.reshape(jnp.asarray(x, dtype), (-1, timings_lib.SIZE))
+  traj = _compiled(model, n_steps, dt, integrator)(flat, jnp.asarray(width, dtype))
+  return jax.tree.map(lambda a: jnp.reshape(a, batch + a.shape[1:]), traj)

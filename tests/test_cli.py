@@ -1,0 +1,94 @@
+"""``pitchjax simulate``: its output, its JSON, and one line and exit code 2 for bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import pitchjax
+from pitchjax import cli, paper
+
+_KEYS = {"ball_velocity", "ball_speed", "ball_speed_mph", "release_angles_deg", "timings"}
+
+
+def test_simulate_paper_prints_and_writes_json(tmp_path, capsys, arm):
+  out = tmp_path / "out.json"
+  assert cli.main(["simulate", "--json", str(out)]) == 0
+  text = capsys.readouterr().out
+  doc = json.loads(out.read_text())
+  assert _KEYS <= doc.keys()
+  assert set(doc["release_angles_deg"]) == set(pitchjax.JOINTS)
+  assert doc["timings"] == pitchjax.paper_timings().to_dict()
+  # The JSON holds what the library computes ...
+  traj = pitchjax.simulate(arm, pitchjax.paper_timings())
+  np.testing.assert_allclose(doc["ball_velocity"], traj.ball_vel[-1], rtol=1e-6)
+  assert doc["ball_speed"] == pytest.approx(float(np.linalg.norm(traj.ball_vel[-1])), rel=1e-6)
+  assert doc["ball_speed_mph"] == pytest.approx(doc["ball_speed"] / 0.44704)
+  # ... and the table shows it beside the paper's numbers.
+  assert f"{doc['ball_speed']:.2f}" in text and f"{paper.BALL_SPEED:.2f}" in text
+  for name in pitchjax.JOINTS:
+    assert name in text
+
+
+def test_simulate_accepts_a_saved_result(tmp_path, capsys):
+  first, second = tmp_path / "a.json", tmp_path / "b.json"
+  assert cli.main(["simulate", "--json", str(first)]) == 0
+  assert cli.main(["simulate", "--timings", str(first), "--json", str(second)]) == 0
+  capsys.readouterr()
+  assert json.loads(first.read_text())["ball_velocity"] == json.loads(second.read_text())["ball_velocity"]
+
+
+def _timing_file(tmp_path, text):
+  path = tmp_path / "t.json"
+  path.write_text(text)
+  return str(path)
+
+
+_GOOD_ON = [0.0145, 0.0033, 0.0137, 0.0, 0.0017, 0.0048, 0.029]
+_GOOD_OFF = [0.0509, 0.06, 0.0491, 0.0, 0.036, 0.0111, 0.0396]
+
+
+@pytest.mark.parametrize(
+  "make_args, message",
+  [
+    (lambda p: ["simulate", "--timings", str(p / "missing.json")], "no such file"),
+    (lambda p: ["simulate", "--timings", _timing_file(p, "not json")], "not JSON"),
+    (lambda p: ["simulate", "--timings", _timing_file(p, '{"a": 1}')], "not a timing file"),
+    (lambda p: ["simulate", "--timings", _timing_file(p, json.dumps({"t_on": _GOOD_ON[:6], "t_off": _GOOD_OFF}))], "7"),
+    (
+      lambda p: ["simulate", "--timings", _timing_file(p, json.dumps({"t_on": [float("nan")] * 7, "t_off": _GOOD_OFF}))],
+      "finite",
+    ),
+    (
+      lambda p: ["simulate", "--timings", _timing_file(p, json.dumps({"t_on": [-0.01] + _GOOD_ON[1:], "t_off": _GOOD_OFF}))],
+      ">= 0",
+    ),
+    (
+      lambda p: ["simulate", "--timings", _timing_file(p, json.dumps({"t_on": _GOOD_OFF, "t_off": _GOOD_ON}))],
+      "t_on > t_off",
+    ),
+    (lambda p: ["simulate", "--integrator", "leapfrog"], "invalid choice"),
+    (lambda p: ["simulate", "--dt", "fast"], "invalid float"),
+    (lambda p: ["simulate", "--dt", "-1"], "dt must be"),
+    (lambda p: ["simulate", "--json", str(p / "nowhere" / "out.json")], "no folder"),
+    (lambda p: ["fly"], "invalid choice"),
+  ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, make_args, message):
+  assert cli.main(make_args(tmp_path)) == 2
+  err = capsys.readouterr().err
+  assert err.count("\n") == 1 and err.startswith("pitchjax: error:") and message in err
+  assert "Traceback" not in err
+  assert list(tmp_path.glob("*.json")) == list(tmp_path.glob("t.json"))  # no result written
+
+
+def test_console_script_exit_code(tmp_path):
+  bad = _timing_file(tmp_path, json.dumps({"t_on": _GOOD_ON, "t_off": _GOOD_OFF[:-1] + [0.0]}))
+  run = subprocess.run(
+    [sys.executable, "-m", "pitchjax.cli", "simulate", "--timings", bad], capture_output=True, text=True, check=False
+  )
+  assert run.returncode == 2
+  assert run.stderr.strip().splitlines()[-1] == "pitchjax: error: t_on > t_off for MTG W_FLX (0.029 s > 0 s)"
+  assert "Traceback" not in run.stderr

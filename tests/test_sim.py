@@ -1,0 +1,229 @@
+"""The MJCF's conventions, the MJX rollout against MuJoCo C, and the rollout's JAX hygiene."""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+import pitchjax
+from pitchjax import model, paper, reference, sim
+
+# MJX and MuJoCo C in float64 do the same arithmetic in a different order; over
+# a rollout the difference stays at round-off, so 1e-9 (rad, m/s) leaves 1e6
+# times the observed 1e-15 and still catches any difference in the physics.
+_PARITY_TOL_64 = 1e-9
+# In float32 (7 digits) round-off grows through the 120 steps of a pitch: 1e-3
+# relative in ball velocity and 1e-3 rad in angles, a tenth of the accuracy the
+# convergence study asks of the step.
+_PARITY_TOL_32 = 1e-3
+# Batched and unbatched runs may vectorise differently: float32 round-off, which
+# the dynamics amplify to about 1e-6 of each field's largest magnitude; 1e-5 of it.
+_BATCH_TOL = 1e-5
+
+
+def _body_frame(m, d, name):
+  i = m.body(name).id
+  return d.xpos[i].copy(), d.xmat[i].reshape(3, 3).copy()
+
+
+def _posed(q):
+  m = pitchjax.load_model().mj_model
+  d = mujoco.MjData(m)
+  d.qpos[:] = q
+  mujoco.mj_kinematics(m, d)
+  return m, d
+
+
+def test_neutral_pose():
+  # q = 0: humerus horizontal along +z, arm straight, palm down.
+  m, d = _posed(np.zeros(5))
+  shoulder, _ = _body_frame(m, d, "upper_arm")
+  elbow, _ = _body_frame(m, d, "forearm")
+  wrist, hand = _body_frame(m, d, "hand")
+  np.testing.assert_allclose((elbow - shoulder) / np.linalg.norm(elbow - shoulder), [0, 0, 1], atol=1e-12)
+  np.testing.assert_allclose((wrist - elbow) / np.linalg.norm(wrist - elbow), [0, 0, 1], atol=1e-12)
+  np.testing.assert_allclose(hand @ [0, -1, 0], [0, -1, 0], atol=1e-12)  # palm normal
+
+
+@pytest.mark.parametrize(
+  "joint, body, toward",
+  [
+    ("trunk_rotation", "upper_arm", [1, 0, 0]),  # MAR brings the throwing shoulder toward the batter
+    ("shoulder_horizontal", "forearm", [1, 0, 0]),  # H.FLX brings the elbow forward
+    ("elbow", "hand", [1, 0, 0]),  # flexion carries the forearm from +z toward +x
+    ("wrist", "ball", [0, 1, 0]),  # extension moves the hand away from the palm (-y)
+  ],
+)
+def test_positive_directions(joint, body, toward):
+  m, d0 = _posed(np.zeros(5))
+  p0, _ = _body_frame(m, d0, body)
+  q = np.zeros(5)
+  q[model.JOINTS.index(joint)] = 1e-3
+  m, d1 = _posed(q)
+  p1, _ = _body_frame(m, d1, body)
+  assert np.dot(p1 - p0, toward) > 0.9 * np.linalg.norm(p1 - p0)
+
+
+def test_external_rotation_lifts_the_forearm():
+  # With the elbow at 90 deg the forearm points to +x; ER turns it up (+y).
+  q = np.array([0, 0, 0, np.pi / 2, 0])
+  m, d = _posed(q)
+  elbow, _ = _body_frame(m, d, "forearm")
+  wrist, _ = _body_frame(m, d, "hand")
+  np.testing.assert_allclose((wrist - elbow) / np.linalg.norm(wrist - elbow), [1, 0, 0], atol=1e-12)
+  q[2] = 1e-3
+  m, d = _posed(q)
+  assert _body_frame(m, d, "hand")[0][1] > wrist[1] + 1e-4
+
+
+def test_initial_state_is_table_ii_and_the_cocked_arm(arm, paper_x):
+  traj = pitchjax.simulate(arm, paper_x)
+  np.testing.assert_allclose(np.rad2deg(traj.q[0]), paper.Q0_DEG, atol=1e-4)
+  np.testing.assert_allclose(np.rad2deg(traj.qdot[0]), paper.QDOT0_DEG, atol=1e-3)
+  m, d = _posed(model.Q0)
+  shoulder, _ = _body_frame(m, d, "upper_arm")
+  elbow, _ = _body_frame(m, d, "forearm")
+  wrist, hand = _body_frame(m, d, "hand")
+  humerus = elbow - shoulder
+  assert abs(humerus[1]) < 1e-12 and humerus[0] < 0 and humerus[2] > 0  # horizontal, back, lateral
+  forearm = wrist - elbow
+  assert forearm[0] < 0 and forearm[1] > 0  # back and up
+  assert wrist[0] < shoulder[0]  # behind the shoulder
+  assert (hand @ [0, -1, 0])[1] > 0.9  # palm (and ball) facing up
+
+
+def test_ball_is_the_table_i_sphere(arm):
+  m = arm.mj_model
+  ball = m.body("ball").id
+  np.testing.assert_allclose(m.body_inertia[ball], 0.4 * m.body_mass[ball] * m.geom("ball").size[0] ** 2, rtol=0.01)
+
+
+@pytest.mark.parametrize("integrator, n_steps", [("euler", 600), ("rk4", 120)])
+def test_mjx_matches_mujoco_c_float64(x64, integrator, n_steps, random_x):
+  arm64 = pitchjax.load_model()
+  for x in random_x[:2]:
+    q, qdot, ball_vel = reference.rollout(arm64, x, n_steps, paper.DURATION / n_steps, integrator)
+    traj = pitchjax.simulate(arm64, x, integrator=integrator, dt=paper.DURATION / n_steps)
+    np.testing.assert_allclose(traj.q[-1], q, atol=_PARITY_TOL_64)
+    np.testing.assert_allclose(traj.qdot[-1], qdot, atol=_PARITY_TOL_64 * 100)  # rad/s run ~100x rad
+    np.testing.assert_allclose(traj.ball_vel[-1], ball_vel, atol=_PARITY_TOL_64)
+
+
+def test_mjx_default_precision_matches_mujoco_c(arm, paper_x):
+  n_steps = int(round(paper.DURATION / sim.DEFAULT_DT))
+  q, _, ball_vel = reference.rollout(arm, paper_x, n_steps, sim.DEFAULT_DT, sim.DEFAULT_INTEGRATOR)
+  traj = pitchjax.simulate(arm, paper_x)
+  np.testing.assert_allclose(traj.q[-1], q, atol=_PARITY_TOL_32)
+  np.testing.assert_allclose(traj.ball_vel[-1], ball_vel, rtol=_PARITY_TOL_32, atol=_PARITY_TOL_32)
+
+
+def test_batched_equals_unbatched(arm, random_x):
+  batched = pitchjax.simulate(arm, random_x.reshape(3, 1, 14))
+  for i, x in enumerate(random_x):
+    single = pitchjax.simulate(arm, x)
+    for a, b in zip(jax.tree.leaves(batched), jax.tree.leaves(single), strict=True):
+      assert a.shape[:2] == (3, 1) and a.shape[2:] == b.shape
+      np.testing.assert_allclose(a[i, 0], b, rtol=0, atol=_BATCH_TOL * np.max(np.abs(b)))
+
+
+def test_timings_pytree_equals_array(arm, paper_x):
+  a = pitchjax.simulate(arm, paper_x).ball_vel[-1]
+  b = pitchjax.simulate(arm, pitchjax.paper_timings()).ball_vel[-1]
+  np.testing.assert_array_equal(a, b)
+
+
+def test_no_recompilation_for_new_values(arm, paper_x, random_x):
+  pitchjax.simulate(arm, paper_x)
+  fn = sim._compiled(arm, *sim.steps(paper.DURATION, sim.DEFAULT_DT), sim.DEFAULT_INTEGRATOR)
+  before = fn._cache_size()
+  for x in random_x:
+    pitchjax.simulate(arm, x, width=1e-4)
+  assert fn._cache_size() == before
+
+
+def test_trajectory_shapes_and_duration(arm, paper_x):
+  traj = pitchjax.simulate(arm, paper_x, duration=0.03)
+  n = int(round(0.03 / sim.DEFAULT_DT))
+  assert traj.time.shape == (n + 1,) and float(traj.time[-1]) == pytest.approx(0.03)
+  assert traj.q.shape == traj.qdot.shape == (n + 1, 5)
+  assert traj.ball_pos.shape == traj.ball_vel.shape == (n + 1, 3)
+  assert traj.mtg_torque.shape == (n, 7) and traj.joint_torque.shape == (n, 5)
+
+
+def test_joint_torque_is_mtg_plus_passive(x64, random_x):
+  # Euler evaluates the torque once per step, at the step's start.
+  arm64 = pitchjax.load_model()
+  traj = pitchjax.simulate(arm64, random_x[0], integrator="euler", dt=1e-4)
+  passive = jax.vmap(lambda q, v: pitchjax.mtg.passive_torque(q, v, *arm64.params.passive.T))(traj.q[:-1], traj.qdot[:-1])
+  np.testing.assert_allclose(traj.joint_torque, traj.mtg_torque @ arm64.params.mtg_to_joint.T + passive, atol=1e-9)
+
+
+def test_ball_velocity_is_derivative_of_position(x64, paper_x):
+  arm64 = pitchjax.load_model()
+  traj = pitchjax.simulate(arm64, paper_x, dt=paper.DURATION / 480)
+  # Central differences of the sampled position, second order in dt = 1.25e-4 s.
+  fd = (traj.ball_pos[2:] - traj.ball_pos[:-2]) / (2 * (traj.time[1] - traj.time[0]))
+  np.testing.assert_allclose(traj.ball_vel[1:-1], fd, atol=0.05)
+
+
+@pytest.mark.parametrize("mtg_index", [0, 2, 4])
+def test_continuous_in_timings(x64, paper_x, mtg_index):
+  # Moving a t_on by fractions of a step moves the ball proportionately, not in steps of dt.
+  arm64 = pitchjax.load_model()
+  dt = sim.DEFAULT_DT
+  shifts = np.array([0.0, 0.2, 0.4, 0.6]) * dt
+  x = np.repeat(paper_x[None], len(shifts), axis=0)
+  x[:, mtg_index] = np.floor(paper_x[mtg_index] / dt) * dt + 0.1 * dt + shifts
+  vx = np.asarray(pitchjax.simulate(arm64, x).ball_vel[:, -1, 0])
+  steps = np.diff(vx)
+  assert np.all(np.abs(steps) > 1e-6)  # it moves ...
+  np.testing.assert_allclose(steps, steps[0], rtol=0.05)  # ... in equal increments
+
+
+@pytest.mark.parametrize("width", [0.0, 1e-3])
+def test_gradient_is_finite(arm, paper_x, width):
+  def vx(x):
+    traj = sim.rollout(arm, x, 120, paper.DURATION / 120, width=width)
+    return traj.ball_vel[-1, 0]
+
+  g = jax.grad(vx)(jnp.asarray(paper_x, jnp.float32))
+  assert g.shape == (14,) and np.all(np.isfinite(g))
+  assert np.any(g != 0)
+
+
+@pytest.mark.parametrize(
+  "timings, message",
+  [
+    (np.zeros(13), "14 numbers"),
+    (np.full(14, np.nan), "finite"),
+    (-np.ones(14), ">= 0"),
+    (np.r_[np.full(7, 0.02), np.full(7, 0.01)], "t_on > t_off for MTG MAR"),
+  ],
+)
+def test_bad_timings_raise(arm, timings, message):
+  with pytest.raises(ValueError, match=message):
+    pitchjax.simulate(arm, timings)
+
+
+@pytest.mark.parametrize(
+  "kwargs, message",
+  [
+    ({"integrator": "midpoint"}, "integrator"),
+    ({"dt": 0.0}, "dt"),
+    ({"duration": -1.0}, "duration"),
+    ({"width": float("nan")}, "width"),
+  ],
+)
+def test_bad_options_raise(arm, paper_x, kwargs, message):
+  with pytest.raises(ValueError, match=message):
+    pitchjax.simulate(arm, paper_x, **kwargs)
+
+
+def test_load_model_errors(tmp_path):
+  with pytest.raises(ValueError, match="no MJCF file"):
+    pitchjax.load_model(tmp_path / "missing.xml")
+  bad = tmp_path / "bad.xml"
+  bad.write_text("<mujoco><worldbody><body><joint name='j'/><geom size='0.1'/></body></worldbody></mujoco>")
+  with pytest.raises(ValueError, match="expected hinge joints"):
+    pitchjax.load_model(bad)
