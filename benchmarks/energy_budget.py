@@ -69,6 +69,12 @@ def main():
   on_time = np.clip(x[7:], 0, paper.DURATION) - np.clip(x[:7], 0, paper.DURATION)
   t_max, w_max = np.asarray(arm.params.t_max), np.asarray(arm.params.omega_max)
   bound = np.array([t_max[i] * peak_power_factor(w_max[i]) * on_time[i] for i in range(7)])
+  # Any timing: at each joint the net active torque is at most that joint's T_max,
+  # so its power is at most T_max times the peak power factor, for 60 ms.
+  any_timing = sum(
+    t * peak_power_factor(w) * paper.DURATION
+    for t, w in zip(model_lib.JOINT_T_MAX, model_lib.JOINT_OMEGA_MAX, strict=True)
+  )
   speed = float(np.linalg.norm(traj.ball_vel[-1]))
   ball_mass = m.body_mass[m.body("ball").id]
 
@@ -100,7 +106,10 @@ def main():
     "",
     f"The ball alone at the paper's {paper.BALL_SPEED} m/s carries {0.5 * ball_mass * paper.BALL_SPEED**2:.0f} J; "
     f"here it carries {ke1['ball']:.1f} J. With every MTG of these timings at its peak power for as long as it is on, "
-    f"the arm could gain at most {bound.sum():.0f} J on top of the {sum(ke0.values()):.0f} J it starts with.",
+    f"the arm could gain at most {bound.sum():.0f} J on top of the {sum(ke0.values()):.0f} J it starts with; "
+    f"with any timing, at most {any_timing:.0f} J (every joint at its peak power for the whole "
+    f"{paper.DURATION} s). Here the ball carries {ke1['ball'] / sum(ke1.values()):.0%} of the kinetic energy "
+    f"at release and the hand {ke1['hand'] / sum(ke1.values()):.0%}.",
   ]
   text = "\n".join(lines) + "\n"
   print(text)

@@ -42,20 +42,20 @@ DAMPING_C1 = 0.1
 
 # Table III: passive torque k1, k2, k3, k4, theta1 (rad), theta2 (rad), per joint.
 PASSIVE = (
-    (5.57, 2.02, 5.56, 1.97, -0.868, 0.868),  # MAR/LAR
-    (4.3, 1.65, 7.03, 2.31, -1.092, 2.281),  # H.FLX/EXT
-    (6.0, 6.0, 6.0, 6.0, -1.521, 2.967),  # IR/ER
-    (3.55, 20.6, 0.39, 7.85, 0.093, 2.344),  # E.FLX/EXT
-    (1.74, 2.01, 1.01, 2.03, -1.446, 1.313),  # W.FLX/EXT
+  (5.57, 2.02, 5.56, 1.97, -0.868, 0.868),  # MAR/LAR
+  (4.3, 1.65, 7.03, 2.31, -1.092, 2.281),  # H.FLX/EXT
+  (6.0, 6.0, 6.0, 6.0, -1.521, 2.967),  # IR/ER
+  (3.55, 20.6, 0.39, 7.85, 0.093, 2.344),  # E.FLX/EXT
+  (1.74, 2.01, 1.01, 2.03, -1.446, 1.313),  # W.FLX/EXT
 )
 
 # Section III.A: range-of-motion constraints (deg), (lower, upper) per joint.
 ROM_DEG = (
-    (-49.7, 49.7),  # LAR .. MAR
-    (-62.6, 131.7),  # H.EXT .. H.FLX
-    (-87.1, 170.0),  # IR .. ER
-    (-5.4, 134.3),  # E.EXT .. E.FLX
-    (-82.8, 75.1),  # W.FLX .. W.EXT
+  (-49.7, 49.7),  # LAR .. MAR
+  (-62.6, 131.7),  # H.EXT .. H.FLX
+  (-87.1, 170.0),  # IR .. ER
+  (-5.4, 134.3),  # E.EXT .. E.FLX
+  (-82.8, 75.1),  # W.FLX .. W.EXT
 )
 
 # Table II: initial joint angles (deg) and velocities (deg/s), signed by

@@ -158,7 +158,7 @@ def _ball(model: Model, d: mjx.Data):
   return pos, jacp.T @ d.qvel
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _compiled(model: Model, n_steps: int, dt: float, integrator: str):
   """A jitted, vmapped rollout over a flat batch (B, 14), closing over the model."""
   fn = functools.partial(rollout, model, n_steps=n_steps, dt=dt, integrator=integrator)

@@ -7,7 +7,6 @@ A timing vector is 14 numbers in seconds, the seven ``t_on`` then the seven
 """
 
 import json
-import math
 import pathlib
 from typing import NamedTuple
 
@@ -105,11 +104,12 @@ def load(path) -> Timings:
   if isinstance(doc, dict) and isinstance(doc.get("timings"), dict):
     doc = doc["timings"]
   if not isinstance(doc, dict) or not {"t_on", "t_off"} <= doc.keys():
-    raise ValueError(f'{path} is not a timing file: expected {{"t_on": [...], "t_off": [...]}} or a result with "timings"')
+    raise ValueError(
+      f'{path} is not a timing file: expected {{"t_on": [...], "t_off": [...]}} or a result with "timings"'
+    )
   for key in ("t_on", "t_off"):
     v = doc[key]
     numbers = isinstance(v, list) and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)
     if not numbers or len(v) != N_MTG:
       raise ValueError(f"{path}: {key} must be a list of {N_MTG} numbers")
   return split(validate(Timings(doc["t_on"], doc["t_off"])))
-

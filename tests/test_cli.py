@@ -58,11 +58,19 @@ _GOOD_OFF = [0.0509, 0.06, 0.0491, 0.0, 0.036, 0.0111, 0.0396]
     (lambda p: ["simulate", "--timings", _timing_file(p, '{"a": 1}')], "not a timing file"),
     (lambda p: ["simulate", "--timings", _timing_file(p, json.dumps({"t_on": _GOOD_ON[:6], "t_off": _GOOD_OFF}))], "7"),
     (
-      lambda p: ["simulate", "--timings", _timing_file(p, json.dumps({"t_on": [float("nan")] * 7, "t_off": _GOOD_OFF}))],
+      lambda p: [
+        "simulate",
+        "--timings",
+        _timing_file(p, json.dumps({"t_on": [float("nan")] * 7, "t_off": _GOOD_OFF})),
+      ],
       "finite",
     ),
     (
-      lambda p: ["simulate", "--timings", _timing_file(p, json.dumps({"t_on": [-0.01] + _GOOD_ON[1:], "t_off": _GOOD_OFF}))],
+      lambda p: [
+        "simulate",
+        "--timings",
+        _timing_file(p, json.dumps({"t_on": [-0.01] + _GOOD_ON[1:], "t_off": _GOOD_OFF})),
+      ],
       ">= 0",
     ),
     (

@@ -155,7 +155,9 @@ def test_joint_torque_is_mtg_plus_passive(x64, random_x):
   # Euler evaluates the torque once per step, at the step's start.
   arm64 = pitchjax.load_model()
   traj = pitchjax.simulate(arm64, random_x[0], integrator="euler", dt=1e-4)
-  passive = jax.vmap(lambda q, v: pitchjax.mtg.passive_torque(q, v, *arm64.params.passive.T))(traj.q[:-1], traj.qdot[:-1])
+  passive = jax.vmap(lambda q, v: pitchjax.mtg.passive_torque(q, v, *arm64.params.passive.T))(
+    traj.q[:-1], traj.qdot[:-1]
+  )
   np.testing.assert_allclose(traj.joint_torque, traj.mtg_torque @ arm64.params.mtg_to_joint.T + passive, atol=1e-9)
 
 
@@ -181,15 +183,17 @@ def test_continuous_in_timings(x64, paper_x, mtg_index):
   np.testing.assert_allclose(steps, steps[0], rtol=0.05)  # ... in equal increments
 
 
-@pytest.mark.parametrize("width", [0.0, 1e-3])
-def test_gradient_is_finite(arm, paper_x, width):
-  def vx(x):
-    traj = sim.rollout(arm, x, 120, paper.DURATION / 120, width=width)
-    return traj.ball_vel[-1, 0]
+def test_gradient_is_finite(arm, paper_x):
+  # A short rollout (30 steps) keeps the reverse pass cheap to compile.
+  @jax.jit
+  @jax.grad
+  def grad_vx(x, width):
+    return sim.rollout(arm, x, 30, paper.DURATION / 30, width=width).ball_vel[-1, 0]
 
-  g = jax.grad(vx)(jnp.asarray(paper_x, jnp.float32))
-  assert g.shape == (14,) and np.all(np.isfinite(g))
-  assert np.any(g != 0)
+  for width in (0.0, 1e-3):
+    g = grad_vx(jnp.asarray(paper_x, jnp.float32), width)
+    assert g.shape == (14,) and np.all(np.isfinite(g))
+    assert np.any(g != 0)
 
 
 @pytest.mark.parametrize(
