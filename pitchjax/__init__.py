@@ -1,5 +1,10 @@
 """pitchjax: predictive simulation of a baseball pitch in JAX and MuJoCo MJX."""
 
+from pitchjax import devices
+
+devices.configure_host_devices()
+
+# The rest of the package comes after: its imports may start JAX.
 from pitchjax.model import JOINTS, MTGS, Model, load_model
 from pitchjax.sim import Trajectory, simulate
 from pitchjax.timings import Timings, paper_timings

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from pitchjax import mtg, paper
+from pitchjax import devices, mtg, paper
 from pitchjax import timings as timings_lib
 from pitchjax.model import JOINTS, Model
 from pitchjax.timings import N_MTG
@@ -203,6 +203,6 @@ def simulate(
     x = timings_lib.validate(x)
   batch = x.shape[:-1]
   dtype = model.params.t_max.dtype
-  flat = jnp.reshape(jnp.asarray(x, dtype), (-1, timings_lib.SIZE))
+  flat, b = devices.shard(jnp.reshape(jnp.asarray(x, dtype), (-1, timings_lib.SIZE)))
   traj = _compiled(model, n_steps, dt, integrator)(flat, jnp.asarray(width, dtype))
-  return jax.tree.map(lambda a: jnp.reshape(a, batch + a.shape[1:]), traj)
+  return jax.tree.map(lambda a: jnp.reshape(a[:b], batch + a.shape[1:]), traj)

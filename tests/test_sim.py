@@ -1,5 +1,9 @@
 """The MJCF's conventions, the MJX rollout against MuJoCo C, and the rollout's JAX hygiene."""
 
+import os
+import subprocess
+import sys
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -231,3 +235,39 @@ def test_load_model_errors(tmp_path):
   bad.write_text("<mujoco><worldbody><body><joint name='j'/><geom size='0.1'/></body></worldbody></mujoco>")
   with pytest.raises(ValueError, match="expected hinge joints"):
     pitchjax.load_model(bad)
+
+
+def test_results_do_not_depend_on_device_count(tmp_path, random_x):
+  # A batch split over 3 host devices gives what one device gives, to round-off.
+  np.save(tmp_path / "x.npy", random_x)
+  script = (
+    "import sys, jax, numpy as np, pitchjax;"
+    "x = np.load(sys.argv[1]);"
+    "v = pitchjax.simulate(pitchjax.load_model(), x).ball_vel[:, -1];"
+    "np.save(sys.argv[2], np.asarray(v)); print(jax.device_count())"
+  )
+  out = {}
+  for n in (1, 3):
+    env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={n}"}
+    run = subprocess.run(
+      [sys.executable, "-c", script, str(tmp_path / "x.npy"), str(tmp_path / f"v{n}.npy")],
+      env=env,
+      capture_output=True,
+      text=True,
+      check=True,
+    )
+    assert run.stdout.split()[-1] == str(n)
+    out[n] = np.load(tmp_path / f"v{n}.npy")
+  np.testing.assert_allclose(out[3], out[1], rtol=0, atol=_BATCH_TOL * np.max(np.abs(out[1])))
+
+
+def test_package_import_asks_for_one_host_device_per_core():
+  run = subprocess.run(
+    [sys.executable, "-c", "import os, jax, pitchjax; print(jax.device_count(), len(os.sched_getaffinity(0)))"],
+    env={k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+    capture_output=True,
+    text=True,
+    check=True,
+  )
+  devices, cores = run.stdout.split()
+  assert devices == cores

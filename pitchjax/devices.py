@@ -1,0 +1,56 @@
+"""Spreading a batch of rollouts over the local devices.
+
+On a CPU, XLA runs a vmapped MJX rollout one core at a time, and its single CPU
+device runs it several times slower per rollout than the same program
+partitioned over several host devices (benchmarks/results/throughput.md). So,
+unless the user has chosen otherwise, pitchjax asks XLA for one host device per
+available core (``--xla_force_host_platform_device_count``) before JAX starts,
+and ``shard`` splits every batch over all local devices, CPUs or GPUs alike,
+along a one-axis mesh.
+"""
+
+import functools
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax._src import xla_bridge
+
+_FLAG = "--xla_force_host_platform_device_count"
+
+
+def configure_host_devices() -> None:
+  """Gives XLA one CPU device per available core, unless XLA_FLAGS sets a count or JAX has started.
+
+  Importing JAX does not start it; its first computation or device query does.
+  ``pitchjax/__init__.py`` calls this before anything else can; afterwards it
+  changes nothing.
+  """
+  flags = os.environ.get("XLA_FLAGS", "")
+  if _FLAG in flags or xla_bridge.backends_are_initialized():
+    return
+  cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+  os.environ["XLA_FLAGS"] = f"{flags} {_FLAG}={cores}".strip()
+
+
+@functools.cache
+def _sharding():
+  devices = jax.local_devices()
+  mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
+  return len(devices), jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
+
+
+def shard(x):
+  """Pads a batch (B, ...) to a multiple of the device count and splits it over the devices.
+
+  Returns:
+    ``(x, b)``: the padded, sharded batch (its extra rows repeat the last row)
+    and the original batch size ``b``, to slice the results with.
+  """
+  n, sharding = _sharding()
+  b = x.shape[0]
+  pad = -b % n
+  if pad:
+    x = jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)])
+  return jax.device_put(x, sharding), b
