@@ -1,0 +1,119 @@
+"""Cost and constraint penalties over a batch of timing vectors (paper, section III.A).
+
+The paper maximizes the ball's velocity toward the batter at the end of the
+simulation, ``J = 1 / |v_x(t_final)|``, under range-of-motion, torque and timing
+constraints checked over the whole trajectory, with a penalty that makes any
+infeasible point cost more than any feasible one.
+
+Two costs:
+
+* ``"neg_vx"`` (the default): ``-v_x`` in m/s.  Linear in the quantity of
+  interest, and a ball thrown backward (``v_x < 0``) costs more than one thrown
+  forward.
+* ``"inverse"``: the paper's ``1 / v_x``, with ``v_x`` floored at
+  ``_MIN_VX``.  The paper's ``1 / |v_x|`` scores a ball thrown backward as well
+  as one thrown forward; the floor makes every backward throw cost the most a
+  feasible point can.  Both costs have the same minimizers among forward throws.
+
+Penalties, each reported apart so that a user sees which one binds: the peak
+ROM violation (deg) of each joint, the peak excess of the net MTG torque at each
+joint over that joint's T_max (N m), and ``t_on - t_off`` where positive (ms).
+An infeasible point costs ``_INFEASIBLE + total violation``, more than any
+feasible point and growing with the violation.  A rollout that is not finite
+costs ``+inf``.
+"""
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pitchjax import devices, paper, sim
+from pitchjax import model as model_lib
+from pitchjax.timings import N_MTG
+
+COSTS = ("neg_vx", "inverse")
+_MIN_VX = 1e-2  # m/s: the inverse cost is at most 100 (s/m)
+_INFEASIBLE = 1e3  # more than any feasible cost: |v_x| < 1000 m/s, 1 / v_x <= 100 s/m
+
+
+class Evaluation(NamedTuple):
+  """The objective at a batch of timing vectors; every field has the batch shape in front.
+
+  Attributes:
+    cost: (...,) the value minimized.
+    ball_velocity: (..., 3) ball velocity at the end (m/s).
+    rom: (..., 5) peak violation of each joint's range of motion (deg).
+    torque: (..., 5) peak excess of each joint's net MTG torque over its T_max (N m).
+    timing: (..., 7) ``t_on - t_off`` where positive (ms).
+    feasible: (...,) no violation anywhere.
+  """
+
+  cost: jax.Array
+  ball_velocity: jax.Array
+  rom: jax.Array
+  torque: jax.Array
+  timing: jax.Array
+  feasible: jax.Array
+
+
+def evaluate_trajectory(model: model_lib.Model, x, traj: sim.Trajectory, cost: str = "neg_vx") -> Evaluation:
+  """The objective for one timing vector (14,) and its (unbatched) trajectory."""
+  rom = jnp.asarray(model_lib.ROM, traj.q.dtype)
+  q_deg = jnp.rad2deg(traj.q)
+  rom_deg = jnp.rad2deg(rom)
+  rom_violation = jnp.max(jnp.maximum(q_deg - rom_deg[:, 1], 0) + jnp.maximum(rom_deg[:, 0] - q_deg, 0), axis=0)
+  net = traj.mtg_torque @ model.params.mtg_to_joint.T
+  t_max = jnp.asarray(model_lib.JOINT_T_MAX, net.dtype)
+  torque_violation = jnp.max(jnp.maximum(jnp.abs(net) - t_max, 0), axis=0)
+  timing_violation = 1e3 * jnp.maximum(x[:N_MTG] - x[N_MTG:], 0)
+  violation = rom_violation.sum() + torque_violation.sum() + timing_violation.sum()
+  vx = traj.ball_vel[-1, 0]
+  raw = -vx if cost == "neg_vx" else 1.0 / jnp.maximum(vx, _MIN_VX)
+  feasible = violation == 0
+  value = jnp.where(feasible, raw, _INFEASIBLE + violation)
+  finite = jnp.all(jnp.isfinite(traj.q)) & jnp.all(jnp.isfinite(traj.qdot)) & jnp.isfinite(value)
+  value = jnp.where(finite, value, jnp.inf)
+  return Evaluation(value, traj.ball_vel[-1], rom_violation, torque_violation, timing_violation, feasible & finite)
+
+
+class Problem:
+  """The pitch as a batch objective over timing vectors in ``[0, duration]^14``.
+
+  Like evosax's problems: ``problem.eval(x)`` takes a batch (B, 14) and returns
+  an ``Evaluation``; each call is one jitted, vmapped rollout of the whole
+  batch, split over the local devices.
+
+  Attributes:
+    model: the arm.
+    duration: simulated time (s).
+    dt: step (s).
+    integrator: ``"euler"`` or ``"rk4"``.
+    cost: ``"neg_vx"`` or ``"inverse"``.
+    lower: (14,) lower bounds (s).
+    upper: (14,) upper bounds (s).
+  """
+
+  def __init__(self, model, *, duration=None, dt=sim.DEFAULT_DT, integrator=sim.DEFAULT_INTEGRATOR, cost="neg_vx"):
+    if cost not in COSTS:
+      raise ValueError(f"cost must be one of {COSTS}, got {cost!r}")
+    if integrator not in sim.INTEGRATORS:
+      raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
+    duration = paper.DURATION if duration is None else duration
+    self.model, self.integrator, self.cost = model, integrator, cost
+    self.n_steps, self.dt = sim.steps(duration, dt)
+    self.duration = duration
+    self.lower = np.zeros(2 * N_MTG)
+    self.upper = np.full(2 * N_MTG, duration)
+    self._eval = jax.jit(jax.vmap(self._eval_one))
+
+  def _eval_one(self, x):
+    traj = sim.rollout(self.model, x, self.n_steps, self.dt, self.integrator)
+    return evaluate_trajectory(self.model, x, traj, self.cost)
+
+  def eval(self, x) -> Evaluation:
+    """Evaluates a batch (B, 14) of timing vectors (s)."""
+    dtype = self.model.params.t_max.dtype
+    flat, b = devices.shard(jnp.asarray(x, dtype))
+    return jax.tree.map(lambda a: a[:b], self._eval(flat))

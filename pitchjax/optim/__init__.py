@@ -1,0 +1,1 @@
+"""Optimizers over timing vectors.  None of them imports MuJoCo."""

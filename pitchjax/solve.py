@@ -1,0 +1,223 @@
+"""``optimize``: where the arm, the objective and the optimizers meet.
+
+The paper's procedure (section III.B): MATLAB ``particleswarm`` over the 14
+timings, then ``patternsearch`` from the swarm's best as a hybrid function,
+kept only if it is better.  Here each PSO generation is one batched rollout of
+the whole swarm and each pattern-search poll one batched rollout of its 2N
+points (``pitchjax.objective.Problem``).
+"""
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import jax
+import numpy as np
+
+from pitchjax import objective, paper, sim
+from pitchjax import timings as timings_lib
+from pitchjax.model import Model
+from pitchjax.optim import pattern_search, pso
+
+METHODS = ("pso", "patternsearch", "pso+patternsearch")
+PRESETS = ("matlab", "default")
+_PSO_REASONS = {pso.MAX_ITERATIONS: "max iterations", pso.STALLED: "stall: relative change below FunctionTolerance"}
+_PS_REASONS = {
+  pattern_search.MESH_TOLERANCE: "mesh size below MeshTolerance",
+  pattern_search.MAX_ITERATIONS: "max iterations",
+  pattern_search.MAX_EVALUATIONS: "max function evaluations",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+  """What decides a run.  ``preset="matlab"`` is MATLAB's defaults for 14 variables.
+
+  Attributes:
+    method: ``"pso"``, ``"patternsearch"`` or ``"pso+patternsearch"``.
+    seed: PRNG seed.
+    swarm_size: particles per generation.
+    max_iterations: PSO iteration limit.
+    max_stall_iterations: PSO stall window.
+    restarts: independent swarms run one after another (new keys); the best is kept.
+    complete_poll: poll all 2N points and take the best, instead of the first improving one.
+    cost: ``"neg_vx"`` or ``"inverse"``.
+    integrator, dt, duration: the simulation.
+  """
+
+  method: str = "pso+patternsearch"
+  seed: int = 0
+  swarm_size: int = pso.default_swarm_size(timings_lib.SIZE)
+  max_iterations: int = pso.default_max_iterations(timings_lib.SIZE)
+  max_stall_iterations: int = 20
+  restarts: int = 1
+  complete_poll: bool = False
+  cost: str = "neg_vx"
+  integrator: str = sim.DEFAULT_INTEGRATOR
+  dt: float = sim.DEFAULT_DT
+  duration: float = paper.DURATION
+
+  def __post_init__(self):
+    if self.method not in METHODS:
+      raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+    for name in ("swarm_size", "max_iterations", "max_stall_iterations", "restarts"):
+      v = getattr(self, name)
+      if not isinstance(v, int) or isinstance(v, bool) or v < (2 if name == "swarm_size" else 1):
+        raise ValueError(f"{name} must be an integer >= {2 if name == 'swarm_size' else 1}, got {v!r}")
+    if not isinstance(self.seed, int) or self.seed < 0:
+      raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+    sim.steps(self.duration, self.dt)
+
+
+def preset(name: str, **overrides) -> Config:
+  """A named configuration, with fields overridden.
+
+  ``"matlab"``: the paper's procedure with MATLAB's defaults (a swarm of 100, at
+  most 2800 iterations, stall window 20, then opportunistic pattern search).
+  ``"default"``: the project's default, chosen by the study in
+  ``benchmarks/results/robustness.md``.
+  """
+  if name == "matlab":
+    return Config(**overrides)
+  if name == "default":
+    return Config(**{**DEFAULT, **overrides})
+  raise ValueError(f"preset must be one of {PRESETS}, got {name!r}")
+
+
+# The project's default, from benchmarks/results/robustness.md.
+DEFAULT = {"swarm_size": 100, "restarts": 1}
+
+
+@dataclasses.dataclass
+class Result:
+  """An optimization run.
+
+  Attributes:
+    timings: the best timings found.
+    evaluation: the objective there (cost, ball velocity, each constraint's violation).
+    history: one row per iteration of each stage: (stage, iteration, best cost, rollouts so far, wall s).
+    stages: per stage: method, exit flag, reason, iterations, rollouts, best cost, wall time.
+    n_rollouts: rollouts in all.
+    wall_time: seconds in all, compilation included.
+    config: the configuration.
+  """
+
+  timings: timings_lib.Timings
+  evaluation: objective.Evaluation
+  history: list
+  stages: list
+  n_rollouts: int
+  wall_time: float
+  config: Config
+
+
+Progress = Callable[[str, int, float, int, float], None]
+
+
+def optimize(model: Model, config: Config | None = None, progress: Progress | None = None, **overrides) -> Result:
+  """Optimizes the 14 MTG timings for the ball's velocity toward the batter.
+
+  Args:
+    model: the arm.
+    config: a ``Config`` (default: ``preset("default")``); keyword arguments
+      override its fields (``optimize(model, method="pso", seed=3)``).
+    progress: called after every iteration with (stage, iteration, best cost,
+      rollouts so far, seconds so far).
+
+  Returns:
+    The result.
+
+  Raises:
+    ValueError: a bad configuration.
+  """
+  config = dataclasses.replace(config or preset("default"), **overrides)
+  problem = objective.Problem(
+    model, duration=config.duration, dt=config.dt, integrator=config.integrator, cost=config.cost
+  )
+  run = _Run(problem, config, progress)
+  key = jax.random.key(config.seed)
+  x = f = None
+  if config.method != "patternsearch":
+    for r in range(config.restarts):
+      xr, fr = run.pso(jax.random.fold_in(key, r), f"pso {r + 1}/{config.restarts}" if config.restarts > 1 else "pso")
+      if f is None or fr < f:
+        x, f = xr, fr
+  if config.method != "pso":
+    if x is None:  # pattern search alone starts from the middle of the box, as MATLAB needs an x0
+      x = 0.5 * (problem.lower + problem.upper)
+      f = float(problem.eval(x[None]).cost[0])
+      run.rollouts += 1
+    xs, fs = run.pattern_search(x, f)
+    if fs < f:
+      x, f = xs, fs
+  evaluation = jax.tree.map(lambda a: np.asarray(a[0]), problem.eval(x[None]))
+  return Result(
+    timings=timings_lib.split(np.asarray(x)),
+    evaluation=evaluation,
+    history=run.history,
+    stages=run.stages,
+    n_rollouts=run.rollouts,
+    wall_time=time.perf_counter() - run.start,
+    config=config,
+  )
+
+
+class _Run:
+  """The bookkeeping shared by the stages: rollouts, history, progress."""
+
+  def __init__(self, problem, config, progress):
+    self.problem, self.config, self.progress = problem, config, progress
+    self.rollouts, self.history, self.stages = 0, [], []
+    self.start = time.perf_counter()
+
+  def _record(self, stage, iteration, best):
+    elapsed = time.perf_counter() - self.start
+    self.history.append((stage, iteration, best, self.rollouts, elapsed))
+    if self.progress is not None:
+      self.progress(stage, iteration, best, self.rollouts, elapsed)
+
+  def pso(self, key, stage):
+    c, p = self.config, pso.DEFAULTS
+    t0, r0 = time.perf_counter(), self.rollouts
+    key, k = jax.random.split(key)
+    state = pso.init(k, self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p)
+    while True:
+      key, k = jax.random.split(key)
+      x, state = pso.ask(k, state, p)
+      state = pso.tell(state, x, self.problem.eval(x).cost, p)
+      self.rollouts += c.swarm_size
+      self._record(stage, int(state.iteration), float(state.best_f))
+      flag = int(pso.exit_flag(state, c.max_stall_iterations, p))
+      if flag != pso.RUNNING:
+        break
+    self._stage(stage, flag, _PSO_REASONS[flag], int(state.iteration), r0, float(state.best_f), t0)
+    return np.asarray(state.best_x), float(state.best_f)
+
+  def pattern_search(self, x, f):
+    c, p = self.config, pattern_search.DEFAULTS
+    t0, r0 = time.perf_counter(), self.rollouts
+    max_iterations, max_evaluations = pattern_search.default_limits(timings_lib.SIZE)
+    state = pattern_search.init(x, f, self.problem.lower, self.problem.upper, p)
+    while True:
+      points = pattern_search.ask(state)
+      state = pattern_search.tell(state, points, self.problem.eval(points).cost, p, complete=c.complete_poll)
+      self.rollouts += points.shape[0]
+      self._record("patternsearch", int(state.iteration), float(state.f))
+      flag = int(pattern_search.exit_flag(state, max_iterations, max_evaluations, p))
+      if flag != pattern_search.RUNNING:
+        break
+    self._stage("patternsearch", flag, _PS_REASONS[flag], int(state.iteration), r0, float(state.f), t0)
+    return np.asarray(state.x), float(state.f)
+
+  def _stage(self, stage, flag, reason, iterations, r0, best, t0):
+    self.stages.append(
+      {
+        "method": stage,
+        "exit_flag": flag,
+        "reason": reason,
+        "iterations": iterations,
+        "rollouts": self.rollouts - r0,
+        "best_cost": best,
+        "wall_time": time.perf_counter() - t0,
+      }
+    )
