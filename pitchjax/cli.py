@@ -1,20 +1,20 @@
 """The ``pitchjax`` command line, thin over the library.
 
     pitchjax simulate [--timings paper | FILE.json] [--json OUT.json]
+    pitchjax optimize [--method M] [--seed N] [--preset matlab|default] [--out DIR] ...
 
 Bad input (options, files, timings) is one line on stderr and exit code 2.
 """
 
 import argparse
-import json
 import os
 import sys
-import tempfile
+import time
 
 import numpy as np
 
 from pitchjax import model as model_lib
-from pitchjax import paper, sim
+from pitchjax import objective, paper, results, sim, solve
 from pitchjax import timings as timings_lib
 
 _MPH = 0.44704  # m/s per mile per hour, exact (1609.344 m / 3600 s)
@@ -44,6 +44,14 @@ def _parser():
   s.add_argument("--duration", type=float, default=paper.DURATION, help="simulated time (s)")
   s.add_argument("--dt", type=float, default=sim.DEFAULT_DT, help="integration step (s)")
   s.add_argument("--integrator", choices=sim.INTEGRATORS, default=sim.DEFAULT_INTEGRATOR)
+  o = sub.add_parser("optimize", help="optimize the 14 MTG timings for the ball's velocity toward the batter")
+  o.add_argument("--method", choices=solve.METHODS, default=None, help="default: the preset's")
+  o.add_argument("--preset", choices=solve.PRESETS, default="default", help="matlab: the paper's procedure")
+  o.add_argument("--seed", type=int, default=0)
+  o.add_argument("--swarm-size", type=int, default=None, help="particles (default: the preset's)")
+  o.add_argument("--max-iterations", type=int, default=None, help="PSO iteration limit (default: the preset's)")
+  o.add_argument("--restarts", type=int, default=None, help="independent swarms (default: the preset's)")
+  o.add_argument("--out", metavar="DIR", default=None, help="write DIR/result.json and DIR/trajectory.npz")
   return parser
 
 
@@ -78,20 +86,6 @@ def _print_report(report: dict, source: str):
     print(f"  {name:22}{report['release_angles_deg'][name]:12.1f}{sim_deg:12.1f}{lit_deg:12.1f}")
 
 
-def _write_json(path, doc):
-  """Writes JSON atomically: a temporary file in the same folder, then a rename."""
-  folder = os.path.dirname(os.path.abspath(path))
-  fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
-  try:
-    with os.fdopen(fd, "w") as f:
-      json.dump(doc, f, indent=2)
-      f.write("\n")
-    os.replace(tmp, path)
-  except BaseException:
-    os.unlink(tmp)
-    raise
-
-
 def _simulate(args):
   if args.timings == "paper":
     timings = timings_lib.paper_timings()
@@ -104,14 +98,98 @@ def _simulate(args):
   report = release_report(traj, timings)
   _print_report(report, args.timings)
   if args.json is not None:
-    _write_json(args.json, report)
+    results.write_json(args.json, report)
+
+
+class _ProgressBar:
+  """One line on stderr, rewritten in place on a terminal, every 25 iterations otherwise."""
+
+  def __init__(self, cost_kind):
+    self.cost_kind, self.stage = cost_kind, None
+    self.tty = sys.stderr.isatty()
+
+  def __call__(self, stage, iteration, best, rollouts, elapsed):
+    if stage != self.stage and self.stage is not None and self.tty:
+      sys.stderr.write("\n")
+    self.stage = stage
+    vx = float(objective.forward_velocity(best, self.cost_kind))
+    speed = "infeasible" if np.isnan(vx) else f"best v_x {vx:7.3f} m/s"
+    line = f"[{stage}] iteration {iteration:5d}  {speed}  {rollouts:8d} rollouts  {rollouts / elapsed:6.0f} rollouts/s"
+    if self.tty:
+      sys.stderr.write("\r" + line)
+    elif iteration % 25 == 0:
+      sys.stderr.write(line + "\n")
+    sys.stderr.flush()
+
+  def close(self):
+    if self.tty and self.stage is not None:
+      sys.stderr.write("\n")
+
+
+def _print_timings(t: timings_lib.Timings):
+  print("Optimized timings (ms), laid out as the paper's Table IV")
+  print(f"  {'':10}" + "".join(f"{name:>8}" for name in model_lib.MTGS))
+  for label, ours, theirs in (
+    ("t_on", t.t_on, paper.TABLE_IV_T_ON_MS),
+    ("t_off", t.t_off, paper.TABLE_IV_T_OFF_MS),
+  ):
+    print(f"  {label:10}" + "".join(f"{1e3 * v:8.1f}" for v in ours))
+    print(f"  {'  paper':10}" + "".join(f"{v:8.1f}" for v in theirs))
+  print(f"  {'on for':10}" + "".join(f"{1e3 * (b - a):8.1f}" for a, b in zip(t.t_on, t.t_off, strict=True)))
+
+
+def _optimize(args):
+  overrides = {
+    k: v
+    for k, v in {
+      "method": args.method,
+      "seed": args.seed,
+      "swarm_size": args.swarm_size,
+      "max_iterations": args.max_iterations,
+      "restarts": args.restarts,
+    }.items()
+    if v is not None
+  }
+  config = solve.preset(args.preset, **overrides)  # validates before anything compiles
+  if args.out is not None:
+    os.makedirs(args.out, exist_ok=True)
+  model = model_lib.load_model()
+  bar = _ProgressBar(config.cost)
+  start = time.perf_counter()
+  try:
+    result = solve.optimize(model, config, progress=bar)
+  finally:
+    bar.close()
+  traj = sim.simulate(
+    model, result.timings, duration=config.duration, dt=config.dt, integrator=config.integrator, validate=False
+  )
+  doc = results.result_document(result, traj)
+  for stage in result.stages:
+    print(
+      f"{stage['method']}: {stage['iterations']} iterations, {stage['rollouts']} rollouts, "
+      f"{stage['wall_time']:.1f} s, stopped on {stage['reason']} (exit flag {stage['exit_flag']})"
+    )
+  print(
+    f"{result.n_rollouts} rollouts in {time.perf_counter() - start:.1f} s "
+    f"({result.n_rollouts / result.wall_time:.0f} rollouts/s); "
+    f"{'feasible' if doc['feasible'] else 'INFEASIBLE'}; active constraints: "
+    f"{', '.join(doc['constraints']['active']) or 'none'}"
+  )
+  print()
+  _print_timings(result.timings)
+  print()
+  _print_report(release_report(traj, result.timings), f"optimized ({config.method}, seed {config.seed})")
+  if args.out is not None:
+    results.write_json(os.path.join(args.out, "result.json"), doc)
+    results.write_atomic(os.path.join(args.out, "trajectory.npz"), results.trajectory_npz(traj))
+    print(f"\nwrote {os.path.join(args.out, 'result.json')} and trajectory.npz")
 
 
 def main(argv=None) -> int:
   """Runs the command line; returns the exit code (2 for bad input)."""
   try:
     args = _parser().parse_args(argv)
-    {"simulate": _simulate}[args.command](args)
+    {"simulate": _simulate, "optimize": _optimize}[args.command](args)
   except (_UsageError, ValueError) as e:
     print(f"pitchjax: error: {e}", file=sys.stderr)
     return 2

@@ -78,6 +78,13 @@ def evaluate_trajectory(model: model_lib.Model, x, traj: sim.Trajectory, cost: s
   return Evaluation(value, traj.ball_vel[-1], rom_violation, torque_violation, timing_violation, feasible & finite)
 
 
+def forward_velocity(cost, kind: str = "neg_vx"):
+  """The ball's velocity toward the batter (m/s) that a feasible cost stands for; NaN for an infeasible one."""
+  cost = np.asarray(cost, dtype=float)
+  vx = -cost if kind == "neg_vx" else 1.0 / cost
+  return np.where(cost < _INFEASIBLE, vx, np.nan)
+
+
 class Problem:
   """The pitch as a batch objective over timing vectors in ``[0, duration]^14``.
 

@@ -173,6 +173,7 @@ def simulate(
   dt: float = DEFAULT_DT,
   integrator: str = DEFAULT_INTEGRATOR,
   width: float = 0.0,
+  validate: bool = True,
 ) -> Trajectory:
   """Simulates the arm acceleration phase for one timing vector or a batch of them.
 
@@ -185,6 +186,9 @@ def simulate(
     integrator: ``"euler"`` or ``"rk4"``.
     width: activation edge width (s) of the smoothed law; 0, the default, is the
       paper's exact law.
+    validate: check the timings' values (finite, >= 0, t_on <= t_off).  An
+      optimizer's candidates may break t_on <= t_off (the objective penalizes
+      that), so its results are simulated with ``validate=False``.
 
   Returns:
     The trajectory, with the timings' batch shape in front of every field.
@@ -199,7 +203,9 @@ def simulate(
     raise ValueError(f"width must be a finite number of seconds >= 0, got {width!r}")
   n_steps, dt = steps(duration, dt)
   x = timings_lib.as_array(timings)
-  if not isinstance(x, jax.core.Tracer):
+  if x.shape[-1:] != (timings_lib.SIZE,):
+    raise ValueError(f"a timing vector has {timings_lib.SIZE} numbers, got shape {x.shape}")
+  if validate and not isinstance(x, jax.core.Tracer):
     x = timings_lib.validate(x)
   batch = x.shape[:-1]
   dtype = model.params.t_max.dtype

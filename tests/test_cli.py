@@ -100,3 +100,46 @@ def test_console_script_exit_code(tmp_path):
   assert run.returncode == 2
   assert run.stderr.strip().splitlines()[-1] == "pitchjax: error: t_on > t_off for MTG W_FLX (0.029 s > 0 s)"
   assert "Traceback" not in run.stderr
+
+
+_TINY = ["--method", "pso", "--swarm-size", "6", "--max-iterations", "3"]
+
+
+def test_optimize_writes_result_and_trajectory(tmp_path, capsys):
+  assert cli.main(["optimize", *_TINY, "--seed", "1", "--out", str(tmp_path / "run")]) == 0
+  text = capsys.readouterr().out
+  doc = json.loads((tmp_path / "run" / "result.json").read_text())
+  assert set(doc["timings"]) == {"t_on", "t_off"} and len(doc["timings"]["t_on"]) == 7
+  assert {"ball_velocity", "cost", "feasible", "constraints", "history", "stages", "config", "environment"} <= set(doc)
+  assert doc["config"]["swarm_size"] == 6 and doc["config"]["seed"] == 1
+  assert doc["n_rollouts"] == 6 * 4  # the initial swarm and 3 iterations
+  assert doc["stages"][0]["exit_flag"] == 0 and doc["environment"]["versions"]["jax"]
+  traj = np.load(tmp_path / "run" / "trajectory.npz")
+  np.testing.assert_allclose(traj["ball_vel"][-1], doc["ball_velocity"], rtol=1e-5)
+  assert "Table IV" in text and "Table V" in text
+  assert not list((tmp_path / "run").glob("*.tmp"))
+
+
+def test_optimize_same_seed_same_result(tmp_path, capsys):
+  for name in ("a", "b"):
+    assert cli.main(["optimize", *_TINY, "--seed", "7", "--out", str(tmp_path / name)]) == 0
+  capsys.readouterr()
+  a, b = (json.loads((tmp_path / n / "result.json").read_text()) for n in ("a", "b"))
+  assert a["timings"] == b["timings"] and a["ball_velocity"] == b["ball_velocity"]
+
+
+@pytest.mark.parametrize(
+  "args, message",
+  [
+    (["--swarm-size", "-3"], "swarm_size"),
+    (["--method", "anneal"], "invalid choice"),
+    (["--preset", "fastest"], "invalid choice"),
+    (["--seed", "x"], "invalid int"),
+    (["--restarts", "0"], "restarts"),
+  ],
+)
+def test_optimize_bad_options(tmp_path, capsys, args, message):
+  assert cli.main(["optimize", *args, "--out", str(tmp_path / "run")]) == 2
+  err = capsys.readouterr().err
+  assert err.count("\n") == 1 and message in err
+  assert not (tmp_path / "run").exists()

@@ -1,0 +1,88 @@
+"""How often does each configuration reach the best ball velocity found? Seeds x configurations.
+
+For each configuration and seed, runs ``pitchjax.optimize`` and records v_x,
+feasibility, rollouts and wall time (one JSON line per run, appended to
+``--log`` as it goes, so a long study can be stopped and resumed).  The table
+(``--out``) gives, per configuration, the spread of v_x and the hit rate: the
+seeds whose v_x is within 1 % of the best v_x found by any run.
+
+    python benchmarks/robustness.py [--seeds 10] [--configs matlab,s400,r4]
+"""
+
+import argparse
+import json
+import pathlib
+
+import numpy as np
+
+import pitchjax
+from pitchjax import results, solve
+
+CONFIGS = {
+  "matlab": {},
+  "s400": {"swarm_size": 400},
+  "r4": {"restarts": 4},
+  "s200r2": {"swarm_size": 200, "restarts": 2},
+}
+
+
+def main():
+  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--seeds", type=int, default=10)
+  parser.add_argument("--configs", default="matlab,s400,r4")
+  parser.add_argument("--log", default="benchmarks/results/robustness.jsonl")
+  parser.add_argument("--out", default="benchmarks/results/robustness.md")
+  args = parser.parse_args()
+  log = pathlib.Path(args.log)
+  done = {(r["config"], r["seed"]) for r in map(json.loads, log.read_text().splitlines())} if log.exists() else set()
+  arm = pitchjax.load_model()
+  for name in args.configs.split(","):
+    for seed in range(args.seeds):
+      if (name, seed) in done:
+        continue
+      r = solve.optimize(arm, solve.preset("matlab", seed=seed, **CONFIGS[name]))
+      row = {
+        "config": name,
+        "seed": seed,
+        "vx": float(r.evaluation.ball_velocity[0]),
+        "feasible": bool(r.evaluation.feasible),
+        "rollouts": r.n_rollouts,
+        "wall_time": r.wall_time,
+        "pso_vx": [-s["best_cost"] for s in r.stages if s["method"].startswith("pso")],
+        "timings": np.concatenate([r.timings.t_on, r.timings.t_off]).tolist(),
+      }
+      print(row, flush=True)
+      with log.open("a") as f:
+        f.write(json.dumps(row) + "\n")
+  rows = [json.loads(line) for line in log.read_text().splitlines()]
+  best = max(r["vx"] for r in rows if r["feasible"])
+  env = results.environment()
+  lines = [
+    "# Robustness over seeds (benchmarks/robustness.py)",
+    "",
+    f"Device: {env['device']['kind']} x {env['device']['count']}, jax {env['versions']['jax']}, "
+    f"mujoco-mjx {env['versions']['mujoco-mjx']}. Each run: PSO (MATLAB rules, the configuration's swarm size and "
+    "restarts), then pattern search from the best. Best v_x found by any run: "
+    f"{best:.3f} m/s; a hit is a feasible run within 1 % of it.",
+    "",
+    "| configuration | runs | v_x min / median / max (m/s) | hits | rollouts (median) | wall s (median) |",
+    "| --- | --- | --- | --- | --- | --- |",
+  ]
+  for name in CONFIGS:
+    rs = [r for r in rows if r["config"] == name]
+    if not rs:
+      continue
+    vx = np.array([r["vx"] for r in rs])
+    hits = sum(r["feasible"] and r["vx"] >= 0.99 * best for r in rs)
+    lines.append(
+      f"| {name} {CONFIGS[name] or '(MATLAB defaults)'} | {len(rs)} | {vx.min():.2f} / {np.median(vx):.2f} / "
+      f"{vx.max():.2f} | {hits}/{len(rs)} | {np.median([r['rollouts'] for r in rs]):.0f} | "
+      f"{np.median([r['wall_time'] for r in rs]):.1f} |"
+    )
+  text = "\n".join(lines) + "\n"
+  print(text)
+  pathlib.Path(args.out).write_text(text)
+
+
+if __name__ == "__main__":
+  main()

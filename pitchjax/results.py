@@ -1,0 +1,112 @@
+"""Saving results with what is needed to reproduce them; every file written atomically."""
+
+import dataclasses
+import importlib.metadata
+import io
+import json
+import os
+import pathlib
+import platform
+import tempfile
+
+import jax
+import numpy as np
+
+from pitchjax import model as model_lib
+from pitchjax import paper, sim, solve
+
+_PACKAGES = ("pitchjax", "jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy", "optax")
+
+
+def write_atomic(path, data: bytes | str):
+  """Writes ``data`` to ``path`` through a temporary file in the same folder and a rename.
+
+  An interrupted write leaves the old file (or none), never half of the new one.
+  """
+  path = pathlib.Path(path)
+  fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+  try:
+    with os.fdopen(fd, "wb") as f:
+      f.write(data.encode() if isinstance(data, str) else data)
+    os.replace(tmp, path)
+  except BaseException:
+    os.unlink(tmp)
+    raise
+
+
+def write_json(path, doc: dict):
+  write_atomic(path, json.dumps(doc, indent=2) + "\n")
+
+
+def environment() -> dict:
+  """Library versions, Python, and the device that ran the computation."""
+  versions = {}
+  for name in _PACKAGES:
+    try:
+      versions[name] = importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+      versions[name] = None
+  device = jax.devices()[0]
+  return {
+    "versions": versions,
+    "python": platform.python_version(),
+    "device": {"platform": device.platform, "kind": device.device_kind, "count": jax.device_count()},
+    "machine": platform.machine(),
+  }
+
+
+def result_document(result: solve.Result, traj: sim.Trajectory) -> dict:
+  """The JSON form of an optimization result, with its configuration and environment."""
+  ev = result.evaluation
+  v = np.asarray(ev.ball_velocity, dtype=float)
+  return {
+    "timings": result.timings.to_dict(),
+    "ball_velocity": v.tolist(),
+    "ball_speed": float(np.linalg.norm(v)),
+    "cost": float(ev.cost),
+    "feasible": bool(ev.feasible),
+    "constraints": {
+      "rom_violation_deg": np.asarray(ev.rom, dtype=float).tolist(),
+      "torque_violation_nm": np.asarray(ev.torque, dtype=float).tolist(),
+      "timing_violation_ms": np.asarray(ev.timing, dtype=float).tolist(),
+      "active": active_constraints(result, traj),
+    },
+    "release_angles_deg": np.rad2deg(np.asarray(traj.q[-1], dtype=float)).tolist(),
+    "n_rollouts": result.n_rollouts,
+    "wall_time": result.wall_time,
+    "stages": result.stages,
+    "history": [
+      {"stage": s, "iteration": i, "best_cost": c, "rollouts": n, "wall_time": t} for s, i, c, n, t in result.history
+    ],
+    "config": dataclasses.asdict(result.config),
+    "environment": environment(),
+  }
+
+
+def active_constraints(result: solve.Result, traj: sim.Trajectory, margin_deg=0.5, margin_nm=1.0) -> list[str]:
+  """The constraints within a margin of binding at the optimum: ROM limits, joint torque limits, bounds."""
+  out = []
+  q = np.rad2deg(np.asarray(traj.q, dtype=float))
+  for j, name in enumerate(model_lib.JOINTS):
+    lo, hi = paper.ROM_DEG[j]
+    if q[:, j].min() - lo < margin_deg:
+      out.append(f"ROM {name} >= {lo} deg")
+    if hi - q[:, j].max() < margin_deg:
+      out.append(f"ROM {name} <= {hi} deg")
+  net = np.asarray(traj.mtg_torque, dtype=float) @ np.asarray(model_lib.mtg_params().mtg_to_joint).T
+  for j, name in enumerate(model_lib.JOINTS):
+    if model_lib.JOINT_T_MAX[j] - np.abs(net[:, j]).max() < margin_nm:
+      out.append(f"|torque {name}| <= {model_lib.JOINT_T_MAX[j]:g} N m")
+  x = np.concatenate([result.timings.t_on, result.timings.t_off])
+  for i, t in enumerate(x):
+    kind, mtg = ("t_on", model_lib.MTGS[i]) if i < 7 else ("t_off", model_lib.MTGS[i - 7])
+    if t <= 1e-6 or t >= result.config.duration - 1e-6:
+      out.append(f"{kind} {mtg} at bound {t:g} s")
+  return out
+
+
+def trajectory_npz(traj: sim.Trajectory) -> bytes:
+  """A trajectory as the bytes of an ``.npz`` file, one array per field."""
+  buf = io.BytesIO()
+  np.savez(buf, **{k: np.asarray(v) for k, v in traj._asdict().items()})
+  return buf.getvalue()

@@ -1,0 +1,37 @@
+"""optimize(): the hybrid keeps pattern search only if it is better, and reports every stage."""
+
+import numpy as np
+import pytest
+
+from pitchjax import solve
+
+
+def test_hybrid_improves_on_the_swarm_and_is_feasible(arm):
+  r = solve.optimize(arm, solve.preset("matlab", swarm_size=8, max_iterations=5, seed=0))
+  pso_stage, ps_stage = r.stages
+  assert pso_stage["method"] == "pso" and ps_stage["method"] == "patternsearch"
+  assert float(r.evaluation.cost) <= pso_stage["best_cost"]
+  assert float(r.evaluation.cost) == pytest.approx(min(pso_stage["best_cost"], ps_stage["best_cost"]), rel=1e-5)
+  assert bool(r.evaluation.feasible)
+  assert r.n_rollouts == pso_stage["rollouts"] + ps_stage["rollouts"]
+  costs = [c for s, _, c, _, _ in r.history if s == "patternsearch"]
+  assert all(b <= a for a, b in zip(costs, costs[1:], strict=False))  # pattern search never gets worse
+  x = np.concatenate([r.timings.t_on, r.timings.t_off])
+  assert np.all((x >= 0) & (x <= r.config.duration))
+
+
+def test_restarts_keep_the_best(arm):
+  r = solve.optimize(arm, method="pso", swarm_size=6, max_iterations=2, restarts=2, seed=3)
+  assert [s["method"] for s in r.stages] == ["pso 1/2", "pso 2/2"]
+  assert float(r.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in r.stages), rel=1e-5)
+
+
+@pytest.mark.parametrize(
+  "overrides, message",
+  [({"method": "sgd"}, "method"), ({"swarm_size": 1}, "swarm_size"), ({"seed": -1}, "seed"), ({"dt": 0}, "dt")],
+)
+def test_bad_configuration(overrides, message):
+  with pytest.raises(ValueError, match=message):
+    solve.preset("matlab", **overrides)
+  with pytest.raises(ValueError, match="preset"):
+    solve.preset("fast")
