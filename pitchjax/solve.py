@@ -74,8 +74,7 @@ def preset(name: str, **overrides) -> Config:
 
   ``"matlab"``: the paper's procedure with MATLAB's defaults (a swarm of 100, at
   most 2800 iterations, stall window 20, then opportunistic pattern search).
-  ``"default"``: the project's default, chosen by the study in
-  ``benchmarks/results/robustness.md``.
+  ``"default"``: the project's default (``DEFAULT``).
   """
   if name == "matlab":
     return Config(**overrides)
@@ -84,8 +83,9 @@ def preset(name: str, **overrides) -> Config:
   raise ValueError(f"preset must be one of {PRESETS}, got {name!r}")
 
 
-# The project's default, from benchmarks/results/robustness.md.
-DEFAULT = {"swarm_size": 100, "restarts": 1}
+# The project's default.  For now MATLAB's: the study that is to choose a more
+# robust one (benchmarks/robustness.py) has not finished.
+DEFAULT = {}
 
 
 @dataclasses.dataclass
