@@ -51,8 +51,11 @@ _ASSET = "pitcher.xml"
 
 
 def default_path() -> pathlib.Path:
-  """The packaged MJCF, found in an installed wheel and in an editable checkout alike."""
-  return pathlib.Path(str(importlib.resources.files("pitchjax.assets").joinpath(_ASSET)))
+  """The packaged MJCF: in an installed wheel, an editable install, or a checkout on sys.path."""
+  try:
+    return pathlib.Path(str(importlib.resources.files("pitchjax.assets").joinpath(_ASSET)))
+  except ModuleNotFoundError:  # not installed: the checkout's top-level assets/
+    return pathlib.Path(__file__).resolve().parents[1] / "assets" / _ASSET
 
 
 def mtg_params(dtype=None) -> mtg.Params:

@@ -1,0 +1,108 @@
+"""Rollouts per second of the batched MJX rollout, against two MuJoCo C baselines run alongside.
+
+Baselines, on the same MJCF and in the same run:
+* "C + Python torques": ``pitchjax.reference.rollout`` with the default
+  integrator, the torque law in NumPy every stage: what a user would write
+  without this package;
+* "bare mj_step": ``mujoco.mj_step`` as many times as the default rollout
+  evaluates the dynamics (4 per RK4 step), no torques: the floor for C.
+
+The MJX rollout is ``objective.Problem.eval`` (what the optimizers call: the
+rollout, the constraint penalties, the batch split over the local devices).
+Compile time is reported apart from the steady-state time.
+
+    python benchmarks/throughput.py [--batches 1,8,64,512] [--out benchmarks/results/throughput.md]
+"""
+
+import argparse
+import os
+import pathlib
+import time
+
+import jax
+import mujoco
+import numpy as np
+
+import pitchjax
+from pitchjax import objective, paper, reference, results
+
+_STAGES = {"euler": 1, "rk4": 4}
+
+
+def _random_timings(b, seed=0):
+  t = np.sort(np.random.default_rng(seed).uniform(0, paper.DURATION, (b, 2, 7)), axis=1)
+  return np.concatenate([t[:, 0], t[:, 1]], axis=-1)
+
+
+def _best_of(fn, repeats):
+  best = np.inf
+  for _ in range(repeats):
+    t0 = time.perf_counter()
+    fn()
+    best = min(best, time.perf_counter() - t0)
+  return best
+
+
+def main():
+  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--batches", default="1,8,64,512")
+  parser.add_argument("--out", default="benchmarks/results/throughput.md")
+  parser.add_argument("--c-rollouts", type=int, default=20)
+  args = parser.parse_args()
+  arm = pitchjax.load_model()
+  problem = objective.Problem(arm)
+  n_steps = problem.n_steps
+  evals = n_steps * _STAGES[problem.integrator]
+
+  x1 = _random_timings(1)[0]
+  c_python = _best_of(lambda: reference.rollout(arm, x1, n_steps, problem.dt, problem.integrator), 3)
+  m, d = arm.mj_model, mujoco.MjData(arm.mj_model)
+
+  def bare():
+    for _ in range(evals):
+      mujoco.mj_step(m, d)
+
+  c_bare = _best_of(bare, 5)
+  rows = []
+  for b in map(int, args.batches.split(",")):
+    x = _random_timings(b, seed=b)
+    t0 = time.perf_counter()
+    jax.block_until_ready(problem.eval(x))
+    compile_s = time.perf_counter() - t0
+    x2 = _random_timings(b, seed=b + 1)
+    run_s = _best_of(lambda x2=x2: jax.block_until_ready(problem.eval(x2)), 3)
+    rows.append((b, compile_s, run_s))
+    print(rows[-1], flush=True)
+
+  env = results.environment()
+  cores = len(os.sched_getaffinity(0))
+  lines = [
+    "# Throughput (benchmarks/throughput.py)",
+    "",
+    f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}, "
+    f"{cores} CPU cores; jax {env['versions']['jax']}, mujoco {env['versions']['mujoco']}, "
+    f"mujoco-mjx {env['versions']['mujoco-mjx']}, Python {env['python']}.",
+    f"Rollout: {problem.integrator}, {n_steps} steps of {problem.dt * 1e3:.2f} ms ({evals} dynamics evaluations), "
+    f"float32 on the device, float64 in C.",
+    f"Baselines (one core): C + Python torques {1 / c_python:.1f} rollouts/s; "
+    f"bare mj_step x {evals}: {1 / c_bare:.0f} rollouts/s ({evals / c_bare:.0f} steps/s).",
+    "",
+    "| batch | compile (s) | run (ms) | rollouts/s | steps/s | vs C + Python | vs bare mj_step | "
+    "vs bare mj_step per core |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- |",
+  ]
+  for b, compile_s, run_s in rows:
+    rate = b / run_s
+    lines.append(
+      f"| {b} | {compile_s:.1f} | {run_s * 1e3:.2f} | {rate:.0f} | {rate * n_steps:.0f} | "
+      f"{rate * c_python:.1f}x | {rate * c_bare:.2f}x | {rate * c_bare / cores:.2f}x |"
+    )
+  text = "\n".join(lines) + "\n"
+  print(text)
+  out = pathlib.Path(args.out)
+  out.parent.mkdir(parents=True, exist_ok=True)
+  out.write_text(text)
+
+
+if __name__ == "__main__":
+  main()
