@@ -16,7 +16,7 @@ import pathlib
 import numpy as np
 
 import pitchjax
-from pitchjax import results, solve
+from pitchjax import objective, results, solve
 
 CONFIGS = {
   "matlab": {},
@@ -55,6 +55,10 @@ def main():
       with log.open("a") as f:
         f.write(json.dumps(row) + "\n")
   rows = [json.loads(line) for line in log.read_text().splitlines()]
+  # Feasibility as reported: every run's optimum re-evaluated in one batch, within the report tolerance.
+  ev = objective.Problem(arm).eval(np.array([r["timings"] for r in rows]))
+  for r, ok in zip(rows, objective.feasible_within_tolerance(ev), strict=True):
+    r["feasible"] = bool(ok)
   best = max(r["vx"] for r in rows if r["feasible"])
   env = results.environment()
   lines = [
@@ -63,7 +67,8 @@ def main():
     f"Device: {env['device']['kind']} x {env['device']['count']}, jax {env['versions']['jax']}, "
     f"mujoco-mjx {env['versions']['mujoco-mjx']}. Each run: PSO (MATLAB rules, the configuration's swarm size and "
     "restarts), then pattern search from the best. Best v_x found by any run: "
-    f"{best:.3f} m/s; a hit is a feasible run within 1 % of it.",
+    f"{best:.3f} m/s; a hit is a run within 1 % of it, feasible within {objective.REPORT_TOLERANCE} "
+    "(deg, N m, ms).",
     "",
     "| configuration | runs | v_x min / median / max (m/s) | hits | rollouts (median) | wall s (median) |",
     "| --- | --- | --- | --- | --- | --- |",

@@ -78,6 +78,21 @@ def evaluate_trajectory(model: model_lib.Model, x, traj: sim.Trajectory, cost: s
   return Evaluation(value, traj.ball_vel[-1], rom_violation, torque_violation, timing_violation, feasible & finite)
 
 
+# Round-off: the same timings evaluated in batches of other sizes differ by
+# about 1e-6 relative, and an optimum sits on its active constraints.  A point
+# counts as feasible when reported if no violation exceeds these (deg, N m, ms),
+# a thousand times that noise; the cost itself uses no tolerance.
+REPORT_TOLERANCE = {"rom": 1e-3, "torque": 1e-2, "timing": 1e-3}
+
+
+def feasible_within_tolerance(ev: Evaluation) -> np.ndarray:
+  """Whether each point's violations are all below ``REPORT_TOLERANCE`` (and its rollout finite)."""
+  ok = np.isfinite(np.asarray(ev.cost))
+  for name, tol in REPORT_TOLERANCE.items():
+    ok &= np.all(np.asarray(getattr(ev, name)) <= tol, axis=-1)
+  return ok
+
+
 def forward_velocity(cost, kind: str = "neg_vx"):
   """The ball's velocity toward the batter (m/s) that a feasible cost stands for; NaN for an infeasible one."""
   cost = np.asarray(cost, dtype=float)

@@ -13,7 +13,7 @@ import jax
 import numpy as np
 
 from pitchjax import model as model_lib
-from pitchjax import paper, sim, solve
+from pitchjax import objective, paper, sim, solve
 
 _PACKAGES = ("pitchjax", "jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy", "optax")
 
@@ -64,7 +64,8 @@ def result_document(result: solve.Result, traj: sim.Trajectory) -> dict:
     "ball_velocity": v.tolist(),
     "ball_speed": float(np.linalg.norm(v)),
     "cost": float(ev.cost),
-    "feasible": bool(ev.feasible),
+    "feasible": bool(objective.feasible_within_tolerance(ev)),
+    "feasible_tolerance": objective.REPORT_TOLERANCE,
     "constraints": {
       "rom_violation_deg": np.asarray(ev.rom, dtype=float).tolist(),
       "torque_violation_nm": np.asarray(ev.torque, dtype=float).tolist(),

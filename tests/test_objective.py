@@ -73,6 +73,15 @@ def test_timing_penalty_and_ordering(arm, good_x):
   assert float(small.cost) < float(ev.cost)  # and more violation costs more
 
 
+def test_reported_feasibility_tolerates_round_off_only(arm, good_x):
+  q = np.tile(model.paper.Q0_DEG, (5, 1))
+  for excess, expected in ((1e-4, True), (1e-2, False)):  # deg past the elbow's extension limit
+    q[2, 3] = model.paper.ROM_DEG[3][0] - excess
+    ev = objective.evaluate_trajectory(arm, good_x, _trajectory(q_deg=q))
+    assert not bool(ev.feasible)  # the cost counts any violation ...
+    assert bool(objective.feasible_within_tolerance(ev)) == expected  # ... the report only real ones
+
+
 def test_non_finite_rollout_costs_inf(arm, good_x):
   traj = _trajectory()
   traj = traj._replace(q=traj.q.at[2, 1].set(jnp.nan))

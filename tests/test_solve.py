@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pitchjax import solve
+from pitchjax import objective, solve
 
 
 def test_hybrid_improves_on_the_swarm_and_is_feasible(arm):
@@ -12,7 +12,7 @@ def test_hybrid_improves_on_the_swarm_and_is_feasible(arm):
   assert pso_stage["method"] == "pso" and ps_stage["method"] == "patternsearch"
   assert float(r.evaluation.cost) <= pso_stage["best_cost"]
   assert float(r.evaluation.cost) == pytest.approx(min(pso_stage["best_cost"], ps_stage["best_cost"]), rel=1e-5)
-  assert bool(r.evaluation.feasible)
+  assert bool(objective.feasible_within_tolerance(r.evaluation))
   assert r.n_rollouts == pso_stage["rollouts"] + ps_stage["rollouts"]
   costs = [c for s, _, c, _, _ in r.history if s == "patternsearch"]
   assert all(b <= a for a, b in zip(costs, costs[1:], strict=False))  # pattern search never gets worse
