@@ -17,8 +17,6 @@ from pitchjax import model as model_lib
 from pitchjax import objective, paper, results, sim, solve
 from pitchjax import timings as timings_lib
 
-_MPH = 0.44704  # m/s per mile per hour, exact (1609.344 m / 3600 s)
-
 
 class _UsageError(Exception):
   pass
@@ -55,27 +53,12 @@ def _parser():
   return parser
 
 
-def release_report(traj: sim.Trajectory, timings: timings_lib.Timings) -> dict:
-  """The numbers ``pitchjax simulate`` prints and writes, for one unbatched trajectory."""
-  v = np.asarray(traj.ball_vel[-1], dtype=float)
-  speed = float(np.linalg.norm(v))
-  angles = np.rad2deg(np.asarray(traj.q[-1], dtype=float))
-  return {
-    "ball_velocity": v.tolist(),
-    "ball_speed": speed,
-    "ball_speed_mph": speed / _MPH,
-    "release_angles_deg": dict(zip(model_lib.JOINTS, angles.tolist(), strict=True)),
-    "duration": float(traj.time[-1]),
-    "timings": timings.to_dict(),
-  }
-
-
 def _print_report(report: dict, source: str):
   v, speed = report["ball_velocity"], report["ball_speed"]
   print(f"Ball velocity at release (t = {report['duration']:.3f} s), timings: {source}")
   print(f"  {'':8}{'x':>9}{'y':>9}{'z':>9}{'speed':>9}")
   print(f"  {'m/s':8}" + "".join(f"{c:9.2f}" for c in (*v, speed)))
-  print(f"  {'mph':8}" + "".join(f"{c / _MPH:9.2f}" for c in (*v, speed)))
+  print(f"  {'mph':8}" + "".join(f"{c / results.MPH:9.2f}" for c in (*v, speed)))
   print(f"  {'paper':8}" + "".join(f"{c:9.2f}" for c in (*paper.BALL_VELOCITY, paper.BALL_SPEED)) + "  m/s (sec. IV)")
   print()
   print("Joint angles at release (deg; + is MAR, H.FLX, ER, E.FLX, W.EXT)")
@@ -95,7 +78,7 @@ def _simulate(args):
     raise ValueError(f"no folder for --json {args.json}")
   model = model_lib.load_model()
   traj = sim.simulate(model, timings, duration=args.duration, dt=args.dt, integrator=args.integrator)
-  report = release_report(traj, timings)
+  report = results.release_report(traj, timings)
   _print_report(report, args.timings)
   if args.json is not None:
     results.write_json(args.json, report)
@@ -178,7 +161,7 @@ def _optimize(args):
   print()
   _print_timings(result.timings)
   print()
-  _print_report(release_report(traj, result.timings), f"optimized ({config.method}, seed {config.seed})")
+  _print_report(doc, f"optimized ({config.method}, seed {config.seed})")
   if args.out is not None:
     results.write_json(os.path.join(args.out, "result.json"), doc)
     results.write_atomic(os.path.join(args.out, "trajectory.npz"), results.trajectory_npz(traj))

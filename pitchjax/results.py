@@ -14,7 +14,9 @@ import numpy as np
 
 from pitchjax import model as model_lib
 from pitchjax import objective, paper, sim, solve
+from pitchjax import timings as timings_lib
 
+MPH = 0.44704  # m/s per mile per hour, exact (1609.344 m / 3600 s)
 _PACKAGES = ("pitchjax", "jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy", "optax")
 
 
@@ -55,14 +57,26 @@ def environment() -> dict:
   }
 
 
+def release_report(traj: sim.Trajectory, timings: timings_lib.Timings) -> dict:
+  """Ball velocity, speed and joint angles at release, and the timings, for one unbatched trajectory."""
+  v = np.asarray(traj.ball_vel[-1], dtype=float)
+  speed = float(np.linalg.norm(v))
+  angles = np.rad2deg(np.asarray(traj.q[-1], dtype=float))
+  return {
+    "ball_velocity": v.tolist(),
+    "ball_speed": speed,
+    "ball_speed_mph": speed / MPH,
+    "release_angles_deg": dict(zip(model_lib.JOINTS, angles.tolist(), strict=True)),
+    "duration": float(traj.time[-1]),
+    "timings": timings.to_dict(),
+  }
+
+
 def result_document(result: solve.Result, traj: sim.Trajectory) -> dict:
   """The JSON form of an optimization result, with its configuration and environment."""
   ev = result.evaluation
-  v = np.asarray(ev.ball_velocity, dtype=float)
   return {
-    "timings": result.timings.to_dict(),
-    "ball_velocity": v.tolist(),
-    "ball_speed": float(np.linalg.norm(v)),
+    **release_report(traj, result.timings),
     "cost": float(ev.cost),
     "feasible": bool(objective.feasible_within_tolerance(ev)),
     "feasible_tolerance": objective.REPORT_TOLERANCE,
@@ -72,7 +86,6 @@ def result_document(result: solve.Result, traj: sim.Trajectory) -> dict:
       "timing_violation_ms": np.asarray(ev.timing, dtype=float).tolist(),
       "active": active_constraints(result, traj),
     },
-    "release_angles_deg": np.rad2deg(np.asarray(traj.q[-1], dtype=float)).tolist(),
     "n_rollouts": result.n_rollouts,
     "wall_time": result.wall_time,
     "stages": result.stages,
