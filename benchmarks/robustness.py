@@ -70,8 +70,8 @@ def main():
     f"{best:.3f} m/s; a hit is a run within 1 % of it, feasible within {objective.REPORT_TOLERANCE} "
     "(deg, N m, ms).",
     "",
-    "| configuration | runs | v_x min / median / max (m/s) | hits | rollouts (median) | wall s (median) |",
-    "| --- | --- | --- | --- | --- | --- |",
+    "| configuration | runs | feasible | v_x min / median / max (m/s) | hits | rollouts (median) | wall s (median) |",
+    "| --- | --- | --- | --- | --- | --- | --- |",
   ]
   for name in CONFIGS:
     rs = [r for r in rows if r["config"] == name]
@@ -80,7 +80,8 @@ def main():
     vx = np.array([r["vx"] for r in rs])
     hits = sum(r["feasible"] and r["vx"] >= 0.99 * best for r in rs)
     lines.append(
-      f"| {name} {CONFIGS[name] or '(MATLAB defaults)'} | {len(rs)} | {vx.min():.2f} / {np.median(vx):.2f} / "
+      f"| {name} {CONFIGS[name] or '(MATLAB defaults)'} | {len(rs)} | {sum(r['feasible'] for r in rs)} | "
+      f"{vx.min():.2f} / {np.median(vx):.2f} / "
       f"{vx.max():.2f} | {hits}/{len(rs)} | {np.median([r['rollouts'] for r in rs]):.0f} | "
       f"{np.median([r['wall_time'] for r in rs]):.1f} |"
     )
