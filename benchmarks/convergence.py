@@ -27,9 +27,7 @@ _N_RANDOM = 4
 
 
 def _timing_set(seed=0):
-  rng = np.random.default_rng(seed)
-  t = np.sort(rng.uniform(0, paper.DURATION, (_N_RANDOM, 2, 7)), axis=1)
-  random = np.concatenate([t[:, 0], t[:, 1]], axis=-1)
+  random = pitchjax.timings.random_valid(seed, _N_RANDOM)
   return np.concatenate([pitchjax.timings.as_array(pitchjax.paper_timings())[None], random])
 
 

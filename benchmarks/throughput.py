@@ -24,14 +24,9 @@ import mujoco
 import numpy as np
 
 import pitchjax
-from pitchjax import objective, paper, reference, results
+from pitchjax import objective, reference, results, timings
 
 _STAGES = {"euler": 1, "rk4": 4}
-
-
-def _random_timings(b, seed=0):
-  t = np.sort(np.random.default_rng(seed).uniform(0, paper.DURATION, (b, 2, 7)), axis=1)
-  return np.concatenate([t[:, 0], t[:, 1]], axis=-1)
 
 
 def _best_of(fn, repeats):
@@ -54,7 +49,7 @@ def main():
   n_steps = problem.n_steps
   evals = n_steps * _STAGES[problem.integrator]
 
-  x1 = _random_timings(1)[0]
+  x1 = timings.random_valid(0, 1)[0]
   c_python = _best_of(lambda: reference.rollout(arm, x1, n_steps, problem.dt, problem.integrator), 3)
   m, d = arm.mj_model, mujoco.MjData(arm.mj_model)
 
@@ -65,11 +60,11 @@ def main():
   c_bare = _best_of(bare, 5)
   rows = []
   for b in map(int, args.batches.split(",")):
-    x = _random_timings(b, seed=b)
+    x = timings.random_valid(b, b)
     t0 = time.perf_counter()
     jax.block_until_ready(problem.eval(x))
     compile_s = time.perf_counter() - t0
-    x2 = _random_timings(b, seed=b + 1)
+    x2 = timings.random_valid(b + 1, b)
     run_s = _best_of(lambda x2=x2: jax.block_until_ready(problem.eval(x2)), 3)
     rows.append((b, compile_s, run_s))
     print(rows[-1], flush=True)

@@ -54,6 +54,12 @@ def paper_timings() -> Timings:
   return Timings(np.array(paper.TABLE_IV_T_ON_MS) / 1e3, np.array(paper.TABLE_IV_T_OFF_MS) / 1e3)
 
 
+def random_valid(seed: int, n: int, duration: float = paper.DURATION) -> np.ndarray:
+  """``n`` random timing vectors (n, 14), each t_on <= t_off, uniform in [0, duration] (s); for tests and benchmarks."""
+  t = np.sort(np.random.default_rng(seed).uniform(0, duration, (n, 2, N_MTG)), axis=1)
+  return np.concatenate([t[:, 0], t[:, 1]], axis=-1)
+
+
 def validate(timings) -> np.ndarray:
   """Checks concrete timings and returns them as a float array of shape (..., 14).
 

@@ -27,5 +27,4 @@ def paper_x():
 @pytest.fixture(scope="session")
 def random_x():
   """Three random valid timing vectors, (3, 14) (s)."""
-  t = np.sort(np.random.default_rng(1).uniform(0, 0.06, (3, 2, 7)), axis=1)
-  return np.concatenate([t[:, 0], t[:, 1]], axis=-1)
+  return pitchjax.timings.random_valid(1, 3)
