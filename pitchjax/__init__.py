@@ -7,6 +7,7 @@ devices.configure_host_devices()
 # The rest of the package comes after: its imports may start JAX.
 from pitchjax.model import JOINTS, MTGS, Model, load_model
 from pitchjax.sim import Trajectory, simulate
+from pitchjax.solve import optimize
 from pitchjax.timings import Timings, paper_timings
 
 __version__ = "0.1.0"
@@ -18,6 +19,7 @@ __all__ = [
   "Timings",
   "Trajectory",
   "load_model",
+  "optimize",
   "paper_timings",
   "simulate",
 ]

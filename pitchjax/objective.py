@@ -23,6 +23,7 @@ feasible point and growing with the violation.  A rollout that is not finite
 costs ``+inf``.
 """
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -100,6 +101,16 @@ def forward_velocity(cost, kind: str = "neg_vx"):
   return np.where(cost < _INFEASIBLE, vx, np.nan)
 
 
+@functools.cache
+def _evaluator(model, n_steps, dt, integrator, cost):
+  """The jitted batch objective, closing over the model; one per configuration, so it compiles once."""
+
+  def one(x):
+    return evaluate_trajectory(model, x, sim.rollout(model, x, n_steps, dt, integrator), cost)
+
+  return jax.jit(jax.vmap(one))
+
+
 class Problem:
   """The pitch as a batch objective over timing vectors in ``[0, duration]^14``.
 
@@ -128,11 +139,7 @@ class Problem:
     self.duration = duration
     self.lower = np.zeros(2 * N_MTG)
     self.upper = np.full(2 * N_MTG, duration)
-    self._eval = jax.jit(jax.vmap(self._eval_one))
-
-  def _eval_one(self, x):
-    traj = sim.rollout(self.model, x, self.n_steps, self.dt, self.integrator)
-    return evaluate_trajectory(self.model, x, traj, self.cost)
+    self._eval = _evaluator(model, self.n_steps, self.dt, integrator, cost)
 
   def eval(self, x) -> Evaluation:
     """Evaluates a batch (B, 14) of timing vectors (s)."""

@@ -102,3 +102,9 @@ def test_problem_eval_batch(arm, good_x, random_x):
 def test_problem_rejects_bad_options(arm):
   with pytest.raises(ValueError, match="cost"):
     objective.Problem(arm, cost="speed")
+
+
+def test_problems_of_one_configuration_share_one_compiled_objective(arm):
+  # A second optimize() call (a new seed) must not compile the batch objective again.
+  assert objective.Problem(arm)._eval is objective.Problem(arm)._eval
+  assert objective.Problem(arm)._eval is not objective.Problem(arm, cost="inverse")._eval
