@@ -9,7 +9,6 @@ Bad input (options, files, timings) is one line on stderr and exit code 2.
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 
@@ -138,7 +137,6 @@ def _optimize(args):
     os.makedirs(args.out, exist_ok=True)
   model = model_lib.load_model()
   bar = _ProgressBar(config.cost)
-  start = time.perf_counter()
   try:
     result = solve.optimize(model, config, progress=bar)
   finally:
@@ -153,7 +151,7 @@ def _optimize(args):
       f"{stage['wall_time']:.1f} s, stopped on {stage['reason']} (exit flag {stage['exit_flag']})"
     )
   print(
-    f"{result.n_rollouts} rollouts in {time.perf_counter() - start:.1f} s "
+    f"{result.n_rollouts} rollouts in {result.wall_time:.1f} s "
     f"({result.n_rollouts / result.wall_time:.0f} rollouts/s); "
     f"{'feasible' if doc['feasible'] else 'INFEASIBLE'}; active constraints: "
     f"{', '.join(doc['constraints']['active']) or 'none'}"

@@ -42,9 +42,6 @@ JOINT_OMEGA_MAX = (paper.OMEGA_MAX_TRUNK,) + (paper.OMEGA_MAX_ARM,) * 4
 Q0 = np.deg2rad(paper.Q0_DEG)
 QDOT0 = np.deg2rad(paper.QDOT0_DEG)
 
-# Range of motion (section III.A), rad, shape (5, 2).
-ROM = np.deg2rad(paper.ROM_DEG)
-
 BALL_SITE = "ball"
 
 _ASSET = "pitcher.xml"

@@ -61,9 +61,8 @@ class Evaluation(NamedTuple):
 
 def evaluate_trajectory(model: model_lib.Model, x, traj: sim.Trajectory, cost: str = "neg_vx") -> Evaluation:
   """The objective for one timing vector (14,) and its (unbatched) trajectory."""
-  rom = jnp.asarray(model_lib.ROM, traj.q.dtype)
   q_deg = jnp.rad2deg(traj.q)
-  rom_deg = jnp.rad2deg(rom)
+  rom_deg = jnp.asarray(paper.ROM_DEG, q_deg.dtype)
   rom_violation = jnp.max(jnp.maximum(q_deg - rom_deg[:, 1], 0) + jnp.maximum(rom_deg[:, 0] - q_deg, 0), axis=0)
   net = traj.mtg_torque @ model.params.mtg_to_joint.T
   t_max = jnp.asarray(model_lib.JOINT_T_MAX, net.dtype)

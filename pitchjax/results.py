@@ -113,7 +113,9 @@ def active_constraints(result: solve.Result, traj: sim.Trajectory, margin_deg=0.
       out.append(f"|torque {name}| <= {model_lib.JOINT_T_MAX[j]:g} N m")
   x = np.concatenate([result.timings.t_on, result.timings.t_off])
   for i, t in enumerate(x):
-    kind, mtg = ("t_on", model_lib.MTGS[i]) if i < 7 else ("t_off", model_lib.MTGS[i - 7])
+    kind, mtg = (
+      ("t_on", model_lib.MTGS[i]) if i < timings_lib.N_MTG else ("t_off", model_lib.MTGS[i - timings_lib.N_MTG])
+    )
     if t <= 1e-6 or t >= result.config.duration - 1e-6:
       out.append(f"{kind} {mtg} at bound {t:g} s")
   return out
