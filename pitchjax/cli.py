@@ -15,6 +15,7 @@ import numpy as np
 from pitchjax import model as model_lib
 from pitchjax import objective, paper, results, sim, solve
 from pitchjax import timings as timings_lib
+from pitchjax.optim import gradient
 
 
 class _UsageError(Exception):
@@ -48,6 +49,9 @@ def _parser():
   o.add_argument("--swarm-size", type=int, default=None, help="particles (default: the preset's)")
   o.add_argument("--max-iterations", type=int, default=None, help="PSO iteration limit (default: the preset's)")
   o.add_argument("--restarts", type=int, default=None, help="independent swarms (default: the preset's)")
+  o.add_argument("--optimizer", choices=gradient.OPTIMIZERS, default=None, help="gradient methods' optimizer")
+  o.add_argument("--starts", type=int, default=None, help="random starts of --method gradient")
+  o.add_argument("--gradient-iterations", type=int, default=None, help="steps of the gradient methods")
   o.add_argument("--out", metavar="DIR", default=None, help="write DIR/result.json and DIR/trajectory.npz")
   return parser
 
@@ -129,6 +133,9 @@ def _optimize(args):
       "swarm_size": args.swarm_size,
       "max_iterations": args.max_iterations,
       "restarts": args.restarts,
+      "optimizer": args.optimizer,
+      "starts": args.starts,
+      "gradient_iterations": args.gradient_iterations,
     }.items()
     if v is not None
   }
@@ -148,10 +155,11 @@ def _optimize(args):
   for stage in result.stages:
     print(
       f"{stage['method']}: {stage['iterations']} iterations, {stage['rollouts']} rollouts, "
+      f"{stage['gradients']} gradients, "
       f"{stage['wall_time']:.1f} s, stopped on {stage['reason']} (exit flag {stage['exit_flag']})"
     )
   print(
-    f"{result.n_rollouts} rollouts in {result.wall_time:.1f} s "
+    f"{result.n_rollouts} rollouts and {result.n_gradients} gradients in {result.wall_time:.1f} s "
     f"({result.n_rollouts / result.wall_time:.0f} rollouts/s); "
     f"{'feasible' if doc['feasible'] else 'INFEASIBLE'}; active constraints: "
     f"{', '.join(doc['constraints']['active']) or 'none'}"

@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pitchjax import devices, paper, sim
+from pitchjax import devices, mtg, paper, sim
 from pitchjax import model as model_lib
 from pitchjax.timings import N_MTG
 
@@ -69,13 +69,29 @@ def evaluate_trajectory(model: model_lib.Model, x, traj: sim.Trajectory, cost: s
   torque_violation = jnp.max(jnp.maximum(jnp.abs(net) - t_max, 0), axis=0)
   timing_violation = 1e3 * jnp.maximum(x[:N_MTG] - x[N_MTG:], 0)
   violation = rom_violation.sum() + torque_violation.sum() + timing_violation.sum()
-  vx = traj.ball_vel[-1, 0]
-  raw = -vx if cost == "neg_vx" else 1.0 / jnp.maximum(vx, _MIN_VX)
   feasible = violation == 0
-  value = jnp.where(feasible, raw, _INFEASIBLE + violation)
+  value = jnp.where(feasible, _raw_cost(traj.ball_vel[-1, 0], cost), _INFEASIBLE + violation)
   finite = jnp.all(jnp.isfinite(traj.q)) & jnp.all(jnp.isfinite(traj.qdot)) & jnp.isfinite(value)
   value = jnp.where(finite, value, jnp.inf)
   return Evaluation(value, traj.ball_vel[-1], rom_violation, torque_violation, timing_violation, feasible & finite)
+
+
+def _raw_cost(vx, cost):
+  return -vx if cost == "neg_vx" else 1.0 / jnp.maximum(vx, _MIN_VX)
+
+
+# The gradient methods' cost: an exact (L1) penalty, the raw cost plus this
+# many cost units per unit of violation (deg, N m, ms).  A feasible optimum of
+# the raw cost is a minimum of the penalized one once the weight exceeds the
+# constraints' multipliers; at the optima found so far the ball gains well under
+# 1 m/s per degree or N m given (docs/model.md, gradients).
+PENALTY_WEIGHT = 10.0
+
+
+def penalized_cost(ev: Evaluation, cost: str = "neg_vx", weight: float = PENALTY_WEIGHT):
+  """Raw cost plus ``weight`` times the total violation: continuous, for gradients (``Evaluation`` from one point)."""
+  violation = ev.rom.sum(axis=-1) + ev.torque.sum(axis=-1) + ev.timing.sum(axis=-1)
+  return _raw_cost(ev.ball_velocity[..., 0], cost) + weight * violation
 
 
 # Round-off: the same timings evaluated in batches of other sizes differ by
@@ -110,6 +126,17 @@ def _evaluator(model, n_steps, dt, integrator, cost):
   return jax.jit(jax.vmap(one))
 
 
+@functools.cache
+def _gradient_evaluator(model, n_steps, dt, integrator, cost):
+  """The jitted batch of (penalized cost, gradient) at a traced smoothing width, with the smoothed Evaluation."""
+
+  def one(x, width):
+    ev = evaluate_trajectory(model, x, sim.rollout(model, x, n_steps, dt, integrator, width), cost)
+    return penalized_cost(ev, cost), ev
+
+  return jax.jit(jax.vmap(jax.value_and_grad(one, has_aux=True), in_axes=(0, None)))
+
+
 class Problem:
   """The pitch as a batch objective over timing vectors in ``[0, duration]^14``.
 
@@ -139,9 +166,28 @@ class Problem:
     self.lower = np.zeros(2 * N_MTG)
     self.upper = np.full(2 * N_MTG, duration)
     self._eval = _evaluator(model, self.n_steps, self.dt, integrator, cost)
+    self._value_and_grad = _gradient_evaluator(model, self.n_steps, self.dt, integrator, cost)
 
   def eval(self, x) -> Evaluation:
     """Evaluates a batch (B, 14) of timing vectors (s)."""
     dtype = self.model.params.t_max.dtype
     flat, b = devices.shard(jnp.asarray(x, dtype))
     return jax.tree.map(lambda a: a[:b], self._eval(flat))
+
+  def value_and_grad(self, x, width: float = mtg.DEFAULT_WIDTH) -> tuple[jax.Array, Evaluation, jax.Array]:
+    """The penalized cost, its gradient (per s) and the Evaluation, all of the smoothed model, at a batch (B, 14).
+
+    Args:
+      x: (B, 14) timing vectors (s).
+      width: activation edge width (s), > 0: the gradient of the exact law is
+        one-sided where an MTG switches at a step boundary or t_on == t_off.
+
+    Returns:
+      ``(value (B,), evaluation, gradient (B, 14))``; ``evaluation.cost`` is the
+      smoothed model's cost with the PSO's feasibility wall, ``value`` the
+      ``penalized_cost`` that is differentiated.
+    """
+    dtype = self.model.params.t_max.dtype
+    flat, b = devices.shard(jnp.asarray(x, dtype))
+    (value, ev), grad = self._value_and_grad(flat, jnp.asarray(width, dtype))
+    return jax.tree.map(lambda a: a[:b], (value, ev, grad))

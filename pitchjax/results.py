@@ -87,6 +87,7 @@ def result_document(result: solve.Result, traj: sim.Trajectory) -> dict:
       "active": active_constraints(result, traj),
     },
     "n_rollouts": result.n_rollouts,
+    "n_gradients": result.n_gradients,
     "wall_time": result.wall_time,
     "stages": result.stages,
     "history": [

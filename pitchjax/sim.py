@@ -130,7 +130,11 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_
 
   q0, qdot0 = jnp.asarray(model.q0, dtype), jnp.asarray(model.qdot0, dtype)
   time = jnp.arange(n_steps + 1, dtype=dtype) * dt
-  (q_end, qdot_end), (q, qdot, tau, act, (ball_pos, ball_vel)) = jax.lax.scan(body, (q0, qdot0), time[:-1])
+  # Rematerialized per step: reverse mode keeps only each step's carry, not
+  # every intermediate of the forward dynamics; the forward pass is unchanged.
+  (q_end, qdot_end), (q, qdot, tau, act, (ball_pos, ball_vel)) = jax.lax.scan(
+    jax.checkpoint(body), (q0, qdot0), time[:-1]
+  )
   # The scan records q and qdot after each step and the ball before it (from
   # that step's forward pass); the ball at the final state needs one more pass.
   pos_end, vel_end = ball_state(model, q_end, qdot_end)

@@ -5,6 +5,13 @@ timings, then ``patternsearch`` from the swarm's best as a hybrid function,
 kept only if it is better.  Here each PSO generation is one batched rollout of
 the whole swarm and each pattern-search poll one batched rollout of its 2N
 points (``pitchjax.objective.Problem``).
+
+The gradient methods: ``"gradient"`` runs projected Adam (or L-BFGS) from K
+random starts as one batch; ``"pso+gradient"`` refines the swarm's best with
+it instead of pattern search, kept only if it is better.  They descend the
+smoothed model's penalized cost (``objective.penalized_cost``) and rank their
+iterates by the exact model's cost, one forward rollout each, so that every
+method's result is judged by the same objective.
 """
 
 import dataclasses
@@ -14,12 +21,12 @@ from collections.abc import Callable
 import jax
 import numpy as np
 
-from pitchjax import objective, paper, sim
+from pitchjax import mtg, objective, paper, sim
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
-from pitchjax.optim import pattern_search, pso
+from pitchjax.optim import gradient, pattern_search, pso
 
-METHODS = ("pso", "patternsearch", "pso+patternsearch")
+METHODS = ("pso", "patternsearch", "pso+patternsearch", "gradient", "pso+gradient")
 PRESETS = ("matlab", "default")
 _PSO_REASONS = {pso.MAX_ITERATIONS: "max iterations", pso.STALLED: "stall: relative change below FunctionTolerance"}
 _PS_REASONS = {
@@ -41,6 +48,11 @@ class Config:
     max_stall_iterations: PSO stall window.
     restarts: independent swarms run one after another (new keys); the best is kept.
     complete_poll: poll all 2N points and take the best, instead of the first improving one.
+    optimizer: the gradient methods' optax optimizer, ``"adam"`` or ``"lbfgs"``.
+    starts: random starts of ``"gradient"`` (``"pso+gradient"`` starts from the swarm's best).
+    gradient_iterations: steps of the gradient methods.
+    learning_rate: their step, as a fraction of each timing's range.
+    width: their activation edge width (s).
     cost: ``"neg_vx"`` or ``"inverse"``.
     integrator, dt, duration: the simulation.
   """
@@ -52,6 +64,11 @@ class Config:
   max_stall_iterations: int = 20
   restarts: int = 1
   complete_poll: bool = False
+  optimizer: str = "adam"
+  starts: int = 8
+  gradient_iterations: int = 100
+  learning_rate: float = gradient.DEFAULTS.learning_rate
+  width: float = mtg.DEFAULT_WIDTH
   cost: str = "neg_vx"
   integrator: str = sim.DEFAULT_INTEGRATOR
   dt: float = sim.DEFAULT_DT
@@ -60,7 +77,13 @@ class Config:
   def __post_init__(self):
     if self.method not in METHODS:
       raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
-    for name in ("swarm_size", "max_iterations", "max_stall_iterations", "restarts"):
+    if self.optimizer not in gradient.OPTIMIZERS:
+      raise ValueError(f"optimizer must be one of {gradient.OPTIMIZERS}, got {self.optimizer!r}")
+    for name in ("learning_rate", "width"):
+      v = getattr(self, name)
+      if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be a positive number, got {v!r}")
+    for name in ("swarm_size", "max_iterations", "max_stall_iterations", "restarts", "starts", "gradient_iterations"):
       v = getattr(self, name)
       if not isinstance(v, int) or isinstance(v, bool) or v < (2 if name == "swarm_size" else 1):
         raise ValueError(f"{name} must be an integer >= {2 if name == 'swarm_size' else 1}, got {v!r}")
@@ -97,7 +120,8 @@ class Result:
     evaluation: the objective there (cost, ball velocity, each constraint's violation).
     history: one row per iteration of each stage: (stage, iteration, best cost, rollouts so far, wall s).
     stages: per stage: method, exit flag, reason, iterations, rollouts, best cost, wall time.
-    n_rollouts: rollouts in all.
+    n_rollouts: forward rollouts in all.
+    n_gradients: gradient evaluations in all (one per start and step of a gradient method).
     wall_time: seconds in all, compilation included.
     config: the configuration.
   """
@@ -107,6 +131,7 @@ class Result:
   history: list
   stages: list
   n_rollouts: int
+  n_gradients: int
   wall_time: float
   config: Config
 
@@ -137,19 +162,24 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
   run = _Run(problem, config, progress)
   key = jax.random.key(config.seed)
   x = f = None
-  if config.method != "patternsearch":
+  if config.method.startswith("pso"):
     for r in range(config.restarts):
       xr, fr = run.pso(jax.random.fold_in(key, r), f"pso {r + 1}/{config.restarts}" if config.restarts > 1 else "pso")
       if f is None or fr < f:
         x, f = xr, fr
-  if config.method != "pso":
-    if x is None:  # pattern search alone starts from the middle of the box, as MATLAB needs an x0
-      x = 0.5 * (problem.lower + problem.upper)
-      f = float(problem.eval(x[None]).cost[0])
-      run.rollouts += 1
-    xs, fs = run.pattern_search(x, f)
-    if fs < f:
-      x, f = xs, fs
+  if config.method == "patternsearch":  # MATLAB's patternsearch needs an x0: the middle of the box
+    x = 0.5 * (problem.lower + problem.upper)
+    f = float(problem.eval(x[None]).cost[0])
+    run.rollouts += 1
+  if config.method == "gradient":
+    k = jax.random.fold_in(key, config.restarts)
+    x, f = run.gradient(
+      problem.lower + jax.random.uniform(k, (config.starts, problem.lower.size)) * (problem.upper - problem.lower)
+    )
+  elif config.method.endswith("gradient"):
+    x, f = _better(run.gradient(x[None]), (x, f))
+  elif config.method.endswith("patternsearch"):
+    x, f = _better(run.pattern_search(x, f), (x, f))
   evaluation = jax.tree.map(lambda a: np.asarray(a[0]), problem.eval(x[None]))
   return Result(
     timings=timings_lib.split(np.asarray(x)),
@@ -157,9 +187,15 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
     history=run.history,
     stages=run.stages,
     n_rollouts=run.rollouts,
+    n_gradients=run.gradients,
     wall_time=time.perf_counter() - run.start,
     config=config,
   )
+
+
+def _better(a, b):
+  """Of two (x, f), the one with the lower f (the first on a tie)."""
+  return a if a[1] <= b[1] else b
 
 
 class _Run:
@@ -167,7 +203,7 @@ class _Run:
 
   def __init__(self, problem, config, progress):
     self.problem, self.config, self.progress = problem, config, progress
-    self.rollouts, self.history, self.stages = 0, [], []
+    self.rollouts, self.gradients, self.history, self.stages = 0, 0, [], []
     self.start = time.perf_counter()
 
   def _record(self, stage, iteration, best):
@@ -178,7 +214,7 @@ class _Run:
 
   def pso(self, key, stage):
     c, p = self.config, pso.DEFAULTS
-    t0, r0 = time.perf_counter(), self.rollouts
+    start = self._mark()
     key, k = jax.random.split(key)
     state = pso.init(k, self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p)
     while True:
@@ -190,12 +226,12 @@ class _Run:
       flag = int(pso.exit_flag(state, c.max_stall_iterations, p))
       if flag != pso.RUNNING:
         break
-    self._stage(stage, flag, _PSO_REASONS[flag], int(state.iteration), r0, float(state.best_f), t0)
+    self._stage(stage, flag, _PSO_REASONS[flag], int(state.iteration), start, float(state.best_f))
     return np.asarray(state.best_x), float(state.best_f)
 
   def pattern_search(self, x, f):
     c, p = self.config, pattern_search.DEFAULTS
-    t0, r0 = time.perf_counter(), self.rollouts
+    start = self._mark()
     max_iterations, max_evaluations = pattern_search.default_limits(timings_lib.SIZE)
     state = pattern_search.init(x, f, self.problem.lower, self.problem.upper, p)
     while True:
@@ -206,10 +242,30 @@ class _Run:
       flag = int(pattern_search.exit_flag(state, max_iterations, max_evaluations, p))
       if flag != pattern_search.RUNNING:
         break
-    self._stage("patternsearch", flag, _PS_REASONS[flag], int(state.iteration), r0, float(state.f), t0)
+    self._stage("patternsearch", flag, _PS_REASONS[flag], int(state.iteration), start, float(state.f))
     return np.asarray(state.x), float(state.f)
 
-  def _stage(self, stage, flag, reason, iterations, r0, best, t0):
+  def gradient(self, x0):
+    c = self.config
+    start = self._mark()
+    tx = gradient.transformation(c.optimizer, c.gradient_iterations, gradient.Params(c.learning_rate))
+    state = gradient.init(x0, self.problem.lower, self.problem.upper, tx)
+    for _ in range(c.gradient_iterations):
+      x = gradient.ask(state)
+      _, _, g = self.problem.value_and_grad(x, c.width)
+      state = gradient.tell(state, g, self.problem.eval(x).cost, tx)
+      self.gradients += x.shape[0]
+      self.rollouts += x.shape[0]
+      self._record("gradient", int(state.iteration), float(state.best_f.min()))
+    x, f = gradient.best(state)
+    self._stage("gradient", 0, "max iterations", int(state.iteration), start, float(f))
+    return np.asarray(x), float(f)
+
+  def _mark(self):
+    return time.perf_counter(), self.rollouts, self.gradients
+
+  def _stage(self, stage, flag, reason, iterations, start, best):
+    t0, r0, g0 = start
     self.stages.append(
       {
         "method": stage,
@@ -217,6 +273,7 @@ class _Run:
         "reason": reason,
         "iterations": iterations,
         "rollouts": self.rollouts - r0,
+        "gradients": self.gradients - g0,
         "best_cost": best,
         "wall_time": time.perf_counter() - t0,
       }

@@ -28,3 +28,10 @@ def paper_x():
 def random_x():
   """Three random valid timing vectors, (3, 14) (s)."""
   return pitchjax.timings.random_valid(1, 3)
+
+
+def pytest_collection_modifyitems(config, items):
+  """Marks ``float64`` the tests that enable float64 themselves: a run with x64 on everywhere need not repeat them."""
+  for item in items:
+    if "x64" in getattr(item, "fixturenames", ()):
+      item.add_marker(pytest.mark.float64)

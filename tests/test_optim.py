@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pitchjax.optim import pattern_search, pso
+from pitchjax.optim import gradient, pattern_search, pso
 
 D = 14
 LOWER, UPPER = -5.0 * np.ones(D), 5.0 * np.ones(D)
@@ -176,3 +176,71 @@ def test_pattern_search_sphere_converges_to_mesh_tolerance():
   ps = _run_ps(sphere, np.full(D, -3.0))
   assert int(pattern_search.exit_flag(ps, *pattern_search.default_limits(D))) == pattern_search.MESH_TOLERANCE
   np.testing.assert_allclose(ps.x, 1.0, atol=1e-5)
+
+
+# Projected gradient descent, on the unit box of 14 variables as 7 (t_on, t_off)
+# pairs: the optimizer finds minima on the box's faces and on t_on == t_off.
+_BOX = (np.zeros(D), np.ones(D))
+
+
+def _run_gradient(f, x0, name="adam", steps=300, learning_rate=0.05):
+  tx = gradient.transformation(name, steps, gradient.Params(learning_rate))
+  state = gradient.init(x0, *_BOX, tx)
+  value_and_grad = jax.vmap(jax.value_and_grad(f))
+  for _ in range(steps):
+    x = gradient.ask(state)
+    value, g = value_and_grad(x)
+    state = gradient.tell(state, g, value, tx)
+  return state
+
+
+def test_order_and_box():
+  # Every point of the box is a valid timing vector: pairs are read sorted, and
+  # a start outside the box is clipped into it.
+  u = jnp.asarray([[0.7, 0.1, 0.2, 0.9]])
+  np.testing.assert_allclose(gradient.order(u), [[0.2, 0.1, 0.7, 0.9]])
+  tx = gradient.transformation("adam", 10)
+  state = gradient.init(np.array([[2.0, -1.0, 0.5, 0.25]]), np.zeros(4), 2 * np.ones(4), tx)
+  np.testing.assert_allclose(gradient.ask(state), [[0.5, 0.0, 2.0, 0.25]])
+
+
+# A pair that meets sits on a kink of the cost, where the iterate ends within a
+# few of its last steps (5e-4 for Adam's decayed rate); projected L-BFGS with a
+# fixed step is a heuristic (pitchjax.optim.gradient) and ends within 1 %.
+@pytest.mark.parametrize("name, x_tol, f_rtol", [("adam", 5e-3, 1e-3), ("lbfgs", 3e-2, 1e-2)])
+def test_gradient_finds_the_constrained_minimum(name, x_tol, f_rtol):
+  # The unconstrained minimum (t_on = 0.8, t_off = 0.2 for every pair) breaks
+  # t_on <= t_off; the constrained one is both at 0.5.  Another pair wants
+  # 1.3, outside the box: it sits at the bound 1.
+  target = jnp.asarray([0.8] * 6 + [1.3] + [0.2] * 6 + [1.3])
+
+  def f(x):
+    return jnp.sum((x - target) ** 2)
+
+  x0 = np.random.default_rng(1).uniform(0, 1, size=(3, D))
+  state = _run_gradient(f, x0, name)
+  x, value = gradient.best(state)
+  want = np.array([0.5] * 6 + [1.0] + [0.5] * 6 + [1.0])
+  np.testing.assert_allclose(x, want, atol=x_tol)
+  assert float(value) == pytest.approx(float(f(jnp.asarray(want))), rel=f_rtol)
+
+
+def test_gradient_starts_are_independent():
+  # Each start of a batch follows the path it would follow alone (L-BFGS's
+  # inner products must not mix starts).
+  def f(x):
+    return rosenbrock(x) * 1e-2
+
+  x0 = np.random.default_rng(2).uniform(0, 1, size=(2, D))
+  together = _run_gradient(f, x0, "lbfgs", steps=30, learning_rate=0.01)
+  alone = _run_gradient(f, x0[1:], "lbfgs", steps=30, learning_rate=0.01)
+  np.testing.assert_allclose(together.u[1], alone.u[0], rtol=1e-5, atol=1e-6)
+
+
+def test_gradient_best_ignores_non_finite_scores():
+  tx = gradient.transformation("adam", 10)
+  state = gradient.init(np.full((1, D), 0.5), *_BOX, tx)
+  state = gradient.tell(state, jnp.ones((1, D)), jnp.array([jnp.nan]), tx)
+  assert float(state.best_f[0]) == np.inf
+  state = gradient.tell(state, jnp.ones((1, D)), jnp.array([2.0]), tx)
+  assert float(state.best_f[0]) == 2.0

@@ -1,0 +1,185 @@
+"""PSO, PSO + pattern search, multi-start gradient descent and PSO + gradient on the same model and seeds.
+
+Each method runs through ``pitchjax.optimize`` with the same seeds.  Costs are
+counted in rollouts: a gradient evaluation at the cost measured in this run
+(the time of a batch of gradients over the time of a batch of forward rollouts
+of the same size, steady state).  Compile time is measured apart: every batch
+shape the methods use is compiled first, so the timed runs that follow compile
+nothing.
+
+Writes a markdown table (``--out``) and a convergence plot (``--plot``: best
+ball velocity toward the batter against wall time and against rollouts, one
+line per method and seed).  Runs on whatever device JAX sees first.
+
+    python benchmarks/pso_vs_gradient.py [--seeds 3] [--quick]
+"""
+
+import argparse
+import pathlib
+import time
+
+import jax
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+import pitchjax
+from pitchjax import objective, results, solve, timings
+
+METHODS = ("pso", "pso+patternsearch", "gradient", "pso+gradient")
+# The budgets: "full" is the default configuration's, "quick" a smoke test of a minute or two.
+BUDGETS = {
+  "full": {"swarm_size": 100, "max_iterations": 2800, "starts": 8, "gradient_iterations": 200},
+  "quick": {"swarm_size": 8, "max_iterations": 4, "starts": 2, "gradient_iterations": 4},
+}
+
+
+def compile_all(problem, config):
+  """Compiles every batch the methods evaluate; returns the seconds for each, by name."""
+  forward = {config.swarm_size, 2 * timings.SIZE, config.starts, 1}  # PSO, a poll, gradient starts, one point
+  out = {}
+  for b in sorted(forward):
+    out[f"forward x{b}"] = _timed(lambda b=b: jax.block_until_ready(problem.eval(timings.random_valid(0, b))))
+  for b in sorted({config.starts, 1}):
+    x = timings.random_valid(0, b)
+    out[f"gradient x{b}"] = _timed(lambda x=x: jax.block_until_ready(problem.value_and_grad(x)))
+  return out
+
+
+def gradient_cost_in_rollouts(problem, k, repeats=3):
+  """Time of K gradients over the time of K forward rollouts, compiled, best of ``repeats``."""
+  x = timings.random_valid(1, k)
+  forward = min(_timed(lambda: jax.block_until_ready(problem.eval(x))) for _ in range(repeats))
+  backward = min(_timed(lambda: jax.block_until_ready(problem.value_and_grad(x))) for _ in range(repeats))
+  return backward / forward
+
+
+def _timed(fn):
+  t0 = time.perf_counter()
+  fn()
+  return time.perf_counter() - t0
+
+
+def run(seeds, budget):
+  """Every method on every seed; returns (rows, gradient cost in rollouts, compile seconds by batch)."""
+  arm = pitchjax.load_model()
+  config = solve.preset("default", **budget)
+  problem = objective.Problem(arm)
+  compile_s = compile_all(problem, config)
+  ratio = gradient_cost_in_rollouts(problem, config.starts)
+  rows = []
+  for seed in range(seeds):
+    for method in METHODS:
+      r = solve.optimize(arm, config, method=method, seed=seed)
+      cost = r.n_rollouts + ratio * r.n_gradients
+      curve = [(n + ratio * _gradients_until(r, i), t, c) for i, (_, _, c, n, t) in enumerate(r.history)]
+      n, t, c = np.array(curve).T
+      rows.append(
+        {
+          "method": method,
+          "seed": seed,
+          "objective": float(r.evaluation.cost),
+          "vx": float(r.evaluation.ball_velocity[0]),
+          "speed": float(np.linalg.norm(r.evaluation.ball_velocity)),
+          "feasible": bool(objective.feasible_within_tolerance(r.evaluation)),
+          "rollouts": r.n_rollouts,
+          "gradients": r.n_gradients,
+          "cost": cost,
+          "wall_time": r.wall_time,
+          "x": np.concatenate([r.timings.t_on, r.timings.t_off]),
+          # Best feasible v_x so far (NaN while none) against rollouts (gradients at their cost) and wall s.
+          "curve": (n, t, objective.forward_velocity(c, config.cost)),
+        }
+      )
+      print(f"{method:18} seed {seed}: v_x {rows[-1]['vx']:.3f} m/s, {cost:.0f} rollouts, {r.wall_time:.1f} s")
+  return rows, ratio, compile_s
+
+
+def _gradients_until(result, i):
+  """Gradient evaluations in ``result.history[: i + 1]``: each gradient iteration evaluates its starts."""
+  done = [s for s, *_ in result.history[: i + 1]].count("gradient")
+  return done * (result.config.starts if result.config.method == "gradient" else 1)
+
+
+def table(rows, ratio, compile_s, budget):
+  env = results.environment()
+  best = max(r["vx"] for r in rows if r["feasible"])
+  lines = [
+    "# PSO against gradient descent (benchmarks/pso_vs_gradient.py)",
+    "",
+    f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}; "
+    f"jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}, optax {env['versions']['optax']}.",
+    f"Budget: {budget}; every other setting the default preset's.  A gradient costs {ratio:.1f} rollouts "
+    f"(measured here: time of {budget['starts']} gradients / time of {budget['starts']} forward rollouts).",
+    "Compile time, once per batch shape, before the timed runs: "
+    + ", ".join(f"{m} {s:.0f} s" for m, s in compile_s.items())
+    + ".",
+    f"Best feasible v_x of any run: {best:.3f} m/s.  Distance: RMS difference of the 14 timings (ms) "
+    "from the best run's.",
+    "",
+    "| method | seed | v_x (m/s) | speed (m/s) | feasible | rollouts | gradients | cost (rollouts) | wall (s) "
+    "| distance to best (ms) |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+  ]
+  x_best = next(r["x"] for r in rows if r["vx"] == best)
+  for r in rows:
+    distance = 1e3 * np.sqrt(np.mean((r["x"] - x_best) ** 2))
+    lines.append(
+      f"| {r['method']} | {r['seed']} | {r['vx']:.3f} | {r['speed']:.3f} | {r['feasible']} | {r['rollouts']} "
+      f"| {r['gradients']} | {r['cost']:.0f} | {r['wall_time']:.1f} | {distance:.1f} |"
+    )
+  lines += ["", "| method | v_x median (m/s) | v_x best (m/s) | cost median (rollouts) | wall median (s) |"]
+  lines += ["| --- | --- | --- | --- | --- |"]
+  for method in METHODS:
+    mine = [r for r in rows if r["method"] == method]
+    vx = [r["vx"] for r in mine if r["feasible"]]
+    summary = f"{np.median(vx):.3f} | {np.max(vx):.3f}" if vx else "none feasible | none feasible"
+    lines.append(
+      f"| {method} | {summary} | {np.median([r['cost'] for r in mine]):.0f} "
+      f"| {np.median([r['wall_time'] for r in mine]):.1f} |"
+    )
+  return "\n".join(lines) + "\n"
+
+
+def plot(rows, path):
+  fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+  colors = dict(zip(METHODS, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
+  for r in rows:
+    n, t, vx = r["curve"]
+    label = r["method"] if r["seed"] == 0 else None
+    axes[0].plot(t, vx, color=colors[r["method"]], label=label, lw=1.2)
+    axes[1].plot(n, vx, color=colors[r["method"]], label=label, lw=1.2)
+  axes[0].set_xlabel("wall time (s, compiled)")
+  axes[1].set_xlabel("rollouts (a gradient at its measured cost)")
+  axes[1].set_xscale("log")
+  for ax in axes:
+    ax.set_ylabel("best feasible v_x toward the batter (m/s)")
+    ax.grid(alpha=0.3)
+  axes[0].legend(title="method (a line per seed)")
+  fig.suptitle("Convergence of each method: best ball velocity toward the batter so far")
+  fig.savefig(path, dpi=120)
+  plt.close(fig)
+
+
+def main(argv=None):
+  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--seeds", type=int, default=3)
+  parser.add_argument("--quick", action="store_true", help="a small budget, for a smoke test")
+  parser.add_argument("--out", default="benchmarks/results/pso_vs_gradient.md")
+  parser.add_argument("--plot", default="benchmarks/results/pso_vs_gradient.png")
+  args = parser.parse_args(argv)
+  budget = BUDGETS["quick" if args.quick else "full"]
+  rows, ratio, compile_s = run(args.seeds, budget)
+  text = table(rows, ratio, compile_s, budget)
+  print(text)
+  for path in (args.out, args.plot):
+    pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
+  results.write_atomic(args.out, text.encode())
+  plot(rows, args.plot)
+  return rows
+
+
+if __name__ == "__main__":
+  main()

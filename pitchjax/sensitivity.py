@@ -1,0 +1,77 @@
+"""Which timing matters most: the gradient of the ball's velocity with respect to the 14 timings.
+
+At a solution, ``sensitivity`` differentiates the release ball speed and the
+velocity toward the batter through the smoothed activation and the MJX rollout
+(``pitchjax.sim.rollout``).  At an optimum the gradient of a timing at a bound
+or on an active constraint need not vanish: its sign says which way the bound
+holds the optimum back.
+"""
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from pitchjax import mtg, paper, sim
+from pitchjax import timings as timings_lib
+from pitchjax.model import Model
+
+
+class Sensitivity(NamedTuple):
+  """Derivatives at one timing vector, ``pitchjax.timings`` order (seven t_on, then seven t_off).
+
+  Attributes:
+    speed: (14,) d(ball speed at release)/d(timing) (m/s per ms).
+    vx: (14,) d(ball velocity toward the batter)/d(timing) (m/s per ms).
+  """
+
+  speed: np.ndarray
+  vx: np.ndarray
+
+
+@functools.cache
+def _jacobian(model, n_steps, dt, integrator):
+  def release(x, width):
+    v = sim.rollout(model, x, n_steps, dt, integrator, width).ball_vel[-1]
+    return jnp.stack([jnp.linalg.norm(v), v[0]])
+
+  return jax.jit(jax.jacrev(release))
+
+
+def sensitivity(
+  model: Model,
+  timings,
+  *,
+  width: float = mtg.DEFAULT_WIDTH,
+  duration: float = paper.DURATION,
+  dt: float = sim.DEFAULT_DT,
+  integrator: str = sim.DEFAULT_INTEGRATOR,
+) -> Sensitivity:
+  """The release ball speed's and v_x's derivatives with respect to each timing.
+
+  Args:
+    model: the arm.
+    timings: a ``Timings`` or a (14,) array (s).
+    width: activation edge width (s), > 0 (the exact law's derivative is
+      one-sided at a bound or where t_on == t_off).
+    duration, dt, integrator: the simulation, as for ``pitchjax.simulate``.
+
+  Returns:
+    The derivatives, in m/s per ms.
+
+  Raises:
+    ValueError: bad timings, width or simulation settings.
+  """
+  if not (np.isfinite(width) and width > 0):
+    raise ValueError(f"width must be a positive number of seconds, got {width!r}")
+  if integrator not in sim.INTEGRATORS:
+    raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
+  x = timings_lib.validate(timings_lib.as_array(timings))
+  if x.shape != (timings_lib.SIZE,):
+    raise ValueError(f"one timing vector of {timings_lib.SIZE} numbers, got shape {x.shape}")
+  n_steps, dt = sim.steps(duration, dt)
+  dtype = model.params.t_max.dtype
+  jac = np.asarray(_jacobian(model, n_steps, dt, integrator)(jnp.asarray(x, dtype), jnp.asarray(width, dtype)))
+  return Sensitivity(speed=1e-3 * jac[0], vx=1e-3 * jac[1])

@@ -1,0 +1,78 @@
+"""Gradients through the smoothed MJX rollout, the gradient methods and the sensitivity."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pitchjax
+from pitchjax import mtg, objective, sensitivity, sim, solve
+from pitchjax.timings import N_MTG
+
+# Central differences with step h on activation edges of width w are off by
+# about (h / w)^2 relative: h = 1e-6 s on w = 1e-4 s gives 1e-4.
+_H = 1e-6
+_FD_RTOL = 1e-4
+
+
+def _fd(arm, x, width, fn):
+  """Central differences of ``fn(points, trajectories)`` (batched), from one batched rollout of 2 x 14 points."""
+  steps = _H * np.eye(x.size)
+  points = np.concatenate([x + steps, x - steps])
+  value = np.asarray(fn(jnp.asarray(points), sim.simulate(arm, points, width=width, validate=False)), dtype=float)
+  return (value[: x.size] - value[x.size :]) / (2 * _H)
+
+
+def _penalized(arm):
+  return jax.vmap(lambda p, t: objective.penalized_cost(objective.evaluate_trajectory(arm, p, t)))
+
+
+def test_gradient_matches_central_differences(x64, paper_x, random_x):
+  arm = pitchjax.load_model()
+  problem = objective.Problem(arm)
+  # Table IV's timings (an MTG off, others at the bounds: the exact law's
+  # one-sided derivatives are where smoothing matters) and a random point
+  # (infeasible: the penalties' gradients count too).
+  for x in (paper_x, random_x[0]):
+    _, ev, grad = problem.value_and_grad(x[None], mtg.DEFAULT_WIDTH)
+    fd = _fd(arm, x, mtg.DEFAULT_WIDTH, _penalized(arm))
+    assert np.linalg.norm(grad[0] - fd) <= _FD_RTOL * np.linalg.norm(fd)
+    assert np.all(np.isfinite(grad))
+  assert bool(ev.feasible[0]) is False  # the random point's penalties were differentiated
+
+
+def test_gradient_method_descends_and_keeps_timings_valid(arm):
+  r = solve.optimize(arm, method="gradient", starts=2, gradient_iterations=4, seed=0)
+  (stage,) = r.stages
+  assert stage["gradients"] == r.n_gradients == 8 and r.n_rollouts == 8
+  costs = [c for _, _, c, _, _ in r.history]
+  assert len(costs) == 4 and all(b <= a for a, b in zip(costs, costs[1:], strict=False))
+  assert float(r.evaluation.cost) == pytest.approx(costs[-1], rel=1e-5)
+  assert np.all(r.timings.t_on <= r.timings.t_off)
+  x = np.concatenate([r.timings.t_on, r.timings.t_off])
+  assert np.all((x >= 0) & (x <= r.config.duration))
+
+
+def test_pso_plus_gradient_keeps_the_better(arm):
+  swarm = {"swarm_size": 8, "max_iterations": 3, "seed": 1}
+  alone = solve.optimize(arm, method="pso", **swarm)
+  r = solve.optimize(arm, method="pso+gradient", gradient_iterations=3, **swarm)
+  assert [s["method"] for s in r.stages] == ["pso", "gradient"]
+  assert r.stages[0]["best_cost"] == alone.stages[0]["best_cost"]  # same seed, same swarm
+  assert float(r.evaluation.cost) <= float(alone.evaluation.cost) * (1 - 1e-6) or float(
+    r.evaluation.cost
+  ) == pytest.approx(float(alone.evaluation.cost), rel=1e-5)
+
+
+def test_sensitivity_matches_central_differences(x64, paper_x):
+  arm = pitchjax.load_model()
+  s = sensitivity.sensitivity(arm, paper_x)
+  assert s.speed.shape == s.vx.shape == (2 * N_MTG,)
+  for got, fn in (
+    (s.vx, lambda p, t: t.ball_vel[:, -1, 0]),
+    (s.speed, lambda p, t: jnp.linalg.norm(t.ball_vel[:, -1], axis=-1)),
+  ):
+    fd = 1e-3 * _fd(arm, paper_x, mtg.DEFAULT_WIDTH, fn)  # per ms
+    assert np.linalg.norm(got - fd) <= _FD_RTOL * np.linalg.norm(fd)
+  with pytest.raises(ValueError, match="width"):
+    sensitivity.sensitivity(arm, paper_x, width=0.0)
