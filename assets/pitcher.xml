@@ -28,6 +28,7 @@
 
   <visual>
     <global offwidth="640" offheight="480"/>
+    <headlight ambient="0.35 0.35 0.35" diffuse="0.6 0.6 0.6"/>
   </visual>
 
   <asset>
@@ -41,6 +42,10 @@
 
   <worldbody>
     <light pos="1 3 1" dir="-0.3 -1 -0.3" directional="true"/>
+    <!-- For pitchjax.render: the pitcher seen from his right, the batter to the right
+         of the picture (as the paper's Fig. 3), and from behind his throwing arm. -->
+    <camera name="side" pos="0.1 1.35 2.5" xyaxes="1 0 0 0 1 0"/>
+    <camera name="behind" pos="-2.6 1.9 1.6" xyaxes="0.418 0 0.908 0.145 0.979 -0.067"/>
     <!-- The ground plane is a visual reference only (contacts are off). -->
     <geom name="ground" type="plane" size="3 3 0.01" zaxis="0 1 0" material="ground"/>
 

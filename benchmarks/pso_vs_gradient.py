@@ -19,11 +19,8 @@ import pathlib
 import time
 
 import jax
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 import pitchjax
 from pitchjax import objective, results, solve, timings
@@ -144,8 +141,9 @@ def table(rows, ratio, compile_s, budget):
 
 
 def plot(rows, path):
-  fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
-  colors = dict(zip(METHODS, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
+  fig = Figure(figsize=(11, 4.2), layout="constrained")  # no pyplot: leaves a notebook's backend alone
+  axes = fig.subplots(1, 2)
+  colors = dict(zip(METHODS, ("tab:blue", "tab:orange", "tab:green", "tab:red"), strict=True))
   for r in rows:
     n, t, vx = r["curve"]
     label = r["method"] if r["seed"] == 0 else None
@@ -160,7 +158,6 @@ def plot(rows, path):
   axes[0].legend(title="method (a line per seed)")
   fig.suptitle("Convergence of each method: best ball velocity toward the batter so far")
   fig.savefig(path, dpi=120)
-  plt.close(fig)
 
 
 def main(argv=None):

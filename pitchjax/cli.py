@@ -1,7 +1,8 @@
 """The ``pitchjax`` command line, thin over the library.
 
     pitchjax simulate [--timings paper | FILE.json] [--json OUT.json]
-    pitchjax optimize [--method M] [--seed N] [--preset matlab|default] [--out DIR] ...
+    pitchjax optimize [--method M] [--seed N] [--preset matlab|default] [--out DIR] [--plots] ...
+    pitchjax render RESULT.json [--out pitch.gif|pitch.png] [--camera side|behind] [--backend B]
 
 Bad input (options, files, timings) is one line on stderr and exit code 2.
 """
@@ -13,7 +14,7 @@ import sys
 import numpy as np
 
 from pitchjax import model as model_lib
-from pitchjax import objective, paper, results, sim, solve
+from pitchjax import objective, paper, plots, render, results, sensitivity, sim, solve
 from pitchjax import timings as timings_lib
 from pitchjax.optim import gradient
 
@@ -53,23 +54,15 @@ def _parser():
   o.add_argument("--starts", type=int, default=None, help="random starts of --method gradient")
   o.add_argument("--gradient-iterations", type=int, default=None, help="steps of the gradient methods")
   o.add_argument("--out", metavar="DIR", default=None, help="write DIR/result.json and DIR/trajectory.npz")
+  o.add_argument("--plots", action="store_true", help="also write the figures (PNG) to DIR (needs --out)")
+  r = sub.add_parser("render", help="render a saved result (or timings) as a GIF, or its last frame as a PNG")
+  r.add_argument("result", metavar="RESULT.json", help="a result.json of optimize, or timings as for simulate")
+  r.add_argument("--out", default="pitch.gif", help="a .gif (the animation) or .png (the last frame)")
+  r.add_argument("--camera", choices=render.CAMERAS, default="side")
+  r.add_argument("--backend", choices=render.BACKENDS, default=None, help="default: EGL, then OSMesa, then matplotlib")
+  r.add_argument("--frames", type=int, default=31)
+  r.add_argument("--fps", type=float, default=15.0)
   return parser
-
-
-def _print_report(report: dict, source: str):
-  v, speed = report["ball_velocity"], report["ball_speed"]
-  print(f"Ball velocity at release (t = {report['duration']:.3f} s), timings: {source}")
-  print(f"  {'':8}{'x':>9}{'y':>9}{'z':>9}{'speed':>9}")
-  print(f"  {'m/s':8}" + "".join(f"{c:9.2f}" for c in (*v, speed)))
-  print(f"  {'mph':8}" + "".join(f"{c / results.MPH:9.2f}" for c in (*v, speed)))
-  print(f"  {'paper':8}" + "".join(f"{c:9.2f}" for c in (*paper.BALL_VELOCITY, paper.BALL_SPEED)) + "  m/s (sec. IV)")
-  print()
-  print("Joint angles at release (deg; + is MAR, H.FLX, ER, E.FLX, W.EXT)")
-  print(f"  {'joint':22}{'this model':>12}{'paper sim':>12}{'literature':>12}   (Table V)")
-  for name, sim_deg, lit_deg in zip(
-    model_lib.JOINTS, paper.TABLE_V_SIMULATION_DEG, paper.TABLE_V_LITERATURE_DEG, strict=True
-  ):
-    print(f"  {name:22}{report['release_angles_deg'][name]:12.1f}{sim_deg:12.1f}{lit_deg:12.1f}")
 
 
 def _simulate(args):
@@ -82,7 +75,7 @@ def _simulate(args):
   model = model_lib.load_model()
   traj = sim.simulate(model, timings, duration=args.duration, dt=args.dt, integrator=args.integrator)
   report = results.release_report(traj, timings)
-  _print_report(report, args.timings)
+  print(results.release_table(report, args.timings))
   if args.json is not None:
     results.write_json(args.json, report)
 
@@ -112,18 +105,6 @@ class _ProgressBar:
       sys.stderr.write("\n")
 
 
-def _print_timings(t: timings_lib.Timings):
-  print("Optimized timings (ms), laid out as the paper's Table IV")
-  print(f"  {'':10}" + "".join(f"{name:>8}" for name in model_lib.MTGS))
-  for label, ours, theirs in (
-    ("t_on", t.t_on, paper.TABLE_IV_T_ON_MS),
-    ("t_off", t.t_off, paper.TABLE_IV_T_OFF_MS),
-  ):
-    print(f"  {label:10}" + "".join(f"{1e3 * v:8.1f}" for v in ours))
-    print(f"  {'  paper':10}" + "".join(f"{v:8.1f}" for v in theirs))
-  print(f"  {'on for':10}" + "".join(f"{1e3 * (b - a):8.1f}" for a, b in zip(t.t_on, t.t_off, strict=True)))
-
-
 def _optimize(args):
   overrides = {
     k: v
@@ -140,6 +121,8 @@ def _optimize(args):
     if v is not None
   }
   config = solve.preset(args.preset, **overrides)  # validates before anything compiles
+  if args.plots and args.out is None:
+    raise ValueError("--plots writes next to result.json: give --out DIR")
   if args.out is not None:
     os.makedirs(args.out, exist_ok=True)
   model = model_lib.load_model()
@@ -165,20 +148,40 @@ def _optimize(args):
     f"{', '.join(doc['constraints']['active']) or 'none'}"
   )
   print()
-  _print_timings(result.timings)
+  print(results.table_iv(result.timings))
   print()
-  _print_report(doc, f"optimized ({config.method}, seed {config.seed})")
+  print(results.release_table(doc, f"optimized ({config.method}, seed {config.seed})"))
   if args.out is not None:
     results.write_json(os.path.join(args.out, "result.json"), doc)
     results.write_atomic(os.path.join(args.out, "trajectory.npz"), results.trajectory_npz(traj))
     print(f"\nwrote {os.path.join(args.out, 'result.json')} and trajectory.npz")
+  if args.plots:
+    sens = sensitivity.sensitivity(
+      model, result.timings, duration=config.duration, dt=config.dt, integrator=config.integrator
+    )
+    paths = plots.save_all(args.out, traj, result.timings, result.history, sens, config.cost)
+    print(f"wrote {', '.join(p.name for p in paths)}")
+
+
+def _render(args):
+  if not args.out.endswith((".gif", ".png")):
+    raise ValueError(f"--out must end in .gif or .png, got {args.out!r}")
+  if not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
+    raise ValueError(f"no folder for --out {args.out}")
+  timings = timings_lib.load(args.result)
+  sim_config = results.simulation_config(args.result)
+  model = model_lib.load_model()
+  traj = sim.simulate(model, timings, validate=False, **sim_config)
+  frames = render.render(model, traj, frames=args.frames, camera=args.camera, backend=args.backend)
+  render.save(frames, args.out, fps=args.fps)
+  print(f"wrote {args.out}: {len(frames.images)} frames drawn by {frames.backend}")
 
 
 def main(argv=None) -> int:
   """Runs the command line; returns the exit code (2 for bad input)."""
   try:
     args = _parser().parse_args(argv)
-    {"simulate": _simulate, "optimize": _optimize}[args.command](args)
+    {"simulate": _simulate, "optimize": _optimize, "render": _render}[args.command](args)
   except (_UsageError, ValueError) as e:
     print(f"pitchjax: error: {e}", file=sys.stderr)
     return 2

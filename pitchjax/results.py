@@ -127,3 +127,48 @@ def trajectory_npz(traj: sim.Trajectory) -> bytes:
   buf = io.BytesIO()
   np.savez(buf, **{k: np.asarray(v) for k, v in traj._asdict().items()})
   return buf.getvalue()
+
+
+def simulation_config(path) -> dict:
+  """The simulation settings (``duration``, ``dt``, ``integrator``) a saved result was made with; {} for bare timings.
+
+  The file is one that ``pitchjax.timings.load`` has already read.
+  """
+  config = json.loads(pathlib.Path(path).read_text()).get("config") or {}
+  return {k: config[k] for k in ("duration", "dt", "integrator") if k in config}
+
+
+def release_table(report: dict, source: str) -> str:
+  """The ball velocity and the joint angles at release of a ``release_report``, beside the paper's (Table V)."""
+  v, speed = report["ball_velocity"], report["ball_speed"]
+  lines = [
+    f"Ball velocity at release (t = {report['duration']:.3f} s), timings: {source}",
+    f"  {'':8}{'x':>9}{'y':>9}{'z':>9}{'speed':>9}",
+    f"  {'m/s':8}" + "".join(f"{c:9.2f}" for c in (*v, speed)),
+    f"  {'mph':8}" + "".join(f"{c / MPH:9.2f}" for c in (*v, speed)),
+    f"  {'paper':8}" + "".join(f"{c:9.2f}" for c in (*paper.BALL_VELOCITY, paper.BALL_SPEED)) + "  m/s (sec. IV)",
+    "",
+    "Joint angles at release (deg; + is MAR, H.FLX, ER, E.FLX, W.EXT)",
+    f"  {'joint':22}{'this model':>12}{'paper sim':>12}{'literature':>12}   (Table V)",
+  ]
+  for name, sim_deg, lit_deg in zip(
+    model_lib.JOINTS, paper.TABLE_V_SIMULATION_DEG, paper.TABLE_V_LITERATURE_DEG, strict=True
+  ):
+    lines.append(f"  {name:22}{report['release_angles_deg'][name]:12.1f}{sim_deg:12.1f}{lit_deg:12.1f}")
+  return "\n".join(lines)
+
+
+def table_iv(t: timings_lib.Timings) -> str:
+  """Timings (ms) laid out as the paper's Table IV, the paper's below each row."""
+  lines = [
+    "Optimized timings (ms), laid out as the paper's Table IV",
+    f"  {'':10}" + "".join(f"{name:>8}" for name in model_lib.MTGS),
+  ]
+  for label, ours, theirs in (
+    ("t_on", t.t_on, paper.TABLE_IV_T_ON_MS),
+    ("t_off", t.t_off, paper.TABLE_IV_T_OFF_MS),
+  ):
+    lines.append(f"  {label:10}" + "".join(f"{1e3 * v:8.1f}" for v in ours))
+    lines.append(f"  {'  paper':10}" + "".join(f"{v:8.1f}" for v in theirs))
+  lines.append(f"  {'on for':10}" + "".join(f"{1e3 * (b - a):8.1f}" for a, b in zip(t.t_on, t.t_off, strict=True)))
+  return "\n".join(lines)

@@ -16,6 +16,7 @@ def _load(name):
   return module
 
 
+@pytest.mark.end_to_end
 @pytest.mark.skipif(jax.config.jax_enable_x64, reason="the benchmark runs in the default precision")
 def test_pso_vs_gradient_quick(tmp_path):
   bench = _load("pso_vs_gradient")

@@ -1,4 +1,4 @@
-"""``pitchjax simulate``: its output, its JSON, and one line and exit code 2 for bad input."""
+"""The command line: its output, its files, and one line and exit code 2 for bad input."""
 
 import json
 import subprocess
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import pitchjax
-from pitchjax import cli, paper
+from pitchjax import cli, paper, plots
 
 _KEYS = {"ball_velocity", "ball_speed", "ball_speed_mph", "release_angles_deg", "timings"}
 
@@ -105,6 +105,7 @@ def test_console_script_exit_code(tmp_path):
 _TINY = ["--method", "pso", "--swarm-size", "6", "--max-iterations", "3"]
 
 
+@pytest.mark.end_to_end
 def test_optimize_writes_result_and_trajectory(tmp_path, capsys):
   assert cli.main(["optimize", *_TINY, "--seed", "1", "--out", str(tmp_path / "run")]) == 0
   text = capsys.readouterr().out
@@ -120,6 +121,7 @@ def test_optimize_writes_result_and_trajectory(tmp_path, capsys):
   assert not list((tmp_path / "run").glob("*.tmp"))
 
 
+@pytest.mark.end_to_end
 def test_optimize_same_seed_same_result(tmp_path, capsys):
   for name in ("a", "b"):
     assert cli.main(["optimize", *_TINY, "--seed", "7", "--out", str(tmp_path / name)]) == 0
@@ -143,3 +145,34 @@ def test_optimize_bad_options(tmp_path, capsys, args, message):
   err = capsys.readouterr().err
   assert err.count("\n") == 1 and message in err
   assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.end_to_end
+def test_optimize_plots_then_render(tmp_path, capsys):
+  run = tmp_path / "run"
+  assert cli.main(["optimize", *_TINY, "--seed", "1", "--out", str(run), "--plots"]) == 0
+  names = {p.name for p in run.glob("*.png")}
+  assert names == {f"{n}.png" for n in plots.FIGURES}
+  assert cli.main(["render", str(run / "result.json"), "--out", str(run / "pitch.gif"), "--frames", "4"]) == 0
+  line = capsys.readouterr().out.strip().splitlines()[-1]
+  assert line.startswith(f"wrote {run / 'pitch.gif'}: 4 frames drawn by ")
+  assert (run / "pitch.gif").read_bytes()[:6] == b"GIF89a"
+
+
+@pytest.mark.parametrize(
+  "args, message",
+  [
+    (["optimize", "--plots"], "--out"),
+    (["render", "missing.json"], "no such file"),
+    (["render", "{paper}", "--out", "pitch.mp4"], ".gif or .png"),
+    (["render", "{paper}", "--frames", "1"], "frames"),
+    (["render", "{paper}", "--camera", "top"], "invalid choice"),
+  ],
+)
+def test_plots_and_render_bad_options(tmp_path, capsys, args, message):
+  paper_json = tmp_path / "paper.json"
+  paper_json.write_text(json.dumps(pitchjax.paper_timings().to_dict()))
+  args = [a.replace("{paper}", str(paper_json)) for a in args]
+  assert cli.main(args) == 2
+  err = capsys.readouterr().err
+  assert err.count("\n") == 1 and message in err

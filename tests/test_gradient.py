@@ -38,9 +38,13 @@ def test_gradient_matches_central_differences(x64, paper_x, random_x):
     fd = _fd(arm, x, mtg.DEFAULT_WIDTH, _penalized(arm))
     assert np.linalg.norm(grad[0] - fd) <= _FD_RTOL * np.linalg.norm(fd)
     assert np.all(np.isfinite(grad))
+    # The exact law (width 0) has a finite, non-zero (one-sided where it kinks) gradient too.
+    _, _, exact = problem.value_and_grad(x[None], 0.0)
+    assert np.all(np.isfinite(exact)) and np.any(exact != 0)
   assert bool(ev.feasible[0]) is False  # the random point's penalties were differentiated
 
 
+@pytest.mark.end_to_end
 def test_gradient_method_descends_and_keeps_timings_valid(arm):
   r = solve.optimize(arm, method="gradient", starts=2, gradient_iterations=4, seed=0)
   (stage,) = r.stages
@@ -53,6 +57,7 @@ def test_gradient_method_descends_and_keeps_timings_valid(arm):
   assert np.all((x >= 0) & (x <= r.config.duration))
 
 
+@pytest.mark.end_to_end
 def test_pso_plus_gradient_keeps_the_better(arm):
   swarm = {"swarm_size": 8, "max_iterations": 3, "seed": 1}
   alone = solve.optimize(arm, method="pso", **swarm)
@@ -64,15 +69,22 @@ def test_pso_plus_gradient_keeps_the_better(arm):
   ) == pytest.approx(float(alone.evaluation.cost), rel=1e-5)
 
 
-def test_sensitivity_matches_central_differences(x64, paper_x):
-  arm = pitchjax.load_model()
-  s = sensitivity.sensitivity(arm, paper_x)
+# The default precision's derivatives against float64 central differences: a
+# float32 rollout's gradient carries round-off of about 1e-4 relative.
+_F32_RTOL = 1e-3
+
+
+def test_sensitivity_matches_central_differences(arm, paper_x):
+  s = sensitivity.sensitivity(arm, paper_x)  # the precision a user gets; its compile is shared with --plots
   assert s.speed.shape == s.vx.shape == (2 * N_MTG,)
-  for got, fn in (
-    (s.vx, lambda p, t: t.ball_vel[:, -1, 0]),
-    (s.speed, lambda p, t: jnp.linalg.norm(t.ball_vel[:, -1], axis=-1)),
-  ):
-    fd = 1e-3 * _fd(arm, paper_x, mtg.DEFAULT_WIDTH, fn)  # per ms
-    assert np.linalg.norm(got - fd) <= _FD_RTOL * np.linalg.norm(fd)
+  rtol = _FD_RTOL if jax.config.jax_enable_x64 else _F32_RTOL
+  with jax.enable_x64(True):
+    arm64 = pitchjax.load_model()
+    for got, fn in (
+      (s.vx, lambda p, t: t.ball_vel[:, -1, 0]),
+      (s.speed, lambda p, t: jnp.linalg.norm(t.ball_vel[:, -1], axis=-1)),
+    ):
+      fd = 1e-3 * _fd(arm64, paper_x, mtg.DEFAULT_WIDTH, fn)  # per ms
+      assert np.linalg.norm(got - fd) <= rtol * np.linalg.norm(fd)
   with pytest.raises(ValueError, match="width"):
     sensitivity.sensitivity(arm, paper_x, width=0.0)

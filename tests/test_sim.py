@@ -5,7 +5,6 @@ import subprocess
 import sys
 
 import jax
-import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
@@ -185,19 +184,6 @@ def test_continuous_in_timings(x64, paper_x, mtg_index):
   steps = np.diff(vx)
   assert np.all(np.abs(steps) > 1e-6)  # it moves ...
   np.testing.assert_allclose(steps, steps[0], rtol=0.05)  # ... in equal increments
-
-
-def test_gradient_is_finite(arm, paper_x):
-  # A short rollout (30 steps) keeps the reverse pass cheap to compile.
-  @jax.jit
-  @jax.grad
-  def grad_vx(x, width):
-    return sim.rollout(arm, x, 30, paper.DURATION / 30, width=width).ball_vel[-1, 0]
-
-  for width in (0.0, 1e-3):
-    g = grad_vx(jnp.asarray(paper_x, jnp.float32), width)
-    assert g.shape == (14,) and np.all(np.isfinite(g))
-    assert np.any(g != 0)
 
 
 @pytest.mark.parametrize(

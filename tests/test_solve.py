@@ -6,6 +6,7 @@ import pytest
 from pitchjax import objective, solve
 
 
+@pytest.mark.end_to_end
 def test_hybrid_improves_on_the_swarm_and_is_feasible(arm):
   r = solve.optimize(arm, solve.preset("matlab", swarm_size=8, max_iterations=5, seed=0))
   pso_stage, ps_stage = r.stages
@@ -20,6 +21,7 @@ def test_hybrid_improves_on_the_swarm_and_is_feasible(arm):
   assert np.all((x >= 0) & (x <= r.config.duration))
 
 
+@pytest.mark.end_to_end
 def test_restarts_keep_the_best(arm):
   r = solve.optimize(arm, method="pso", swarm_size=6, max_iterations=2, restarts=2, seed=3)
   assert [s["method"] for s in r.stages] == ["pso 1/2", "pso 2/2"]

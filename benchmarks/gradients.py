@@ -1,0 +1,155 @@
+"""The gradient through the rollout: against central differences as the smoothing width shrinks, its cost and memory.
+
+For each activation edge width (0 is the exact law, whose derivative is
+one-sided where an MTG switches exactly at a step boundary, at a bound, or
+where t_on == t_off, as in Table IV):
+
+* how far the smoothed model's ball velocity moves from the exact one (the
+  problem that smoothing changes), at Table IV's timings and at a random point;
+* the relative error of ``jax.grad`` of v_x against central differences of the
+  same smoothed model, with steps h = 1e-6 s and 1e-4 s (float64).
+
+Then, in the default precision, the gradient of a batch against its forward
+rollout: run time, and the peak temporary memory XLA plans for each, with the
+per-step rematerialization of ``pitchjax.sim.rollout`` and without it.
+
+    python benchmarks/gradients.py [--out benchmarks/results/gradients.md]
+"""
+
+import argparse
+import contextlib
+import pathlib
+import time
+from unittest import mock
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import pitchjax
+from pitchjax import objective, paper, results, sim, timings
+
+WIDTHS = (0.0, 1e-5, 1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3)  # s
+STEPS = (1e-6, 1e-4)  # s
+
+
+def width_study(points):
+  """Rows (point, width, v_x, v_x change vs exact, FD error per step); float64."""
+  with jax.enable_x64(True):
+    arm = pitchjax.load_model()
+    n_steps, dt = sim.steps(paper.DURATION, sim.DEFAULT_DT)
+
+    def vx(x, width):
+      return sim.rollout(arm, x, n_steps, dt, sim.DEFAULT_INTEGRATOR, width).ball_vel[-1, 0]
+
+    grad = jax.jit(jax.grad(vx))
+    batched = jax.jit(jax.vmap(vx, in_axes=(0, None)))
+    rows = []
+    for name, x in points.items():
+      x = jnp.asarray(x, jnp.float64)
+      exact = float(batched(x[None], 0.0)[0])
+      for width in WIDTHS:
+        g = np.asarray(grad(x, width))
+        errors = []
+        for h in STEPS:
+          e = h * np.eye(x.size)
+          f = np.asarray(batched(jnp.concatenate([x + e, x - e]), width))
+          fd = (f[: x.size] - f[x.size :]) / (2 * h)
+          errors.append(np.linalg.norm(g - fd) / np.linalg.norm(fd))
+        value = float(batched(x[None], width)[0])
+        rows.append((name, width, value, (value - exact) / exact, errors))
+        print(rows[-1], flush=True)
+  return rows
+
+
+def cost_and_memory(batch):
+  """Forward and gradient of ``Problem`` at a batch: best run time (s) and XLA's temporary memory (bytes)."""
+  arm = pitchjax.load_model()
+  x = jnp.asarray(timings.random_valid(0, batch), arm.params.t_max.dtype)
+  width = jnp.asarray(pitchjax.mtg.DEFAULT_WIDTH, x.dtype)
+  out = {}
+  for remat in (True, False):
+    # Without remat: jax.checkpoint made the identity while the rollout is traced.
+    with contextlib.nullcontext() if remat else mock.patch.object(jax, "checkpoint", lambda f, **kw: f):
+      objective._evaluator.cache_clear()
+      objective._gradient_evaluator.cache_clear()
+      problem = objective.Problem(arm)
+      fwd = problem._eval.lower(x).compile()
+      bwd = problem._value_and_grad.lower(x, width).compile()
+    times = {}
+    for name, fn in (("forward", lambda fwd=fwd: fwd(x)), ("gradient", lambda bwd=bwd: bwd(x, width))):
+      jax.block_until_ready(fn())
+      best = np.inf
+      for _ in range(3):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        best = min(best, time.perf_counter() - t0)
+      times[name] = best
+    out[remat] = {
+      "forward_s": times["forward"],
+      "gradient_s": times["gradient"],
+      "forward_bytes": fwd.memory_analysis().temp_size_in_bytes,
+      "gradient_bytes": bwd.memory_analysis().temp_size_in_bytes,
+    }
+    print(remat, out[remat], flush=True)
+  objective._evaluator.cache_clear()
+  objective._gradient_evaluator.cache_clear()
+  return out
+
+
+def main():
+  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--batch", type=int, default=8)
+  parser.add_argument("--out", default="benchmarks/results/gradients.md")
+  args = parser.parse_args()
+  points = {
+    "Table IV": timings.as_array(pitchjax.paper_timings()),
+    "random": timings.random_valid(3, 1)[0],
+  }
+  rows = width_study(points)
+  cost = cost_and_memory(args.batch)
+  env = results.environment()
+  lines = [
+    "# Gradients through the rollout (benchmarks/gradients.py)",
+    "",
+    f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}; "
+    f"jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}.  Rollout: the default "
+    f"({sim.DEFAULT_INTEGRATOR}, {sim.DEFAULT_DT * 1e3:g} ms steps).",
+    "",
+    "## The smoothing width (float64)",
+    "",
+    "v_x change: the smoothed model's v_x against the exact law's (width 0). FD error: "
+    "|grad - FD| / |FD| over the 14 timings, central differences of the same smoothed model.",
+    "",
+    "| point | width (ms) | v_x (m/s) | v_x change | " + " | ".join(f"FD error, h = {h:g} s" for h in STEPS) + " |",
+    "| --- | --- | --- | --- | " + " | ".join("---" for _ in STEPS) + " |",
+  ]
+  for name, width, value, change, errors in rows:
+    lines.append(
+      f"| {name} | {width * 1e3:g} | {value:.4f} | {change:+.3%} | " + " | ".join(f"{e:.1e}" for e in errors) + " |"
+    )
+  lines += [
+    "",
+    f"## Cost and memory (default precision, batch {args.batch})",
+    "",
+    "Temporary memory: what XLA plans for the compiled program (`memory_analysis().temp_size_in_bytes`).",
+    "",
+    "| rematerialized per step | forward (ms) | gradient (ms) | gradient / forward | forward temp (MiB) "
+    "| gradient temp (MiB) | gradient temp per rollout (MiB) |",
+    "| --- | --- | --- | --- | --- | --- | --- |",
+  ]
+  for remat, c in cost.items():
+    lines.append(
+      f"| {'yes (default)' if remat else 'no'} | {c['forward_s'] * 1e3:.1f} | {c['gradient_s'] * 1e3:.1f} | "
+      f"{c['gradient_s'] / c['forward_s']:.1f} | {c['forward_bytes'] / 2**20:.1f} | "
+      f"{c['gradient_bytes'] / 2**20:.1f} | {c['gradient_bytes'] / 2**20 / args.batch:.2f} |"
+    )
+  text = "\n".join(lines) + "\n"
+  print(text)
+  out = pathlib.Path(args.out)
+  out.parent.mkdir(parents=True, exist_ok=True)
+  results.write_atomic(out, text)
+
+
+if __name__ == "__main__":
+  main()

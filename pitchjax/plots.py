@@ -1,0 +1,185 @@
+"""Figures of a pitch (matplotlib): joint angles, the paper's normalized angles, the activation chart,
+ball velocity, optimizer convergence and the sensitivity of the ball to each timing.
+
+Every function takes one unbatched result (a ``Trajectory``, ``Timings``, an
+optimization history or a ``Sensitivity``) and returns a ``matplotlib`` Figure;
+``save_all`` writes the set for an optimization result.  Angles are in degrees
+and times in milliseconds on the axes.
+"""
+
+import pathlib
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from pitchjax import model as model_lib
+from pitchjax import objective, paper, sim
+from pitchjax import timings as timings_lib
+
+# What ``save_all`` writes, by file name (without .png).
+FIGURES = ("joint_angles", "normalized_angles", "activation", "ball_velocity", "convergence", "sensitivity")
+# Each joint's positive direction, as the paper names it (Table V).
+_POSITIVE = ("MAR", "H.FLX", "ER", "E.FLX", "W.EXT")
+# MTGs top to bottom, proximal first: the kinetic chain reads downward.
+_PROXIMAL_FIRST = model_lib.MTGS
+
+
+def joint_angles(traj: sim.Trajectory, title="Joint angles"):
+  """A panel per degree of freedom: the angle over time, the range of motion (paper III.A) shaded outside."""
+  t, q = _ms(traj.time), np.rad2deg(np.asarray(traj.q, dtype=float))
+  fig, axes = plt.subplots(len(model_lib.JOINTS), 1, figsize=(7, 9), sharex=True, constrained_layout=True)
+  for j, ax in enumerate(axes):
+    lo, hi = paper.ROM_DEG[j]
+    span = max(hi - lo, np.ptp(q[:, j]))
+    ax.axhspan(lo - span, lo, color="tab:red", alpha=0.12, lw=0)
+    ax.axhspan(hi, hi + span, color="tab:red", alpha=0.12, lw=0, label="outside range of motion" if j == 0 else None)
+    ax.plot(t, q[:, j], color="k")
+    pad = 0.1 * (max(hi, q[:, j].max()) - min(lo, q[:, j].min()))
+    ax.set_ylim(min(lo, q[:, j].min()) - pad, max(hi, q[:, j].max()) + pad)
+    ax.set_ylabel(f"{model_lib.JOINTS[j].replace('_', ' ')}\n(deg, + {_POSITIVE[j]})")
+    ax.grid(alpha=0.3)
+  axes[0].legend(loc="upper right", fontsize="small")
+  axes[-1].set_xlabel("time since maximum external rotation (ms)")
+  fig.suptitle(title)
+  return fig
+
+
+def normalized_angles(traj: sim.Trajectory):
+  """Shoulder rotation and elbow, angle and time as percentages of their maxima: the layout of the paper's Figs. 4-5.
+
+  As the paper says (section IV), "both the time and angles were normalized as
+  percentages of the maximum values": ``100 q / max |q|`` against
+  ``100 t / t_final``.
+  """
+  t = 100 * np.asarray(traj.time, dtype=float) / float(traj.time[-1])
+  q = np.asarray(traj.q, dtype=float)
+  fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+  for ax, joint, label in (
+    (axes[0], "shoulder_rotation", "shoulder ER (+) / IR (-), Fig. 4"),
+    (axes[1], "elbow", "elbow flexion (+) / extension (-), Fig. 5"),
+  ):
+    angle = q[:, model_lib.JOINTS.index(joint)]
+    ax.plot(t, 100 * angle / np.abs(angle).max(), color="k", label="this model")
+    ax.axhline(0, color="0.6", lw=0.8)
+    ax.set_xlabel("time (% of the arm acceleration phase)")
+    ax.set_ylabel("angle (% of its maximum magnitude)")
+    ax.set_title(label)
+    ax.grid(alpha=0.3)
+    ax.legend()
+  return fig
+
+
+def activation_chart(
+  timings: timings_lib.Timings, duration=paper.DURATION, reference=None, reference_label="reference"
+):
+  """A bar per MTG from t_on to t_off, proximal at the top; ``reference`` (Timings) is drawn hatched beside it."""
+  fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+  rows = np.arange(len(_PROXIMAL_FIRST))
+  for timings_, offset, style, label in (
+    (timings, -0.18 if reference is not None else 0.0, {"color": "tab:blue"}, "this run"),
+    (reference, 0.18, {"facecolor": "none", "edgecolor": "tab:gray", "hatch": "//"}, reference_label),
+  ):
+    if timings_ is None:
+      continue
+    on, off = 1e3 * np.asarray(timings_.t_on, dtype=float), 1e3 * np.asarray(timings_.t_off, dtype=float)
+    height = 0.34 if reference is not None else 0.6
+    ax.barh(rows + offset, off - on, left=on, height=height, label=label, **style)
+    for r, a, b in zip(rows + offset, on, off, strict=True):
+      if b - a <= 1e-6:  # off for the whole phase: say so, since a bar of zero length shows nothing
+        ax.text(a + 0.5, r, "off", va="center", fontsize="small", color=style.get("color", "tab:gray"))
+  ax.set_yticks(rows, _PROXIMAL_FIRST)
+  ax.invert_yaxis()
+  ax.set_xlim(0, 1e3 * duration)
+  ax.set_xlabel("time since maximum external rotation (ms)")
+  ax.set_ylabel("muscle torque generator (proximal at the top)")
+  ax.set_title("Activation: each MTG from t_on to t_off")
+  ax.grid(axis="x", alpha=0.3)
+  if reference is not None:
+    ax.legend(loc="lower right")
+  return fig
+
+
+def ball_velocity(traj: sim.Trajectory):
+  """The ball's velocity components and speed over time, the paper's at release marked."""
+  t, v = _ms(traj.time), np.asarray(traj.ball_vel, dtype=float)
+  fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+  for i, name in enumerate(("x (toward the batter)", "y (up)", "z")):
+    ax.plot(t, v[:, i], label=f"v_{name}")
+  ax.plot(t, np.linalg.norm(v, axis=-1), color="k", label="speed")
+  ax.plot([t[-1]], [paper.BALL_SPEED], "k*", ms=10, label=f"paper's release speed ({paper.BALL_SPEED} m/s)")
+  ax.set_xlabel("time since maximum external rotation (ms)")
+  ax.set_ylabel("ball velocity (m/s)")
+  ax.set_title("Ball velocity")
+  ax.grid(alpha=0.3)
+  ax.legend(fontsize="small")
+  return fig
+
+
+def convergence(history, cost="neg_vx"):
+  """Best feasible v_x against rollouts and wall time, a line per stage, from ``Result.history`` (or its JSON)."""
+  rows = [tuple(h.values()) if isinstance(h, dict) else tuple(h) for h in history]
+  fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+  for stage in dict.fromkeys(r[0] for r in rows):
+    _, _, best, n, t = np.array([r for r in rows if r[0] == stage], dtype=object).T
+    vx = objective.forward_velocity(best.astype(float), cost)
+    axes[0].plot(n.astype(float), vx, label=stage)
+    axes[1].plot(t.astype(float), vx, label=stage)
+  axes[0].set_xlabel("rollouts")
+  axes[1].set_xlabel("wall time (s)")
+  for ax in axes:
+    ax.set_ylabel("best feasible v_x (m/s)")
+    ax.grid(alpha=0.3)
+  axes[0].legend(title="stage")
+  fig.suptitle("Optimizer convergence (gaps: no feasible point yet)")
+  return fig
+
+
+def sensitivity(s, title="Sensitivity of the ball to each timing"):
+  """d(ball speed)/d(timing) and d(v_x)/d(timing) per MTG, for t_on and t_off (m/s per ms)."""
+  fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True, constrained_layout=True)
+  rows = np.arange(timings_lib.N_MTG)
+  for ax, part, label in (
+    (axes[0], slice(0, timings_lib.N_MTG), "t_on"),
+    (axes[1], slice(timings_lib.N_MTG, None), "t_off"),
+  ):
+    ax.barh(rows - 0.2, np.asarray(s.speed)[part], height=0.4, label="ball speed")
+    ax.barh(rows + 0.2, np.asarray(s.vx)[part], height=0.4, label="v_x toward the batter")
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_title(f"later {label}")
+    ax.set_xlabel("change of the ball (m/s per ms later)")
+    ax.grid(axis="x", alpha=0.3)
+  axes[0].set_yticks(rows, _PROXIMAL_FIRST)
+  axes[0].invert_yaxis()
+  axes[1].legend(fontsize="small")
+  fig.suptitle(title)
+  return fig
+
+
+def save_all(folder, traj: sim.Trajectory, timings: timings_lib.Timings, history=None, sens=None, cost="neg_vx"):
+  """Writes the ``FIGURES`` that apply as PNGs and returns their paths.
+
+  Convergence needs ``history`` (``Result.history`` or its JSON), sensitivity ``sens``.
+  """
+  folder = pathlib.Path(folder)
+  figures = {
+    "joint_angles": joint_angles(traj),
+    "normalized_angles": normalized_angles(traj),
+    "activation": activation_chart(
+      timings, float(traj.time[-1]), reference=timings_lib.paper_timings(), reference_label="paper, Table IV"
+    ),
+    "ball_velocity": ball_velocity(traj),
+  }
+  if history:
+    figures["convergence"] = convergence(history, cost)
+  if sens is not None:
+    figures["sensitivity"] = sensitivity(sens)
+  paths = []
+  for name, fig in figures.items():
+    paths.append(folder / f"{name}.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+  return paths
+
+
+def _ms(time):
+  return 1e3 * np.asarray(time, dtype=float)

@@ -1,0 +1,212 @@
+"""The pitch as pictures: MuJoCo's offscreen renderer, or a matplotlib stick figure where no GL is.
+
+``render`` poses the MJCF at each sampled state of a trajectory and draws it
+with the ball's path so far traced behind it, as the paper's Fig. 3 shows it.
+The GL backends are MuJoCo's headless contexts, tried in this order: the one
+``MUJOCO_GL`` names (``egl`` or ``osmesa``), then ``egl``, then ``osmesa``.
+Where none can be made (no libEGL, no libOSMesa: see the README), or with
+``backend="matplotlib"``, the frames are a 3-D stick figure of the same
+kinematics drawn by matplotlib.  ``Frames.backend`` says which one drew them.
+"""
+
+import importlib
+import io
+import os
+from typing import NamedTuple
+
+import matplotlib.pyplot as plt
+import mujoco
+import numpy as np
+
+from pitchjax import results, sim
+from pitchjax.model import Model
+
+BACKENDS = ("egl", "osmesa", "matplotlib")
+CAMERAS = ("side", "behind")  # the MJCF's cameras
+_TRACE_RGBA = np.array([1.0, 0.55, 0.1, 1.0], np.float32)
+_TRACE_RADIUS = 0.006  # m
+_CHAIN = ("trunk", "upper_arm", "forearm", "hand", "ball")  # bodies of the stick figure, proximal first
+
+
+class Frames(NamedTuple):
+  """Attributes:
+  images: (F, H, W, 3) uint8 RGB.
+  time: (F,) simulated time of each frame (s).
+  backend: the backend that drew them (``BACKENDS``).
+  """
+
+  images: np.ndarray
+  time: np.ndarray
+  backend: str
+
+
+def render(
+  model: Model,
+  traj: sim.Trajectory,
+  *,
+  frames: int = 31,
+  camera: str = "side",
+  backend: str | None = None,
+  width: int = 640,
+  height: int = 480,
+) -> Frames:
+  """Renders an unbatched trajectory at ``frames`` evenly spaced samples, first and last included.
+
+  Args:
+    model: the arm.
+    traj: one trajectory (``pitchjax.simulate`` of one timing vector).
+    frames: number of frames, >= 2.
+    camera: one of the MJCF's cameras (``CAMERAS``).
+    backend: one of ``BACKENDS``; None tries the GL ones, then matplotlib.
+    width, height: image size in pixels (at most the MJCF's offscreen buffer, 640 x 480, for GL).
+
+  Returns:
+    The frames and the backend that drew them.
+
+  Raises:
+    ValueError: a batched trajectory, a bad frame count, camera, backend or size;
+      or a GL backend named that cannot start.
+  """
+  q = np.asarray(traj.q, dtype=float)
+  if q.ndim != 2:
+    raise ValueError(f"render takes one trajectory, got joint angles of shape {q.shape}")
+  if not (isinstance(frames, int) and frames >= 2):
+    raise ValueError(f"frames must be an integer >= 2, got {frames!r}")
+  if camera not in CAMERAS:
+    raise ValueError(f"camera must be one of {CAMERAS}, got {camera!r}")
+  if backend is not None and backend not in BACKENDS:
+    raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+  m = model.mj_model
+  if not (0 < width <= m.vis.global_.offwidth and 0 < height <= m.vis.global_.offheight):
+    raise ValueError(f"image size must be within {m.vis.global_.offwidth} x {m.vis.global_.offheight}")
+  index = np.unique(np.linspace(0, len(q) - 1, frames).round().astype(int))
+  traj_time = np.asarray(traj.time, dtype=float)
+  time = traj_time[index]
+  ball = np.asarray(traj.ball_pos, dtype=float)
+  if backend == "matplotlib":
+    return Frames(_stick_figure(model, q, ball, traj_time, index, width, height), time, "matplotlib")
+  names = (
+    [backend] if backend is not None else list(dict.fromkeys([os.environ.get("MUJOCO_GL", "egl"), "egl", "osmesa"]))
+  )
+  errors = []
+  for name in names:
+    if name not in ("egl", "osmesa"):
+      continue
+    try:
+      context = _GLContext(model, name, width, height)
+    except Exception as e:  # any failure to start a GL backend means: try the next one
+      errors.append(f"{name}: {type(e).__name__}: {e}")
+      continue
+    with context:
+      return Frames(np.stack([context.draw(q[i], ball[: i + 1], camera) for i in index]), time, name)
+  if backend is not None:
+    raise ValueError(f"the {backend} backend cannot start ({'; '.join(errors)})")
+  return Frames(_stick_figure(model, q, ball, traj_time, index, width, height), time, "matplotlib")
+
+
+def gif(frames: Frames, fps: float = 15.0, hold: float = 1.0) -> bytes:
+  """The frames as the bytes of a looping GIF, the last one held ``hold`` seconds."""
+  from PIL import Image  # matplotlib's own dependency
+
+  images = [Image.fromarray(f) for f in frames.images]
+  durations = [1000 / fps] * (len(images) - 1) + [1000 * hold]
+  out = io.BytesIO()
+  images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=durations, loop=0)
+  return out.getvalue()
+
+
+def png(image: np.ndarray) -> bytes:
+  """One (H, W, 3) uint8 image as PNG bytes."""
+  from PIL import Image
+
+  out = io.BytesIO()
+  Image.fromarray(image).save(out, format="PNG")
+  return out.getvalue()
+
+
+def save(frames: Frames, path, fps: float = 15.0):
+  """Writes ``.gif`` (the animation) or ``.png`` (the last frame, with the whole path traced), atomically."""
+  path = os.fspath(path)
+  if path.endswith(".gif"):
+    results.write_atomic(path, gif(frames, fps))
+  elif path.endswith(".png"):
+    results.write_atomic(path, png(frames.images[-1]))
+  else:
+    raise ValueError(f"the output must end in .gif or .png, got {path!r}")
+
+
+class _GLContext:
+  """A headless MuJoCo GL context with its scene, for one size; a context manager that frees it."""
+
+  def __init__(self, model, name, width, height):
+    self.m, self.d = model.mj_model, mujoco.MjData(model.mj_model)
+    self.gl = importlib.import_module(f"mujoco.{name}").GLContext(width, height)
+    self.gl.make_current()
+    self.scene = mujoco.MjvScene(self.m, maxgeom=2000)
+    self.option, self.cam = mujoco.MjvOption(), mujoco.MjvCamera()
+    self.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+    self.context = mujoco.MjrContext(self.m, mujoco.mjtFontScale.mjFONTSCALE_100)
+    mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
+    self.viewport = mujoco.MjrRect(0, 0, width, height)
+
+  def __enter__(self):
+    return self
+
+  def __exit__(self, *exc):
+    self.context.free()
+    self.gl.free()
+
+  def draw(self, q, trace, camera):
+    self.d.qpos[:] = q
+    mujoco.mj_forward(self.m, self.d)
+    self.cam.fixedcamid = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+    mujoco.mjv_updateScene(self.m, self.d, self.option, None, self.cam, mujoco.mjtCatBit.mjCAT_ALL, self.scene)
+    for a, b in zip(trace[:-1], trace[1:], strict=True):  # the ball's path so far, as segments
+      if self.scene.ngeom == self.scene.maxgeom:
+        break
+      geom = self.scene.geoms[self.scene.ngeom]
+      mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), _TRACE_RGBA)
+      mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, _TRACE_RADIUS, a, b)
+      self.scene.ngeom += 1
+    mujoco.mjr_render(self.viewport, self.scene, self.context)
+    rgb = np.empty((self.viewport.height, self.viewport.width, 3), np.uint8)
+    mujoco.mjr_readPixels(rgb, None, self.viewport, self.context)
+    return np.flipud(rgb)
+
+
+def _stick_figure(model, q, ball, time, index, width, height):
+  """Matplotlib frames: the chain hip-neck-shoulder-elbow-wrist-ball in 3-D, with the ball's path traced."""
+  m, d = model.mj_model, mujoco.MjData(model.mj_model)
+  bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in _CHAIN]
+  points = []
+  for i in range(len(q)):
+    d.qpos[:] = q[i]
+    mujoco.mj_kinematics(m, d)
+    hip = d.xpos[bodies[0]]
+    neck = hip + [0, m.body_pos[bodies[1], 1], 0]  # the shoulder line's height on the trunk (its axis is y)
+    points.append(np.concatenate([[hip, neck], d.xpos[bodies[1:]]]))
+  points = np.array(points)
+  every = np.concatenate([points.reshape(-1, 3), ball])
+  lo, hi = every.min(axis=0), every.max(axis=0)
+  centre, half = (lo + hi) / 2, (hi - lo).max() / 2 + 0.05
+  images = []
+  fig = plt.figure(figsize=(width / 100, height / 100), dpi=100)
+  for i in index:
+    fig.clf()
+    ax = fig.add_subplot(projection="3d")
+    # World y is up: drawn as matplotlib's z.
+    p, b = points[i], ball[: i + 1]
+    ax.plot(p[:, 0], p[:, 2], p[:, 1], "-o", color="tab:blue", lw=3, ms=4)
+    ax.plot(b[:, 0], b[:, 2], b[:, 1], color="tab:orange", lw=2)
+    ax.plot(*[[v] for v in (ball[i, 0], ball[i, 2], ball[i, 1])], "o", color="k", ms=6)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[2] - half, centre[2] + half)
+    ax.set_zlim(centre[1] - half, centre[1] + half)
+    ax.set_xlabel("x toward the batter (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_zlabel("y up (m)")
+    ax.set_title(f"t = {1e3 * time[i]:.1f} ms (matplotlib stick figure: no GL)")
+    fig.canvas.draw()
+    images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+  plt.close(fig)
+  return np.stack(images)

@@ -1,0 +1,81 @@
+"""Figures: labelled axes, the data they claim to show, and the rendered pitch."""
+
+import ctypes.util
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+import pitchjax
+from pitchjax import model as model_lib
+from pitchjax import paper, plots, render, sensitivity
+
+
+@pytest.fixture(scope="module")
+def paper_traj(arm):
+  return pitchjax.simulate(arm, pitchjax.paper_timings())
+
+
+def test_joint_angles_a_panel_per_dof_with_the_rom(paper_traj):
+  fig = plots.joint_angles(paper_traj)
+  assert len(fig.axes) == len(model_lib.JOINTS)
+  for j, ax in enumerate(fig.axes):
+    (line,) = ax.get_lines()
+    np.testing.assert_allclose(line.get_ydata(), np.rad2deg(np.asarray(paper_traj.q[:, j])), rtol=1e-6)
+    assert "deg" in ax.get_ylabel()
+    lo, hi = paper.ROM_DEG[j]
+    bottom, top = ax.get_ylim()
+    assert bottom < lo and top > hi  # both limits of motion in view
+  assert fig.axes[-1].get_xlabel().endswith("(ms)")
+  plt.close(fig)
+
+
+def test_normalized_angles_are_percentages(paper_traj):
+  fig = plots.normalized_angles(paper_traj)
+  for ax in fig.axes:
+    x, y = ax.get_lines()[0].get_data()
+    assert x[0] == 0 and x[-1] == pytest.approx(100)
+    assert np.abs(y).max() == pytest.approx(100)
+  plt.close(fig)
+
+
+def test_activation_chart_bars_span_t_on_to_t_off():
+  t = pitchjax.paper_timings()
+  fig = plots.activation_chart(t)
+  (ax,) = fig.axes
+  assert [label.get_text() for label in ax.get_yticklabels()] == list(model_lib.MTGS)
+  bars = ax.patches
+  np.testing.assert_allclose([b.get_x() for b in bars], 1e3 * np.asarray(t.t_on), atol=1e-9)
+  np.testing.assert_allclose([b.get_width() for b in bars], 1e3 * (np.asarray(t.t_off) - t.t_on), atol=1e-9)
+  assert ax.yaxis_inverted()  # proximal (MAR) at the top
+  assert any(text.get_text() == "off" for text in ax.texts)  # E_FLX is off in Table IV
+  plt.close(fig)
+
+
+def test_save_all_writes_every_figure(tmp_path, paper_traj, arm):
+  history = [("pso", 0, 1e3, 10, 0.5), ("pso", 1, -10.0, 20, 1.0), ("patternsearch", 1, -12.0, 48, 1.5)]
+  sens = sensitivity.Sensitivity(speed=np.linspace(-1, 1, 14), vx=np.linspace(1, -1, 14))
+  paths = plots.save_all(tmp_path, paper_traj, pitchjax.paper_timings(), history, sens)
+  assert [p.stem for p in paths] == list(plots.FIGURES)
+  for p in paths:
+    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_render_stick_figure_moves(arm, paper_traj):
+  frames = render.render(arm, paper_traj, frames=3, backend="matplotlib", width=320, height=240)
+  assert frames.backend == "matplotlib" and frames.images.shape == (3, 240, 320, 3)
+  assert frames.time[0] == 0 and frames.time[-1] == pytest.approx(paper.DURATION)
+  assert np.abs(frames.images[0].astype(int) - frames.images[-1]).sum() > 0
+
+
+@pytest.mark.skipif(ctypes.util.find_library("EGL") is None, reason="no libEGL (the README says what to install)")
+def test_render_gl_traces_the_ball(arm, paper_traj, tmp_path):
+  frames = render.render(arm, paper_traj, frames=4, width=320, height=240)
+  assert frames.backend in ("egl", "osmesa")
+  # The trace's orange appears once the ball has moved, and not before.
+  orange = [np.sum((f[..., 0] > 200) & (f[..., 1] > 90) & (f[..., 1] < 170) & (f[..., 2] < 80)) for f in frames.images]
+  assert orange[0] == 0 and orange[-1] > 20  # a 6 mm tube, about 40 pixels at this size
+  render.save(frames, tmp_path / "pitch.png")
+  assert (tmp_path / "pitch.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+  with pytest.raises(ValueError, match="camera"):
+    render.render(arm, paper_traj, camera="top")
