@@ -172,10 +172,8 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
     f = float(problem.eval(x[None]).cost[0])
     run.rollouts += 1
   if config.method == "gradient":
-    k = jax.random.fold_in(key, config.restarts)
-    x, f = run.gradient(
-      problem.lower + jax.random.uniform(k, (config.starts, problem.lower.size)) * (problem.upper - problem.lower)
-    )
+    u = jax.random.uniform(key, (config.starts, problem.lower.size))
+    x, f = run.gradient(problem.lower + u * (problem.upper - problem.lower))
   elif config.method.endswith("gradient"):
     x, f = _better(run.gradient(x[None]), (x, f))
   elif config.method.endswith("patternsearch"):
@@ -193,9 +191,9 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
   )
 
 
-def _better(a, b):
-  """Of two (x, f), the one with the lower f (the first on a tie)."""
-  return a if a[1] <= b[1] else b
+def _better(refined, start):
+  """The refined (x, f) if its f is lower than the start's, else the start: a hybrid keeps only an improvement."""
+  return refined if refined[1] < start[1] else start
 
 
 class _Run:
