@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import pitchjax
-from pitchjax import objective, paper, results, sim, timings
+from pitchjax import devices, objective, paper, results, sim, timings
 
 WIDTHS = (0.0, 1e-5, 1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3)  # s
 STEPS = (1e-6, 1e-4)  # s
@@ -65,7 +65,7 @@ def width_study(points):
 def cost_and_memory(batch):
   """Forward and gradient of ``Problem`` at a batch: best run time (s) and XLA's temporary memory (bytes)."""
   arm = pitchjax.load_model()
-  x = jnp.asarray(timings.random_valid(0, batch), arm.params.t_max.dtype)
+  x, _ = devices.shard(jnp.asarray(timings.random_valid(0, batch), arm.params.t_max.dtype))  # as Problem splits it
   width = jnp.asarray(pitchjax.mtg.DEFAULT_WIDTH, x.dtype)
   out = {}
   for remat in (True, False):
@@ -132,7 +132,8 @@ def main():
     "",
     f"## Cost and memory (default precision, batch {args.batch})",
     "",
-    "Temporary memory: what XLA plans for the compiled program (`memory_analysis().temp_size_in_bytes`).",
+    "Temporary memory: what XLA plans for the compiled program on each device "
+    f"(`memory_analysis().temp_size_in_bytes`; the batch is split over {jax.device_count()} devices).",
     "",
     "| rematerialized per step | forward (ms) | gradient (ms) | gradient / forward | forward temp (MiB) "
     "| gradient temp (MiB) | gradient temp per rollout (MiB) |",
@@ -142,7 +143,7 @@ def main():
     lines.append(
       f"| {'yes (default)' if remat else 'no'} | {c['forward_s'] * 1e3:.1f} | {c['gradient_s'] * 1e3:.1f} | "
       f"{c['gradient_s'] / c['forward_s']:.1f} | {c['forward_bytes'] / 2**20:.1f} | "
-      f"{c['gradient_bytes'] / 2**20:.1f} | {c['gradient_bytes'] / 2**20 / args.batch:.2f} |"
+      f"{c['gradient_bytes'] / 2**20:.1f} | {c['gradient_bytes'] / 2**20 / (args.batch / jax.device_count()):.2f} |"
     )
   text = "\n".join(lines) + "\n"
   print(text)

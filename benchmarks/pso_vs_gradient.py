@@ -114,7 +114,8 @@ def table(rows, ratio, compile_s, budget):
     + ", ".join(f"{m} {s:.0f} s" for m, s in compile_s.items())
     + ".",
     f"Best feasible v_x of any run: {best:.3f} m/s.  Distance: RMS difference of the 14 timings (ms) "
-    "from the best run's.",
+    "from the best run's.  In the plot, the methods that start with PSO share its run (same seed), so their "
+    "lines coincide until their second stage, the last drawn on top.",
     "",
     "| method | seed | v_x (m/s) | speed (m/s) | feasible | rollouts | gradients | cost (rollouts) | wall (s) "
     "| distance to best (ms) |",
