@@ -83,8 +83,8 @@ def _raw_cost(vx, cost):
 # The gradient methods' cost: an exact (L1) penalty, the raw cost plus this
 # many cost units per unit of violation (deg, N m, ms).  A feasible optimum of
 # the raw cost is a minimum of the penalized one once the weight exceeds the
-# constraints' multipliers; at the optima found so far the ball gains well under
-# 1 m/s per degree or N m given (docs/model.md, gradients).
+# constraints' multipliers.  A choice, not tuned: large on the scale of the
+# cost (tens of m/s), so that a tenth of a degree or N m over costs 1 m/s.
 PENALTY_WEIGHT = 10.0
 
 
