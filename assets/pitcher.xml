@@ -17,7 +17,10 @@
 -->
 <mujoco model="pitcher">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="1e-4" integrator="Euler" gravity="0 -9.81 0">
+  <!-- jacobian="sparse": MJX factors the 5x5 mass matrix with its unrolled
+       sparse LDL instead of a dense Cholesky, 1.4x faster per rollout on a CPU
+       (benchmarks/results/profile.md); MuJoCo C's results do not change. -->
+  <option timestep="1e-4" integrator="Euler" jacobian="sparse" gravity="0 -9.81 0">
     <flag contact="disable"/>
   </option>
 

@@ -24,6 +24,7 @@ CONFIGS = {
   "r4": {"restarts": 4},
   "s200r2": {"swarm_size": 200, "restarts": 2},
   "s1000": {"swarm_size": 1000},
+  "s400r3": {"swarm_size": 400, "restarts": 3},
   "s400r4": {"swarm_size": 400, "restarts": 4},
 }
 

@@ -8,6 +8,7 @@ import os
 import pathlib
 import platform
 import tempfile
+import time
 
 import jax
 import numpy as np
@@ -38,6 +39,25 @@ def write_atomic(path, data: bytes | str):
 
 def write_json(path, doc: dict):
   write_atomic(path, json.dumps(doc, indent=2) + "\n")
+
+
+def write_table(path, lines: list[str]):
+  """Prints a benchmark's markdown (one string per line) and writes it to ``path``, making its folder."""
+  text = "\n".join(lines) + "\n"
+  print(text)
+  path = pathlib.Path(path)
+  path.parent.mkdir(parents=True, exist_ok=True)
+  write_atomic(path, text)
+
+
+def best_of(fn, repeats: int) -> float:
+  """The shortest wall time (s) of ``repeats`` calls of ``fn()``: a timing with the machine's noise least in it."""
+  best = np.inf
+  for _ in range(repeats):
+    t0 = time.perf_counter()
+    fn()
+    best = min(best, time.perf_counter() - t0)
+  return best
 
 
 def environment() -> dict:
