@@ -10,7 +10,6 @@ Needs scipy (``pip install -e ".[bench]"``).
 """
 
 import argparse
-import pathlib
 
 import numpy as np
 from scipy import optimize as scipy_optimize
@@ -75,9 +74,7 @@ def main():
   ]
   for seed, n, vx, ok, n_de, vx_de, ok_de in rows:
     lines.append(f"| {seed} | {n} | {vx:.3f} | {ok} | {n_de} | {vx_de:.3f} | {ok_de} | {vx - vx_de:+.3f} |")
-  text = "\n".join(lines) + "\n"
-  print(text)
-  pathlib.Path(args.out).write_text(text)
+  results.write_table(args.out, lines)
 
 
 if __name__ == "__main__":

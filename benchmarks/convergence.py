@@ -13,13 +13,12 @@ time excluded.
 import argparse
 import importlib.metadata
 import platform
-import time
 
 import jax
 import numpy as np
 
 import pitchjax
-from pitchjax import paper, sim
+from pitchjax import paper, results, sim
 
 _REFERENCE_STEPS = 19200
 _CANDIDATES = {"euler": (300, 600, 1200, 2400, 4800), "rk4": (30, 60, 80, 96, 100, 120, 160, 240, 480)}
@@ -42,11 +41,12 @@ def _errors(traj, ref, n):
 
 def _time_per_rollout(model, integrator, n, x, repeats=20):
   dt = paper.DURATION / n
-  jax.block_until_ready(pitchjax.simulate(model, x, integrator=integrator, dt=dt))
-  t0 = time.perf_counter()
-  for _ in range(repeats):
-    jax.block_until_ready(pitchjax.simulate(model, x, integrator=integrator, dt=dt))
-  return (time.perf_counter() - t0) / repeats
+
+  def run():
+    return jax.block_until_ready(pitchjax.simulate(model, x, integrator=integrator, dt=dt))
+
+  run()
+  return results.best_of(run, repeats)
 
 
 def main():
@@ -94,10 +94,7 @@ def main():
     f"Default ({sim.DEFAULT_INTEGRATOR}, dt = {sim.DEFAULT_DT:.3g} s) run in float32: ball speed error "
     f"{e32[0]:.2e}, joint angle error at release {e32[1]:.3f} deg, max {e32[2]:.3f} deg.",
   ]
-  text = "\n".join(lines) + "\n"
-  print(text)
-  with open(args.out, "w") as f:
-    f.write(text)
+  results.write_table(args.out, lines)
 
 
 if __name__ == "__main__":

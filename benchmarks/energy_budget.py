@@ -18,7 +18,7 @@ import numpy as np
 
 import pitchjax
 from pitchjax import model as model_lib
-from pitchjax import mtg, paper
+from pitchjax import mtg, paper, results
 
 
 def segment_kinetic_energy(m, q, qdot):
@@ -111,10 +111,7 @@ def main():
     f"{paper.DURATION} s). Here the ball carries {ke1['ball'] / sum(ke1.values()):.0%} of the kinetic energy "
     f"at release and the hand {ke1['hand'] / sum(ke1.values()):.0%}.",
   ]
-  text = "\n".join(lines) + "\n"
-  print(text)
-  with open(args.out, "w") as f:
-    f.write(text)
+  results.write_table(args.out, lines)
 
 
 if __name__ == "__main__":

@@ -18,8 +18,6 @@ per-step rematerialization of ``pitchjax.sim.rollout`` and without it.
 
 import argparse
 import contextlib
-import pathlib
-import time
 from unittest import mock
 
 import jax
@@ -39,6 +37,8 @@ def width_study(points):
     arm = pitchjax.load_model()
     n_steps, dt = sim.steps(paper.DURATION, sim.DEFAULT_DT)
 
+    # The raw rollout, not pitchjax.sensitivity: the study needs the gradient at
+    # width 0, which the API refuses (it is one-sided at the optimum).
     def vx(x, width):
       return sim.rollout(arm, x, n_steps, dt, sim.DEFAULT_INTEGRATOR, width).ball_vel[-1, 0]
 
@@ -79,12 +79,7 @@ def cost_and_memory(batch):
     times = {}
     for name, fn in (("forward", lambda fwd=fwd: fwd(x)), ("gradient", lambda bwd=bwd: bwd(x, width))):
       jax.block_until_ready(fn())
-      best = np.inf
-      for _ in range(3):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - t0)
-      times[name] = best
+      times[name] = results.best_of(lambda fn=fn: jax.block_until_ready(fn()), 3)
     out[remat] = {
       "forward_s": times["forward"],
       "gradient_s": times["gradient"],
@@ -145,11 +140,7 @@ def main():
       f"{c['gradient_s'] / c['forward_s']:.1f} | {c['forward_bytes'] / 2**20:.1f} | "
       f"{c['gradient_bytes'] / 2**20:.1f} | {c['gradient_bytes'] / 2**20 / (args.batch / jax.device_count()):.2f} |"
     )
-  text = "\n".join(lines) + "\n"
-  print(text)
-  out = pathlib.Path(args.out)
-  out.parent.mkdir(parents=True, exist_ok=True)
-  results.write_atomic(out, text)
+  results.write_table(args.out, lines)
 
 
 if __name__ == "__main__":

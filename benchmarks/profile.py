@@ -1,33 +1,93 @@
-"""Where a rollout step's time goes: each stage of the dynamics timed on its own, batched.
+"""Where a rollout step's time goes: the rollout timed with its pieces taken out one after another.
 
-Every stage is jitted and vmapped over the same batch of random states, and
-timed as the difference between the pipeline up to it and the pipeline before
-it (so XLA cannot drop work whose result nobody reads).  The stages are the ones
-``mjx.forward`` runs for this model, then the pieces pitchjax adds: the MTG
-torques and the ball's velocity (``J(q) qdot``).  Last, a whole RK4 step as the
-rollout runs it (four stages in a scan) and the rollout divided by its steps,
-which adds the scan carry.
+Timing each piece on its own measures mostly call overhead, and XLA drops work
+whose result nobody reads; so this times the whole batched rollout (the
+shipped ``pitchjax.sim.rollout``) with pieces swapped for nothing, cumulatively,
+and charges each piece the time its removal saves:
+
+1. ``mjx.forward`` replaced by the stages this model needs (kinematics,
+   com_pos, crb, factor_m, com_vel, rne, the solve): what the others cost;
+2. the ball's velocity ``J(q) qdot`` (every RK4 stage) replaced by zeros;
+3. the MTG and passive torques replaced by a constant;
+4. the bias forces (com_vel, rne) left out;
+5. the mass matrix (crb, its factorization, the solve) left out;
+6. the kinematics left out: what is left is the scan and the RK4 arithmetic.
+
+Each variant's results are wrong by design; only its time is read.  Also: the
+same rollout with MJX's dense mass matrix (``jacobian="dense"``) against the
+sparse one the MJCF asks for.
 
     python benchmarks/profile.py [--batch 512] [--out benchmarks/results/profile.md]
 """
 
 import argparse
+import contextlib
 import functools
+import tempfile
 import time
+from unittest import mock
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from mujoco import mjx
-from mujoco.mjx._src import forward, smooth
 
 import pitchjax
-from pitchjax import devices, mtg, objective, results, sim, timings
+from pitchjax import devices, model, mtg, objective, results, sim, timings
 
 
-def _best_time(fn, args, repeats=5):
-  jax.block_until_ready(fn(*args))
-  return results.best_of(lambda: jax.block_until_ready(fn(*args)), repeats)
+def _needed(m, d, *, rne=True, inertia=True, kinematics=True):
+  """mjx.forward's stages that this model needs (optionally fewer); qacc = M^-1 (tau - bias)."""
+  if not kinematics:
+    return d.replace(qacc=d.qfrc_applied * 1.0001)
+  d = mjx.com_pos(m, mjx.kinematics(m, d))
+  # Kept alive through qacc when the stages that read them are left out.
+  keep = 1e-30 * (jnp.sum(d.cdof) + jnp.sum(d.subtree_com))
+  if rne:
+    d = mjx.rne(m, mjx.com_vel(m, d))
+  if not inertia:
+    return d.replace(qacc=d.qfrc_applied - d.qfrc_bias + keep)
+  d = mjx.fwd_acceleration(m, mjx.factor_m(m, mjx.crb(m, d)))
+  return d.replace(qacc=d.qacc_smooth + keep)
+
+
+def _no_ball(model, d):
+  return jnp.zeros(3, d.qpos.dtype), jnp.zeros(3, d.qpos.dtype)
+
+
+def _constant_torques(params, t0, dt, q, qdot, t_on, t_off, width=0.0):
+  return jnp.full(q.shape, 1.0, q.dtype) + t0 * t_on[0], jnp.zeros(t_on.shape, q.dtype)
+
+
+# (label, the piece the step charged to it, patches applied cumulatively)
+_STEPS = [
+  ("mjx.forward's stages this model does not use (actuation, tendons, constraints, sensors)", {"forward": _needed}),
+  ("ball velocity J(q) qdot, at every RK4 stage", {"ball": _no_ball}),
+  ("MTG and passive torques", {"torques": _constant_torques}),
+  ("bias forces (com_vel, rne)", {"forward": functools.partial(_needed, rne=False)}),
+  ("mass matrix (crb, factor_m, solve)", {"forward": functools.partial(_needed, rne=False, inertia=False)}),
+  ("kinematics and com_pos", {"forward": functools.partial(_needed, kinematics=False)}),
+]
+
+
+@contextlib.contextmanager
+def _patched(forward=None, ball=None, torques=None):
+  with contextlib.ExitStack() as stack:
+    if forward is not None:
+      stack.enter_context(mock.patch.object(sim.mjx, "forward", forward))
+    if ball is not None:
+      stack.enter_context(mock.patch.object(sim, "_ball", ball))
+    if torques is not None:
+      stack.enter_context(mock.patch.object(mtg, "joint_torques", torques))
+    yield
+
+
+def _time(arm, x, n_steps, dt, patches):
+  with _patched(**patches):
+    fn = jax.jit(jax.vmap(functools.partial(sim.rollout, arm, n_steps=n_steps, dt=dt)))
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(x))
+    compile_s = time.perf_counter() - t0
+    return results.best_of(lambda: jax.block_until_ready(fn(x)), 5), compile_s
 
 
 def main():
@@ -36,77 +96,44 @@ def main():
   parser.add_argument("--out", default="benchmarks/results/profile.md")
   args = parser.parse_args()
   arm = pitchjax.load_model()
-  m, params = arm.mjx_model, arm.params
-  d0 = mjx.make_data(arm.mj_model)
-  b = args.batch
-  rng = np.random.default_rng(0)
-  q = jnp.asarray(rng.uniform(-1, 1, (b, 5)), jnp.float32)
-  qdot = jnp.asarray(rng.uniform(-20, 20, (b, 5)), jnp.float32)
-  x = jnp.asarray(timings.random_valid(0, b), jnp.float32)
-  q, qdot, x = (devices.shard(a)[0] for a in (q, qdot, x))
-
-  def data(q, qdot):
-    return d0.replace(qpos=q, qvel=qdot, qfrc_applied=jnp.ones_like(q))
-
-  # mjx.forward's calls, in its order; the no-ops for this model (actuators,
-  # tendons, sensors, constraints) are left to the "full forward" row.
-  pipeline = [
-    ("kinematics", smooth.kinematics),
-    ("com_pos", smooth.com_pos),
-    ("camlight", smooth.camlight),
-    ("crb (inertia)", smooth.crb),
-    ("factor_m", smooth.factor_m),
-    ("com_vel", smooth.com_vel),
-    ("passive", lambda m, d: forward.passive.passive(m, d)),
-    ("rne (bias forces)", smooth.rne),
-    ("solve_m", lambda m, d: forward.fwd_acceleration(m, d)),
-  ]
-
-  def upto(k):
-    def fn(q, qdot):
-      d = data(q, qdot)
-      for _, f in pipeline[:k]:
-        d = f(m, d)
-      return d
-
-    return jax.jit(jax.vmap(fn))
-
-  rows, before = [], 0.0
-  for k, (name, _) in enumerate(pipeline, start=1):
-    t = _best_time(upto(k), (q, qdot))
-    rows.append((name, t - before))
-    before = t
-  full = _best_time(jax.jit(jax.vmap(lambda q, qdot: mjx.forward(m, data(q, qdot)))), (q, qdot))
-  rows.append(("rest of mjx.forward (no-ops here)", full - before))
-  torques = jax.jit(jax.vmap(lambda q, qdot, x: mtg.joint_torques(params, 0.01, sim.DEFAULT_DT, q, qdot, x[:7], x[7:])))
-  rows.append(("MTG torques", _best_time(torques, (q, qdot, x))))
-  kin = jax.jit(jax.vmap(lambda q, qdot: smooth.com_pos(m, smooth.kinematics(m, data(q, qdot)))))
-  ball = jax.jit(jax.vmap(lambda q, qdot: sim._ball(arm, smooth.com_pos(m, smooth.kinematics(m, data(q, qdot))))))
-  rows.append(("ball velocity J(q) qdot", _best_time(ball, (q, qdot)) - _best_time(kin, (q, qdot))))
-  evaluations = 4  # RK4
-  per_eval = sum(t for _, t in rows)
-
   problem = objective.Problem(arm)
-  rollout = jax.jit(jax.vmap(functools.partial(sim.rollout, arm, n_steps=problem.n_steps, dt=problem.dt)))
-  per_step = _best_time(rollout, (x,)) / problem.n_steps
+  n, dt, b = problem.n_steps, problem.dt, args.batch
+  x = devices.shard(jnp.asarray(timings.random_valid(0, b), arm.params.t_max.dtype))[0]
+
+  full, full_compile = _time(arm, x, n, dt, {})
+  with tempfile.NamedTemporaryFile("w", suffix=".xml") as f:
+    f.write(model.default_path().read_text().replace('jacobian="sparse"', 'jacobian="dense"'))
+    f.flush()
+    dense, _ = _time(pitchjax.load_model(f.name), x, n, dt, {})
+  rows, patches, before = [], {}, full
+  for label, patch in _STEPS:
+    patches = {**patches, **patch}
+    t, _ = _time(arm, x, n, dt, patches)
+    rows.append((label, before - t))
+    before = t
+  rows.append(("what is left: the scan, the RK4 arithmetic", before))
 
   env = results.environment()
-  lines = [
-    "# Where a step's time goes (benchmarks/profile.py)",
-    "",
-    f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}; "
-    f"jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}. Batch {b}, float32, "
-    "each stage jitted and vmapped alone (best of 5), per batch element.",
-    "",
-    "| stage (one dynamics evaluation) | us per element | share |",
-    "| --- | --- | --- |",
-    *(f"| {name} | {t / b * 1e6:.2f} | {t / per_eval:.0%} |" for name, t in rows),
-    f"| sum: one dynamics evaluation | {per_eval / b * 1e6:.2f} | 100% |",
-    "",
-    f"A rollout step (RK4: {evaluations} evaluations, in the rollout's scan): {per_step / b * 1e6:.2f} us per element, "
-    f"{per_step / (evaluations * per_eval):.2f}x the sum of {evaluations} stand-alone evaluations.",
-  ]
-  results.write_table(args.out, lines)
+  us = 1e6 / (b * n)  # s per batch -> us per step per rollout
+  results.write_table(
+    args.out,
+    [
+      "# Where a rollout step's time goes (benchmarks/profile.py)",
+      "",
+      f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}; "
+      f"jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}. Batch {b}, "
+      f"{arm.params.t_max.dtype}, RK4 {n} steps (4 dynamics evaluations a step), best of 5. "
+      "Each row: what taking that piece out of the rollout (on top of the rows above it) saved.",
+      "",
+      f"Whole rollout: {full * 1e3:.1f} ms a batch ({full_compile:.1f} s to compile), {full * us:.2f} us per step "
+      f"per rollout; with MJX's dense mass matrix instead of the sparse one: {dense * us:.2f} us "
+      f"({dense / full:.2f}x).",
+      "",
+      "| piece | us per step per rollout | share |",
+      "| --- | --- | --- |",
+      *(f"| {label} | {t * us:.2f} | {t / full:.0%} |" for label, t in rows),
+    ],
+  )
 
 
 if __name__ == "__main__":

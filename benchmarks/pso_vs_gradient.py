@@ -16,14 +16,13 @@ line per method and seed).  Runs on whatever device JAX sees first.
 
 import argparse
 import pathlib
-import time
 
 import jax
 import numpy as np
-from matplotlib.figure import Figure
+from matplotlib import pyplot as plt
 
 import pitchjax
-from pitchjax import objective, results, solve, timings
+from pitchjax import objective, plots, results, solve, timings
 
 METHODS = ("pso", "pso+patternsearch", "gradient", "pso+gradient")
 # The budgets: "full" is the default configuration's, "quick" a smoke test of a minute or two.
@@ -38,25 +37,21 @@ def compile_all(problem, config):
   forward = {config.swarm_size, 2 * timings.SIZE, config.starts, 1}  # PSO, a poll, gradient starts, one point
   out = {}
   for b in sorted(forward):
-    out[f"forward x{b}"] = _timed(lambda b=b: jax.block_until_ready(problem.eval(timings.random_valid(0, b))))
+    out[f"forward x{b}"] = results.best_of(
+      lambda b=b: jax.block_until_ready(problem.eval(timings.random_valid(0, b))), 1
+    )
   for b in sorted({config.starts, 1}):
     x = timings.random_valid(0, b)
-    out[f"gradient x{b}"] = _timed(lambda x=x: jax.block_until_ready(problem.value_and_grad(x)))
+    out[f"gradient x{b}"] = results.best_of(lambda x=x: jax.block_until_ready(problem.value_and_grad(x)), 1)
   return out
 
 
 def gradient_cost_in_rollouts(problem, k, repeats=3):
   """Time of K gradients over the time of K forward rollouts, compiled, best of ``repeats``."""
   x = timings.random_valid(1, k)
-  forward = min(_timed(lambda: jax.block_until_ready(problem.eval(x))) for _ in range(repeats))
-  backward = min(_timed(lambda: jax.block_until_ready(problem.value_and_grad(x))) for _ in range(repeats))
+  forward = results.best_of(lambda: jax.block_until_ready(problem.eval(x)), repeats)
+  backward = results.best_of(lambda: jax.block_until_ready(problem.value_and_grad(x)), repeats)
   return backward / forward
-
-
-def _timed(fn):
-  t0 = time.perf_counter()
-  fn()
-  return time.perf_counter() - t0
 
 
 def run(seeds, budget):
@@ -138,27 +133,20 @@ def table(rows, ratio, compile_s, budget):
       f"| {method} | {summary} | {np.median([r['cost'] for r in mine]):.0f} "
       f"| {np.median([r['wall_time'] for r in mine]):.1f} |"
     )
-  return "\n".join(lines) + "\n"
+  return lines
 
 
 def plot(rows, path):
-  fig = Figure(figsize=(11, 4.2), layout="constrained")  # no pyplot: leaves a notebook's backend alone
-  axes = fig.subplots(1, 2)
   colors = dict(zip(METHODS, ("tab:blue", "tab:orange", "tab:green", "tab:red"), strict=True))
-  for r in rows:
-    n, t, vx = r["curve"]
-    label = r["method"] if r["seed"] == 0 else None
-    axes[0].plot(t, vx, color=colors[r["method"]], label=label, lw=1.2)
-    axes[1].plot(n, vx, color=colors[r["method"]], label=label, lw=1.2)
-  axes[0].set_xlabel("wall time (s, compiled)")
-  axes[1].set_xlabel("rollouts (a gradient at its measured cost)")
-  axes[1].set_xscale("log")
-  for ax in axes:
-    ax.set_ylabel("best feasible v_x toward the batter (m/s)")
-    ax.grid(alpha=0.3)
-  axes[0].legend(title="method (a line per seed)")
-  fig.suptitle("Convergence of each method: best ball velocity toward the batter so far")
+  curves = [(r["method"] if r["seed"] == 0 else None, colors[r["method"]], *r["curve"]) for r in rows]
+  fig = plots.best_so_far(
+    curves,
+    "Convergence of each method: best ball velocity toward the batter so far",
+    "method (a line per seed)",
+    "rollouts (a gradient at its measured cost)",
+  )
   fig.savefig(path, dpi=120)
+  plt.close(fig)
 
 
 def main(argv=None):
@@ -170,11 +158,8 @@ def main(argv=None):
   args = parser.parse_args(argv)
   budget = BUDGETS["quick" if args.quick else "full"]
   rows, ratio, compile_s = run(args.seeds, budget)
-  text = table(rows, ratio, compile_s, budget)
-  print(text)
-  for path in (args.out, args.plot):
-    pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
-  results.write_atomic(args.out, text.encode())
+  results.write_table(args.out, table(rows, ratio, compile_s, budget))
+  pathlib.Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
   plot(rows, args.plot)
   return rows
 

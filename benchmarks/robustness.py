@@ -88,9 +88,7 @@ def main():
       f"{vx.max():.2f} | {hits}/{len(rs)} | {np.median([r['rollouts'] for r in rs]):.0f} | "
       f"{np.median([r['wall_time'] for r in rs]):.1f} |"
     )
-  text = "\n".join(lines) + "\n"
-  print(text)
-  pathlib.Path(args.out).write_text(text)
+  results.write_table(args.out, lines)
 
 
 if __name__ == "__main__":

@@ -16,33 +16,38 @@ Compile time is reported apart from the steady-state time.
 
 import argparse
 import os
-import pathlib
 import time
 
 import jax
 import mujoco
-import numpy as np
 
 import pitchjax
 from pitchjax import objective, reference, results, timings
+from pitchjax.optim import pso
 
 _STAGES = {"euler": 1, "rk4": 4}
 
 
-def _best_of(fn, repeats):
-  best = np.inf
-  for _ in range(repeats):
-    t0 = time.perf_counter()
-    fn()
-    best = min(best, time.perf_counter() - t0)
-  return best
+def _generation_time(problem, swarm_size, repeats=20):
+  """Wall time of one whole PSO generation (ask, the swarm's rollout, tell), as ``pitchjax.optimize`` runs it."""
+  state = pso.init(jax.random.key(0), problem.lower, problem.upper, swarm_size, 1000)
+  keys = iter(jax.random.split(jax.random.key(1), repeats + 1))
+
+  def generation():
+    nonlocal state
+    x, state = pso.ask(next(keys), state)
+    state = pso.tell(state, x, problem.eval(x).cost)
+    jax.block_until_ready(state)
+
+  generation()  # compiles
+  return results.best_of(generation, repeats)
 
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--batches", default="1,8,64,512")
   parser.add_argument("--out", default="benchmarks/results/throughput.md")
-  parser.add_argument("--c-rollouts", type=int, default=20)
+  parser.add_argument("--swarm", type=int, default=100, help="swarm size of the timed PSO generation")
   args = parser.parse_args()
   arm = pitchjax.load_model()
   problem = objective.Problem(arm)
@@ -50,14 +55,14 @@ def main():
   evals = n_steps * _STAGES[problem.integrator]
 
   x1 = timings.random_valid(0, 1)[0]
-  c_python = _best_of(lambda: reference.rollout(arm, x1, n_steps, problem.dt, problem.integrator), 3)
+  c_python = results.best_of(lambda: reference.rollout(arm, x1, n_steps, problem.dt, problem.integrator), 3)
   m, d = arm.mj_model, mujoco.MjData(arm.mj_model)
 
   def bare():
     for _ in range(evals):
       mujoco.mj_step(m, d)
 
-  c_bare = _best_of(bare, 5)
+  c_bare = results.best_of(bare, 5)
   rows = []
   for b in map(int, args.batches.split(",")):
     x = timings.random_valid(b, b)
@@ -65,9 +70,10 @@ def main():
     jax.block_until_ready(problem.eval(x))
     compile_s = time.perf_counter() - t0
     x2 = timings.random_valid(b + 1, b)
-    run_s = _best_of(lambda x2=x2: jax.block_until_ready(problem.eval(x2)), 3)
+    run_s = results.best_of(lambda x2=x2: jax.block_until_ready(problem.eval(x2)), 3)
     rows.append((b, compile_s, run_s))
     print(rows[-1], flush=True)
+  generation = _generation_time(problem, args.swarm)
 
   env = results.environment()
   cores = len(os.sched_getaffinity(0))
@@ -92,11 +98,8 @@ def main():
       f"| {b} | {compile_s:.1f} | {run_s * 1e3:.2f} | {rate:.0f} | {rate * n_steps:.0f} | "
       f"{rate * c_python:.1f}x | {rate * c_bare:.2f}x | {rate * c_bare / cores:.2f}x |"
     )
-  text = "\n".join(lines) + "\n"
-  print(text)
-  out = pathlib.Path(args.out)
-  out.parent.mkdir(parents=True, exist_ok=True)
-  out.write_text(text)
+  lines += ["", f"One PSO generation of a swarm of {args.swarm} (ask, rollouts, tell): {generation * 1e3:.2f} ms."]
+  results.write_table(args.out, lines)
 
 
 if __name__ == "__main__":

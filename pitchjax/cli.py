@@ -164,8 +164,7 @@ def _optimize(args):
 
 
 def _render(args):
-  if not args.out.endswith((".gif", ".png")):
-    raise ValueError(f"--out must end in .gif or .png, got {args.out!r}")
+  render.output_format(args.out)  # a bad name fails before anything is simulated
   if not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
     raise ValueError(f"no folder for --out {args.out}")
   timings = timings_lib.load(args.result)

@@ -118,19 +118,35 @@ def ball_velocity(traj: sim.Trajectory):
 def convergence(history, cost="neg_vx"):
   """Best feasible v_x against rollouts and wall time, a line per stage, from ``Result.history`` (or its JSON)."""
   rows = [tuple(h.values()) if isinstance(h, dict) else tuple(h) for h in history]
-  fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+  curves = []
   for stage in dict.fromkeys(r[0] for r in rows):
     _, _, best, n, t = np.array([r for r in rows if r[0] == stage], dtype=object).T
-    vx = objective.forward_velocity(best.astype(float), cost)
-    axes[0].plot(n.astype(float), vx, label=stage)
-    axes[1].plot(t.astype(float), vx, label=stage)
-  axes[0].set_xlabel("rollouts")
+    curves.append((stage, None, n.astype(float), t.astype(float), objective.forward_velocity(best.astype(float), cost)))
+  return best_so_far(curves, "Optimizer convergence (gaps: no feasible point yet)", "stage")
+
+
+def best_so_far(curves, title, legend_title, rollouts_label="rollouts"):
+  """Best feasible v_x so far against rollouts (log scale) and wall time.
+
+  Args:
+    curves: ``(label, color, rollouts, seconds, v_x)`` per line; a label or
+      color of None gets none / the next default color.
+    title: the figure's title.
+    legend_title: the legend's title.
+    rollouts_label: the rollouts axis label.
+  """
+  fig, axes = plt.subplots(1, 2, figsize=(10.5, 4), constrained_layout=True)
+  for label, color, n, t, vx in curves:
+    axes[0].plot(n, vx, color=color, label=label, lw=1.2)
+    axes[1].plot(t, vx, color=color, label=label, lw=1.2)
+  axes[0].set_xlabel(rollouts_label)
+  axes[0].set_xscale("log")
   axes[1].set_xlabel("wall time (s)")
   for ax in axes:
     ax.set_ylabel("best feasible v_x (m/s)")
     ax.grid(alpha=0.3)
-  axes[0].legend(title="stage")
-  fig.suptitle("Optimizer convergence (gaps: no feasible point yet)")
+  axes[0].legend(title=legend_title)
+  fig.suptitle(title)
   return fig
 
 

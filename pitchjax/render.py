@@ -124,15 +124,18 @@ def png(image: np.ndarray) -> bytes:
   return out.getvalue()
 
 
+def output_format(path) -> str:
+  """``"gif"`` or ``"png"``, from the file name; a ``ValueError`` for any other name."""
+  path = os.fspath(path)
+  if not path.endswith((".gif", ".png")):
+    raise ValueError(f"the output must end in .gif or .png, got {path!r}")
+  return path[-3:]
+
+
 def save(frames: Frames, path, fps: float = 15.0):
   """Writes ``.gif`` (the animation) or ``.png`` (the last frame, with the whole path traced), atomically."""
-  path = os.fspath(path)
-  if path.endswith(".gif"):
-    results.write_atomic(path, gif(frames, fps))
-  elif path.endswith(".png"):
-    results.write_atomic(path, png(frames.images[-1]))
-  else:
-    raise ValueError(f"the output must end in .gif or .png, got {path!r}")
+  data = gif(frames, fps) if output_format(path) == "gif" else png(frames.images[-1])
+  results.write_atomic(path, data)
 
 
 class _GLContext:
