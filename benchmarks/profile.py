@@ -5,17 +5,16 @@ whose result nobody reads; so this times the whole batched rollout (the
 shipped ``pitchjax.sim.rollout``) with pieces swapped for nothing, cumulatively,
 and charges each piece the time its removal saves:
 
-1. ``mjx.forward`` replaced by the stages this model needs (kinematics,
-   com_pos, crb, factor_m, com_vel, rne, the solve): what the others cost;
-2. the ball's velocity ``J(q) qdot`` (every RK4 stage) replaced by zeros;
-3. the MTG and passive torques replaced by a constant;
-4. the bias forces (com_vel, rne) left out;
-5. the mass matrix (crb, its factorization, the solve) left out;
-6. the kinematics left out: what is left is the scan and the RK4 arithmetic.
+1. the ball's velocity ``J(q) qdot`` (every RK4 stage) replaced by zeros;
+2. the MTG and passive torques replaced by a constant;
+3. the bias forces (com_vel, rne) left out;
+4. the mass matrix (crb, its factorization, the solve) left out;
+5. the kinematics left out: what is left is the scan and the RK4 arithmetic.
 
 Each variant's results are wrong by design; only its time is read.  Also: the
 same rollout with MJX's dense mass matrix (``jacobian="dense"``) against the
-sparse one the MJCF asks for.
+sparse one the MJCF asks for, and with the whole ``mjx.forward`` against the
+stages ``sim._forward`` keeps.
 
     python benchmarks/profile.py [--batch 512] [--out benchmarks/results/profile.md]
 """
@@ -29,25 +28,28 @@ from unittest import mock
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from mujoco import mjx
 
 import pitchjax
 from pitchjax import devices, model, mtg, objective, results, sim, timings
 
 
-def _needed(m, d, *, rne=True, inertia=True, kinematics=True):
-  """mjx.forward's stages that this model needs (optionally fewer); qacc = M^-1 (tau - bias)."""
-  if not kinematics:
-    return d.replace(qacc=d.qfrc_applied * 1.0001)
+def _without_bias(m, d):
+  """``sim._forward`` without com_vel and rne: qacc = M^-1 qfrc_applied."""
+  d = mjx.factor_m(m, mjx.crb(m, mjx.com_pos(m, mjx.kinematics(m, d))))
+  d = mjx.fwd_acceleration(m, d)
+  return d.replace(qacc=d.qacc_smooth)
+
+
+def _without_inertia(m, d):
+  """Only the kinematics, kept alive through qacc = qfrc_applied (+ a negligible term that reads them)."""
   d = mjx.com_pos(m, mjx.kinematics(m, d))
-  # Kept alive through qacc when the stages that read them are left out.
-  keep = 1e-30 * (jnp.sum(d.cdof) + jnp.sum(d.subtree_com))
-  if rne:
-    d = mjx.rne(m, mjx.com_vel(m, d))
-  if not inertia:
-    return d.replace(qacc=d.qfrc_applied - d.qfrc_bias + keep)
-  d = mjx.fwd_acceleration(m, mjx.factor_m(m, mjx.crb(m, d)))
-  return d.replace(qacc=d.qacc_smooth + keep)
+  return d.replace(qacc=d.qfrc_applied + 1e-30 * (jnp.sum(d.cdof) + jnp.sum(d.subtree_com)))
+
+
+def _without_dynamics(m, d):
+  return d.replace(qacc=d.qfrc_applied * 1.0001)
 
 
 def _no_ball(model, d):
@@ -58,14 +60,13 @@ def _constant_torques(params, t0, dt, q, qdot, t_on, t_off, width=0.0):
   return jnp.full(q.shape, 1.0, q.dtype) + t0 * t_on[0], jnp.zeros(t_on.shape, q.dtype)
 
 
-# (label, the piece the step charged to it, patches applied cumulatively)
+# (what is taken out, its replacement), applied cumulatively
 _STEPS = [
-  ("mjx.forward's stages this model does not use (actuation, tendons, constraints, sensors)", {"forward": _needed}),
   ("ball velocity J(q) qdot, at every RK4 stage", {"ball": _no_ball}),
   ("MTG and passive torques", {"torques": _constant_torques}),
-  ("bias forces (com_vel, rne)", {"forward": functools.partial(_needed, rne=False)}),
-  ("mass matrix (crb, factor_m, solve)", {"forward": functools.partial(_needed, rne=False, inertia=False)}),
-  ("kinematics and com_pos", {"forward": functools.partial(_needed, kinematics=False)}),
+  ("bias forces (com_vel, rne)", {"forward": _without_bias}),
+  ("mass matrix (crb, factor_m, solve)", {"forward": _without_inertia}),
+  ("kinematics and com_pos", {"forward": _without_dynamics}),
 ]
 
 
@@ -73,7 +74,7 @@ _STEPS = [
 def _patched(forward=None, ball=None, torques=None):
   with contextlib.ExitStack() as stack:
     if forward is not None:
-      stack.enter_context(mock.patch.object(sim.mjx, "forward", forward))
+      stack.enter_context(mock.patch.object(sim, "_forward", forward))
     if ball is not None:
       stack.enter_context(mock.patch.object(sim, "_ball", ball))
     if torques is not None:
@@ -81,18 +82,28 @@ def _patched(forward=None, ball=None, torques=None):
     yield
 
 
-def _time(arm, x, n_steps, dt, patches):
+def _compiled(arm, x, n_steps, dt, patches):
+  """The batched rollout traced and compiled with ``patches`` applied; and its compile time (s)."""
   with _patched(**patches):
     fn = jax.jit(jax.vmap(functools.partial(sim.rollout, arm, n_steps=n_steps, dt=dt)))
     t0 = time.perf_counter()
     jax.block_until_ready(fn(x))
-    compile_s = time.perf_counter() - t0
-    return results.best_of(lambda: jax.block_until_ready(fn(x)), 5), compile_s
+    return fn, time.perf_counter() - t0
+
+
+def _best_times(fns, x, repeats):
+  """Best wall time of each function, the repeats interleaved so that the machine's drift hits all alike."""
+  best = [float("inf")] * len(fns)
+  for _ in range(repeats):
+    for i, fn in enumerate(fns):
+      best[i] = min(best[i], results.best_of(lambda fn=fn: jax.block_until_ready(fn(x)), 1))
+  return best
 
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--batch", type=int, default=512)
+  parser.add_argument("--repeats", type=int, default=7)
   parser.add_argument("--out", default="benchmarks/results/profile.md")
   args = parser.parse_args()
   arm = pitchjax.load_model()
@@ -100,18 +111,19 @@ def main():
   n, dt, b = problem.n_steps, problem.dt, args.batch
   x = devices.shard(jnp.asarray(timings.random_valid(0, b), arm.params.t_max.dtype))[0]
 
-  full, full_compile = _time(arm, x, n, dt, {})
+  variants, patches = [_compiled(arm, x, n, dt, {}), _compiled(arm, x, n, dt, {"forward": mjx.forward})], {}
   with tempfile.NamedTemporaryFile("w", suffix=".xml") as f:
     f.write(model.default_path().read_text().replace('jacobian="sparse"', 'jacobian="dense"'))
     f.flush()
-    dense, _ = _time(pitchjax.load_model(f.name), x, n, dt, {})
-  rows, patches, before = [], {}, full
-  for label, patch in _STEPS:
+    variants.append(_compiled(pitchjax.load_model(f.name), x, n, dt, {}))
+  for _, patch in _STEPS:
     patches = {**patches, **patch}
-    t, _ = _time(arm, x, n, dt, patches)
-    rows.append((label, before - t))
-    before = t
-  rows.append(("what is left: the scan, the RK4 arithmetic", before))
+    variants.append(_compiled(arm, x, n, dt, patches))
+  full, whole_forward, dense, *ablated = _best_times([fn for fn, _ in variants], x, args.repeats)
+  full_compile = variants[0][1]
+  saved = -np.diff([full, *ablated])
+  rows = [(label, t) for (label, _), t in zip(_STEPS, saved, strict=True)]
+  rows.append(("what is left: the scan, the RK4 arithmetic", ablated[-1]))
 
   env = results.environment()
   us = 1e6 / (b * n)  # s per batch -> us per step per rollout
@@ -122,12 +134,14 @@ def main():
       "",
       f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}; "
       f"jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}. Batch {b}, "
-      f"{arm.params.t_max.dtype}, RK4 {n} steps (4 dynamics evaluations a step), best of 5. "
+      f"{arm.params.t_max.dtype}, RK4 {n} steps (4 dynamics evaluations a step), best of {args.repeats}, interleaved. "
       "Each row: what taking that piece out of the rollout (on top of the rows above it) saved.",
       "",
       f"Whole rollout: {full * 1e3:.1f} ms a batch ({full_compile:.1f} s to compile), {full * us:.2f} us per step "
       f"per rollout; with MJX's dense mass matrix instead of the sparse one: {dense * us:.2f} us "
-      f"({dense / full:.2f}x).",
+      f"({dense / full:.2f}x); with the whole ``mjx.forward`` (its stages for actuators, tendons, constraints "
+      f"and sensors, none of which this model has) instead of ``sim._forward``: {whole_forward * us:.2f} us "
+      f"({whole_forward / full:.2f}x).",
       "",
       "| piece | us per step per rollout | share |",
       "| --- | --- | --- |",

@@ -122,6 +122,25 @@ def load_model(path=None) -> Model:
   return _load(path, path.stat().st_mtime_ns, jax.config.jax_enable_x64)
 
 
+def _unsupported(m: mujoco.MjModel) -> list[str]:
+  """What the MJCF has that ``pitchjax.sim``'s forward dynamics skips (every joint torque comes from pitchjax.mtg)."""
+  collides = np.any(m.geom_contype | m.geom_conaffinity)
+  contacts = collides and not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+  checks = {
+    "actuators": m.nu,
+    "tendons": m.ntendon,
+    "equality constraints": m.neq,
+    "joint limits": np.any(m.jnt_limited),
+    "contacts": contacts,
+    "joint damping, stiffness or friction loss": np.any(m.dof_damping)
+    or np.any(m.jnt_stiffness)
+    or np.any(m.dof_frictionloss),
+    "gravity compensation": np.any(m.body_gravcomp),
+    "fluid forces": m.opt.density or m.opt.viscosity,
+  }
+  return [name for name, present in checks.items() if present]
+
+
 @functools.lru_cache(maxsize=16)
 def _load(path: pathlib.Path, mtime_ns: int, x64: bool) -> Model:
   del mtime_ns, x64  # cache keys only
@@ -135,5 +154,7 @@ def _load(path: pathlib.Path, mtime_ns: int, x64: bool) -> Model:
   ball = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, BALL_SITE)
   if ball < 0:
     raise ValueError(f"{path}: no site named {BALL_SITE!r}")
+  if unsupported := _unsupported(m):
+    raise ValueError(f"{path}: pitchjax's dynamics leave out {', '.join(unsupported)}; the MJCF must have none")
   mx = mjx.put_model(m, impl="jax")
   return Model(m, mx, mtg_params(), Q0, QDOT0, ball, path)

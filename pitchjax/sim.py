@@ -98,7 +98,7 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_
     return mtg.joint_torques(params, t, dt, q, qdot, t_on, t_off, width)
 
   def forward(q, qdot, tau):
-    return mjx.forward(m, d0.replace(qpos=q, qvel=qdot, qfrc_applied=tau))
+    return _forward(m, d0.replace(qpos=q, qvel=qdot, qfrc_applied=tau))
 
   def euler(t, q, qdot):
     tau, act = torques(t, q, qdot)
@@ -147,6 +147,19 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_
     act,
     tau,
   )
+
+
+def _forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+  """``mjx.forward`` reduced to the stages this model uses: qacc = M(q)^-1 (qfrc_applied - bias(q, qdot)).
+
+  The MJCF has no actuators, tendons, constraints, contacts or passive forces
+  (``pitchjax.load_model`` refuses one that has); skipping their stages saves
+  about a tenth of a step (``benchmarks/results/profile.md``).
+  """
+  d = mjx.com_pos(m, mjx.kinematics(m, d))
+  d = mjx.factor_m(m, mjx.crb(m, d))
+  d = mjx.fwd_acceleration(m, mjx.rne(m, mjx.com_vel(m, d)))
+  return d.replace(qacc=d.qacc_smooth)
 
 
 def ball_state(model: Model, q, qdot):

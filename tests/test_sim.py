@@ -223,6 +223,34 @@ def test_load_model_errors(tmp_path):
     pitchjax.load_model(bad)
 
 
+_COLLIDE = ('<geom contype="0" conaffinity="0"', '<geom contype="1" conaffinity="1"')
+
+
+@pytest.mark.parametrize(
+  "edits, refused",
+  [
+    ([('<joint type="hinge" damping="0"', '<joint type="hinge" damping="0.5"')], "joint damping"),
+    ([_COLLIDE], None),  # colliding geoms, but contacts disabled
+    ([_COLLIDE, ('<flag contact="disable"/>', "")], "contacts"),
+    ([("</worldbody>", '</worldbody><actuator><motor joint="elbow"/></actuator>')], "actuators"),
+    ([('<joint name="elbow" axis="0 1 0"/>', '<joint name="elbow" axis="0 1 0" range="0 2"/>')], "joint limits"),
+  ],
+)
+def test_load_model_refuses_what_the_dynamics_leave_out(tmp_path, edits, refused):
+  # sim._forward skips actuation, constraints and passive forces: an MJCF that has any is refused.
+  text = model.default_path().read_text()
+  for old, new in edits:
+    assert old in text
+    text = text.replace(old, new)
+  path = tmp_path / "arm.xml"
+  path.write_text(text)
+  if refused is None:
+    pitchjax.load_model(path)
+  else:
+    with pytest.raises(ValueError, match=f"leave out {refused}"):
+      pitchjax.load_model(path)
+
+
 def test_results_do_not_depend_on_device_count(tmp_path, random_x):
   # A batch split over 3 host devices gives what one device gives, to round-off.
   np.save(tmp_path / "x.npy", random_x)
