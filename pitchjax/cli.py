@@ -5,12 +5,16 @@
     pitchjax render RESULT.json [--out pitch.gif|pitch.png] [--camera side|behind] [--backend B]
 
 Bad input (options, files, timings) is one line on stderr and exit code 2.
+Compiled programs are kept between runs in JAX's persistent compilation cache,
+``$XDG_CACHE_HOME/pitchjax/jax`` (``~/.cache/pitchjax/jax``), unless a cache is
+already chosen (``JAX_COMPILATION_CACHE_DIR``).
 """
 
 import argparse
 import os
 import sys
 
+import jax
 import numpy as np
 
 from pitchjax import model as model_lib
@@ -176,8 +180,20 @@ def _render(args):
   print(f"wrote {args.out}: {len(frames.images)} frames drawn by {frames.backend}")
 
 
+def _use_compilation_cache():
+  """Points JAX's persistent compilation cache at pitchjax's, unless the user has chosen one.
+
+  A second run then loads the rollouts it compiled before: the default optimize
+  run takes about half the wall time (``benchmarks/results/throughput.md``).
+  """
+  if jax.config.jax_compilation_cache_dir is None:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    jax.config.update("jax_compilation_cache_dir", os.path.join(base, "pitchjax", "jax"))
+
+
 def main(argv=None) -> int:
   """Runs the command line; returns the exit code (2 for bad input)."""
+  _use_compilation_cache()
   try:
     args = _parser().parse_args(argv)
     {"simulate": _simulate, "optimize": _optimize, "render": _render}[args.command](args)

@@ -1,6 +1,7 @@
 """The command line: its output, its files, and one line and exit code 2 for bad input."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -100,6 +101,19 @@ def test_console_script_exit_code(tmp_path):
   assert run.returncode == 2
   assert run.stderr.strip().splitlines()[-1] == "pitchjax: error: t_on > t_off for MTG W_FLX (0.029 s > 0 s)"
   assert "Traceback" not in run.stderr
+
+
+@pytest.mark.parametrize("chosen", [None, "mine"])
+def test_command_line_keeps_compiled_programs(tmp_path, chosen):
+  # The CLI keeps JAX's compilation cache under ~/.cache/pitchjax, unless the user chose a cache.
+  env = {k: v for k, v in os.environ.items() if k not in ("JAX_COMPILATION_CACHE_DIR", "XDG_CACHE_HOME")}
+  env["HOME"] = str(tmp_path)
+  if chosen:
+    env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / chosen)
+  code = "import jax, pitchjax.cli as c; c._use_compilation_cache(); print(jax.config.jax_compilation_cache_dir)"
+  run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+  expected = tmp_path / chosen if chosen else tmp_path / ".cache" / "pitchjax" / "jax"
+  assert run.stdout.strip().splitlines()[-1] == str(expected)
 
 
 _TINY = ["--method", "pso", "--swarm-size", "6", "--max-iterations", "3"]
