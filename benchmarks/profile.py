@@ -139,8 +139,8 @@ def main():
       "",
       f"Whole rollout: {full * 1e3:.1f} ms a batch ({full_compile:.1f} s to compile), {full * us:.2f} us per step "
       f"per rollout; with MJX's dense mass matrix instead of the sparse one: {dense * us:.2f} us "
-      f"({dense / full:.2f}x); with the whole ``mjx.forward`` (its stages for actuators, tendons, constraints "
-      f"and sensors, none of which this model has) instead of ``sim._forward``: {whole_forward * us:.2f} us "
+      f"({dense / full:.2f}x); with the whole `mjx.forward` (its stages for actuators, tendons, constraints "
+      f"and sensors, none of which this model has) instead of `sim._forward`: {whole_forward * us:.2f} us "
       f"({whole_forward / full:.2f}x).",
       "",
       "| piece | us per step per rollout | share |",
