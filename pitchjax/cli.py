@@ -184,7 +184,7 @@ def _use_compilation_cache():
   """Points JAX's persistent compilation cache at pitchjax's, unless the user has chosen one.
 
   A second run then loads the rollouts it compiled before: the default optimize
-  run takes about half the wall time (``benchmarks/results/throughput.md``).
+  run took 53 s instead of 100 s on a 2-core CPU (``docs/model.md``, Speed).
   """
   if jax.config.jax_compilation_cache_dir is None:
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")

@@ -153,8 +153,8 @@ def _forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
   """``mjx.forward`` reduced to the stages this model uses: qacc = M(q)^-1 (qfrc_applied - bias(q, qdot)).
 
   The MJCF has no actuators, tendons, constraints, contacts or passive forces
-  (``pitchjax.load_model`` refuses one that has); skipping their stages saves
-  about a tenth of a step (``benchmarks/results/profile.md``).
+  (``pitchjax.load_model`` refuses one that has). XLA drops most of their
+  work anyway: skipping them saved 3 % of a step (``benchmarks/results/profile.md``).
   """
   d = mjx.com_pos(m, mjx.kinematics(m, d))
   d = mjx.factor_m(m, mjx.crb(m, d))
