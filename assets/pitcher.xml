@@ -19,7 +19,7 @@
   <compiler angle="radian" autolimits="true"/>
   <!-- jacobian="sparse": MJX factors the 5x5 mass matrix with its unrolled
        sparse LDL instead of a dense Cholesky, 1.4x faster per rollout on a CPU
-       (benchmarks/results/profile.md); MuJoCo C's results do not change. -->
+       (benchmarks/results/step_profile.md); MuJoCo C's results do not change. -->
   <option timestep="1e-4" integrator="Euler" jacobian="sparse" gravity="0 -9.81 0">
     <flag contact="disable"/>
   </option>

@@ -13,6 +13,7 @@ time excluded.
 import argparse
 import importlib.metadata
 import platform
+import time
 
 import jax
 import numpy as np
@@ -41,12 +42,11 @@ def _errors(traj, ref, n):
 
 def _time_per_rollout(model, integrator, n, x, repeats=20):
   dt = paper.DURATION / n
-
-  def run():
-    return jax.block_until_ready(pitchjax.simulate(model, x, integrator=integrator, dt=dt))
-
-  run()
-  return results.best_of(run, repeats)
+  jax.block_until_ready(pitchjax.simulate(model, x, integrator=integrator, dt=dt))
+  t0 = time.perf_counter()
+  for _ in range(repeats):
+    jax.block_until_ready(pitchjax.simulate(model, x, integrator=integrator, dt=dt))
+  return (time.perf_counter() - t0) / repeats
 
 
 def main():

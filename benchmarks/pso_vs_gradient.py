@@ -144,6 +144,7 @@ def plot(rows, path):
     "Convergence of each method: best ball velocity toward the batter so far",
     "method (a line per seed)",
     "rollouts (a gradient at its measured cost)",
+    "wall time (s, compiled)",
   )
   fig.savefig(path, dpi=120)
   plt.close(fig)

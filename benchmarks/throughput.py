@@ -9,9 +9,10 @@ Baselines, on the same MJCF and in the same run:
 
 The MJX rollout is ``objective.Problem.eval`` (what the optimizers call: the
 rollout, the constraint penalties, the batch split over the local devices).
-Compile time is reported apart from the steady-state time.
+Compile time is reported apart from the steady-state time.  Last, one whole
+PSO generation (ask, the swarm's rollouts, tell) of a swarm of ``--swarm``.
 
-    python benchmarks/throughput.py [--batches 1,8,64,512] [--out benchmarks/results/throughput.md]
+    python benchmarks/throughput.py [--batches 1,8,64,512,2048] [--swarm 100] [--out benchmarks/results/throughput.md]
 """
 
 import argparse

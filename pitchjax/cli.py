@@ -184,7 +184,8 @@ def _use_compilation_cache():
   """Points JAX's persistent compilation cache at pitchjax's, unless the user has chosen one.
 
   A second run then loads the rollouts it compiled before: the default optimize
-  run took 53 s instead of 100 s on a 2-core CPU (``docs/model.md``, Speed).
+  run (``benchmarks/results/default_run.md``).  Only the console script does
+  this: ``main``, called from Python, leaves JAX's configuration alone.
   """
   if jax.config.jax_compilation_cache_dir is None:
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
@@ -193,7 +194,6 @@ def _use_compilation_cache():
 
 def main(argv=None) -> int:
   """Runs the command line; returns the exit code (2 for bad input)."""
-  _use_compilation_cache()
   try:
     args = _parser().parse_args(argv)
     {"simulate": _simulate, "optimize": _optimize, "render": _render}[args.command](args)
@@ -203,5 +203,11 @@ def main(argv=None) -> int:
   return 0
 
 
-if __name__ == "__main__":
+def run():
+  """The ``pitchjax`` console script: ``main`` with the persistent compilation cache on."""
+  _use_compilation_cache()
   sys.exit(main())
+
+
+if __name__ == "__main__":
+  run()

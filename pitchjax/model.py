@@ -111,8 +111,10 @@ def load_model(path=None) -> Model:
     The model.
 
   Raises:
-    ValueError: the file is missing, not valid MJCF, or lacks the joints (in
-      order, all hinges) or the ``ball`` site this package relies on.
+    ValueError: the file is missing, not valid MJCF, lacks the joints (in
+      order, all hinges) or the ``ball`` site this package relies on, or has
+      what ``pitchjax.sim``'s dynamics leave out (actuators, tendons,
+      constraints, contacts, passive forces).
   """
   path = pathlib.Path(path).resolve() if path is not None else default_path()
   if not path.is_file():
@@ -124,7 +126,7 @@ def load_model(path=None) -> Model:
 
 def _unsupported(m: mujoco.MjModel) -> list[str]:
   """What the MJCF has that ``pitchjax.sim``'s forward dynamics skips (every joint torque comes from pitchjax.mtg)."""
-  collides = np.any(m.geom_contype | m.geom_conaffinity)
+  collides = m.npair or np.any(m.geom_contype | m.geom_conaffinity)
   contacts = collides and not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
   checks = {
     "actuators": m.nu,

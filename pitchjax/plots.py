@@ -125,7 +125,7 @@ def convergence(history, cost="neg_vx"):
   return best_so_far(curves, "Optimizer convergence (gaps: no feasible point yet)", "stage")
 
 
-def best_so_far(curves, title, legend_title, rollouts_label="rollouts"):
+def best_so_far(curves, title, legend_title, rollouts_label="rollouts", time_label="wall time (s)"):
   """Best feasible v_x so far against rollouts (log scale) and wall time.
 
   Args:
@@ -133,7 +133,7 @@ def best_so_far(curves, title, legend_title, rollouts_label="rollouts"):
       color of None gets none / the next default color.
     title: the figure's title.
     legend_title: the legend's title.
-    rollouts_label: the rollouts axis label.
+    rollouts_label, time_label: the axis labels.
   """
   fig, axes = plt.subplots(1, 2, figsize=(10.5, 4), constrained_layout=True)
   for label, color, n, t, vx in curves:
@@ -141,9 +141,9 @@ def best_so_far(curves, title, legend_title, rollouts_label="rollouts"):
     axes[1].plot(t, vx, color=color, label=label, lw=1.2)
   axes[0].set_xlabel(rollouts_label)
   axes[0].set_xscale("log")
-  axes[1].set_xlabel("wall time (s)")
+  axes[1].set_xlabel(time_label)
   for ax in axes:
-    ax.set_ylabel("best feasible v_x (m/s)")
+    ax.set_ylabel("best feasible v_x toward the batter (m/s)")
     ax.grid(alpha=0.3)
   axes[0].legend(title=legend_title)
   fig.suptitle(title)

@@ -2,8 +2,9 @@
 
 Each step computes the generalized torque of every MTG and passive element from
 the state at the step's start (the activation averaged over the step, see
-``pitchjax.mtg.step_activation``), hands it to ``mjx.forward`` as
-``qfrc_applied``, and integrates.  Two integrators:
+``pitchjax.mtg.step_activation``), hands it to the forward dynamics (``_forward``,
+the stages of ``mjx.forward`` this model uses) as ``qfrc_applied``, and
+integrates.  Two integrators:
 
 * ``"euler"``: MuJoCo's semi-implicit Euler (velocity first, then position with
   the new velocity), what ``mujoco.mj_step`` does for this model;
@@ -154,7 +155,7 @@ def _forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
 
   The MJCF has no actuators, tendons, constraints, contacts or passive forces
   (``pitchjax.load_model`` refuses one that has). XLA drops most of their
-  work anyway: skipping them saved 3 % of a step (``benchmarks/results/profile.md``).
+  work anyway: skipping them saved 3 % of a step (``benchmarks/results/step_profile.md``).
   """
   d = mjx.com_pos(m, mjx.kinematics(m, d))
   d = mjx.factor_m(m, mjx.crb(m, d))

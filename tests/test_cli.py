@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import jax
 import numpy as np
 import pytest
 
@@ -103,17 +104,17 @@ def test_console_script_exit_code(tmp_path):
   assert "Traceback" not in run.stderr
 
 
-@pytest.mark.parametrize("chosen", [None, "mine"])
-def test_command_line_keeps_compiled_programs(tmp_path, chosen):
-  # The CLI keeps JAX's compilation cache under ~/.cache/pitchjax, unless the user chose a cache.
-  env = {k: v for k, v in os.environ.items() if k not in ("JAX_COMPILATION_CACHE_DIR", "XDG_CACHE_HOME")}
-  env["HOME"] = str(tmp_path)
-  if chosen:
-    env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / chosen)
-  code = "import jax, pitchjax.cli as c; c._use_compilation_cache(); print(jax.config.jax_compilation_cache_dir)"
-  run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
-  expected = tmp_path / chosen if chosen else tmp_path / ".cache" / "pitchjax" / "jax"
-  assert run.stdout.strip().splitlines()[-1] == str(expected)
+def test_console_script_keeps_compiled_programs(tmp_path):
+  # The console script keeps JAX's compilation cache under $XDG_CACHE_HOME/pitchjax (no cache chosen);
+  # main(), called in this process, leaves JAX's configuration alone.
+  env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+  env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+  out = tmp_path / "ball.json"
+  subprocess.run([sys.executable, "-m", "pitchjax.cli", "simulate", "--json", str(out)], env=env, check=True)
+  assert out.exists()
+  assert any((tmp_path / "cache" / "pitchjax" / "jax").iterdir())
+  assert cli.main(["simulate", "--json", str(out)]) == 0
+  assert jax.config.jax_compilation_cache_dir == os.environ.get("JAX_COMPILATION_CACHE_DIR")
 
 
 _TINY = ["--method", "pso", "--swarm-size", "6", "--max-iterations", "3"]

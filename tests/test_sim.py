@@ -223,6 +223,7 @@ def test_load_model_errors(tmp_path):
     pitchjax.load_model(bad)
 
 
+_PAIR = '<contact><pair geom1="head" geom2="hand"/></contact>'
 _COLLIDE = ('<geom contype="0" conaffinity="0"', '<geom contype="1" conaffinity="1"')
 
 
@@ -233,6 +234,9 @@ _COLLIDE = ('<geom contype="0" conaffinity="0"', '<geom contype="1" conaffinity=
     ([_COLLIDE], None),  # colliding geoms, but contacts disabled
     ([_COLLIDE, ('<flag contact="disable"/>', "")], "contacts"),
     ([("</worldbody>", '</worldbody><actuator><motor joint="elbow"/></actuator>')], "actuators"),
+    ([('<flag contact="disable"/>', ""), ("</worldbody>", f"</worldbody>{_PAIR}")], "contacts"),  # an explicit pair
+    ([('<body name="forearm"', '<body gravcomp="1" name="forearm"')], "gravity compensation"),
+    ([('gravity="0 -9.81 0"', 'gravity="0 -9.81 0" density="1.2"')], "fluid forces"),
     ([('<joint name="elbow" axis="0 1 0"/>', '<joint name="elbow" axis="0 1 0" range="0 2"/>')], "joint limits"),
   ],
 )

@@ -16,7 +16,7 @@ same rollout with MJX's dense mass matrix (``jacobian="dense"``) against the
 sparse one the MJCF asks for, and with the whole ``mjx.forward`` against the
 stages ``sim._forward`` keeps.
 
-    python benchmarks/profile.py [--batch 512] [--out benchmarks/results/profile.md]
+    python benchmarks/step_profile.py [--batch 512] [--out benchmarks/results/step_profile.md]
 """
 
 import argparse
@@ -45,7 +45,8 @@ def _without_bias(m, d):
 def _without_inertia(m, d):
   """Only the kinematics, kept alive through qacc = qfrc_applied (+ a negligible term that reads them)."""
   d = mjx.com_pos(m, mjx.kinematics(m, d))
-  return d.replace(qacc=d.qfrc_applied + 1e-30 * (jnp.sum(d.cdof) + jnp.sum(d.subtree_com)))
+  used = jnp.sum(d.cdof) + jnp.sum(d.subtree_com) + jnp.sum(d.cinert) + jnp.sum(d.ximat)
+  return d.replace(qacc=d.qfrc_applied + 1e-30 * used)
 
 
 def _without_dynamics(m, d):
@@ -93,7 +94,7 @@ def _compiled(arm, x, n_steps, dt, patches):
 
 def _best_times(fns, x, repeats):
   """Best wall time of each function, the repeats interleaved so that the machine's drift hits all alike."""
-  best = [float("inf")] * len(fns)
+  best = [np.inf] * len(fns)
   for _ in range(repeats):
     for i, fn in enumerate(fns):
       best[i] = min(best[i], results.best_of(lambda fn=fn: jax.block_until_ready(fn(x)), 1))
@@ -104,16 +105,19 @@ def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--batch", type=int, default=512)
   parser.add_argument("--repeats", type=int, default=7)
-  parser.add_argument("--out", default="benchmarks/results/profile.md")
+  parser.add_argument("--out", default="benchmarks/results/step_profile.md")
   args = parser.parse_args()
   arm = pitchjax.load_model()
   problem = objective.Problem(arm)
-  n, dt, b = problem.n_steps, problem.dt, args.batch
-  x = devices.shard(jnp.asarray(timings.random_valid(0, b), arm.params.t_max.dtype))[0]
+  n, dt = problem.n_steps, problem.dt
+  x = devices.shard(jnp.asarray(timings.random_valid(0, args.batch), arm.params.t_max.dtype))[0]
+  b = x.shape[0]  # padded to the device count
 
   variants, patches = [_compiled(arm, x, n, dt, {}), _compiled(arm, x, n, dt, {"forward": mjx.forward})], {}
   with tempfile.NamedTemporaryFile("w", suffix=".xml") as f:
-    f.write(model.default_path().read_text().replace('jacobian="sparse"', 'jacobian="dense"'))
+    text = model.default_path().read_text()
+    assert 'jacobian="sparse"' in text, "the MJCF no longer asks for the sparse mass matrix"
+    f.write(text.replace('jacobian="sparse"', 'jacobian="dense"'))
     f.flush()
     variants.append(_compiled(pitchjax.load_model(f.name), x, n, dt, {}))
   for _, patch in _STEPS:
@@ -130,17 +134,18 @@ def main():
   results.write_table(
     args.out,
     [
-      "# Where a rollout step's time goes (benchmarks/profile.py)",
+      "# Where a rollout step's time goes (benchmarks/step_profile.py)",
       "",
       f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}; "
       f"jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}. Batch {b}, "
-      f"{arm.params.t_max.dtype}, RK4 {n} steps (4 dynamics evaluations a step), best of {args.repeats}, interleaved. "
+      f"{arm.params.t_max.dtype}, {problem.integrator} {n} steps, best of {args.repeats}, interleaved. "
       "Each row: what taking that piece out of the rollout (on top of the rows above it) saved.",
       "",
       f"Whole rollout: {full * 1e3:.1f} ms a batch ({full_compile:.1f} s to compile), {full * us:.2f} us per step "
       f"per rollout; with MJX's dense mass matrix instead of the sparse one: {dense * us:.2f} us "
-      f"({dense / full:.2f}x); with the whole `mjx.forward` (its stages for actuators, tendons, constraints "
-      f"and sensors, none of which this model has) instead of `sim._forward`: {whole_forward * us:.2f} us "
+      f"({dense / full:.2f}x); with the whole `mjx.forward` (its stages for passive forces, collisions, "
+      "actuators, tendons, constraints, sensors and cameras, none of which this model has) "
+      f"instead of `sim._forward`: {whole_forward * us:.2f} us "
       f"({whole_forward / full:.2f}x).",
       "",
       "| piece | us per step per rollout | share |",

@@ -1,0 +1,85 @@
+"""Wall time of the default ``pitchjax optimize`` run: fresh process, warm compilation cache, compiled.
+
+Three measurements of the same run (the default configuration, ``--seed``):
+* the console script in a fresh process with an empty compilation cache (what
+  a first-time user waits);
+* the console script again, in a fresh process, with the cache the first run
+  filled (every later run from the command line);
+* ``pitchjax.optimize`` called twice in this process: the first call compiles,
+  the second runs compiled programs only (a notebook's second run).
+
+    python benchmarks/default_run.py [--seed 0] [--out benchmarks/results/default_run.md]
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import pitchjax
+from pitchjax import results, solve
+
+
+def _console(seed, cache, out):
+  """Runs ``pitchjax optimize`` in a fresh process; its wall time (s) and result document."""
+  env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+  env["XDG_CACHE_HOME"] = cache
+  t0 = time.perf_counter()
+  subprocess.run(
+    [sys.executable, "-c", "from pitchjax import cli; cli.run()", "optimize", "--seed", str(seed), "--out", out],
+    env=env,
+    check=True,
+    stdout=subprocess.DEVNULL,
+  )
+  wall = time.perf_counter() - t0
+  with open(os.path.join(out, "result.json")) as f:
+    return wall, json.load(f)
+
+
+def main():
+  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--seed", type=int, default=0)
+  parser.add_argument("--out", default="benchmarks/results/default_run.md")
+  args = parser.parse_args()
+  rows = []
+  with tempfile.TemporaryDirectory() as tmp:
+    cache = os.path.join(tmp, "cache")
+    for label in ("console script, fresh process, empty cache", "console script, fresh process, warm cache"):
+      wall, doc = _console(args.seed, cache, os.path.join(tmp, label[-10:].replace(" ", "_")))
+      rows.append((label, wall, doc["n_rollouts"], doc["wall_time"], doc["ball_velocity"][0]))
+      print(rows[-1], flush=True)
+  arm = pitchjax.load_model()
+  for label in ("pitchjax.optimize in this process, first call", "pitchjax.optimize in this process, second call"):
+    t0 = time.perf_counter()
+    r = solve.optimize(arm, seed=args.seed)
+    wall = time.perf_counter() - t0
+    rows.append((label, wall, r.n_rollouts, r.wall_time, float(r.evaluation.ball_velocity[0])))
+    print(rows[-1], flush=True)
+  stages = ", ".join(f"{s['method']} {s['rollouts']} rollouts in {s['wall_time']:.1f} s" for s in r.stages)
+
+  env = results.environment()
+  results.write_table(
+    args.out,
+    [
+      "# The default optimize run (benchmarks/default_run.py)",
+      "",
+      f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}, "
+      f"{len(os.sched_getaffinity(0))} CPU cores; jax {env['versions']['jax']}, "
+      f"mujoco-mjx {env['versions']['mujoco-mjx']}. The default configuration "
+      f"(`pitchjax.solve.preset('default')`), seed {args.seed}. Wall: the whole process or call; "
+      "in-run: `Result.wall_time` (from the optimizer's start to its end).",
+      "",
+      "| run | wall (s) | in-run (s) | rollouts | rollouts/s (in-run) | v_x (m/s) |",
+      "| --- | --- | --- | --- | --- | --- |",
+      *(f"| {label} | {wall:.1f} | {run:.1f} | {n} | {n / run:.0f} | {vx:.3f} |" for label, wall, n, run, vx in rows),
+      "",
+      f"Second call, by stage: {stages}.",
+    ],
+  )
+
+
+if __name__ == "__main__":
+  main()
