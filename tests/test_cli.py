@@ -117,7 +117,7 @@ def test_console_script_keeps_compiled_programs(tmp_path):
   assert jax.config.jax_compilation_cache_dir == os.environ.get("JAX_COMPILATION_CACHE_DIR")
 
 
-_TINY = ["--method", "pso", "--swarm-size", "6", "--max-iterations", "3"]
+_TINY = ["--method", "pso", "--swarm-size", "8", "--max-iterations", "3"]
 
 
 @pytest.mark.end_to_end
@@ -127,7 +127,7 @@ def test_optimize_writes_result_and_trajectory(tmp_path, capsys):
   doc = json.loads((tmp_path / "run" / "result.json").read_text())
   assert set(doc["timings"]) == {"t_on", "t_off"} and len(doc["timings"]["t_on"]) == 7
   assert {"ball_velocity", "cost", "feasible", "constraints", "history", "stages", "config", "environment"} <= set(doc)
-  assert doc["config"]["swarm_size"] == 6 and doc["config"]["seed"] == 1
+  assert doc["config"]["swarm_size"] == 8 and doc["config"]["seed"] == 1
   assert doc["n_rollouts"] == 6 * 4  # the initial swarm and 3 iterations
   assert doc["stages"][0]["exit_flag"] == 0 and doc["environment"]["versions"]["jax"]
   traj = np.load(tmp_path / "run" / "trajectory.npz")
