@@ -161,7 +161,7 @@ def _optimize(args):
     print(f"\nwrote {os.path.join(args.out, 'result.json')} and trajectory.npz")
   if args.plots:
     sens = sensitivity.sensitivity(
-      model, result.timings, duration=config.duration, dt=config.dt, integrator=config.integrator
+      model, result.timings, duration=config.duration, dt=config.dt, integrator=config.integrator, validate=False
     )
     paths = plots.save_all(args.out, traj, result.timings, result.history, sens, config.cost)
     print(f"wrote {', '.join(p.name for p in paths)}")

@@ -48,6 +48,7 @@ def sensitivity(
   duration: float = paper.DURATION,
   dt: float = sim.DEFAULT_DT,
   integrator: str = sim.DEFAULT_INTEGRATOR,
+  validate: bool = True,
 ) -> Sensitivity:
   """The release ball speed's and v_x's derivatives with respect to each timing.
 
@@ -57,6 +58,9 @@ def sensitivity(
     width: activation edge width (s), > 0 (the exact law's derivative is
       one-sided at a bound or where t_on == t_off).
     duration, dt, integrator: the simulation, as for ``pitchjax.simulate``.
+    validate: check the timings' values (finite, >= 0, t_on <= t_off); an
+      optimizer's result may break t_on <= t_off (it is then infeasible), so
+      pass False for one, as for ``pitchjax.simulate``.
 
   Returns:
     The derivatives, in m/s per ms.
@@ -68,7 +72,9 @@ def sensitivity(
     raise ValueError(f"width must be a positive number of seconds, got {width!r}")
   if integrator not in sim.INTEGRATORS:
     raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
-  x = timings_lib.validate(timings_lib.as_array(timings))
+  x = timings_lib.as_array(timings)
+  if validate:
+    x = timings_lib.validate(x)
   if x.shape != (timings_lib.SIZE,):
     raise ValueError(f"one timing vector of {timings_lib.SIZE} numbers, got shape {x.shape}")
   n_steps, dt = sim.steps(duration, dt)

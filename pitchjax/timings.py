@@ -94,9 +94,12 @@ def validate(timings) -> np.ndarray:
 def load(path) -> Timings:
   """Reads timings from JSON: ``{"t_on": [...], "t_off": [...]}``, or a result holding them under ``timings``.
 
+  The values are read as they are: ``pitchjax.simulate`` checks them (unless
+  told not to, as for an optimizer's result, which may break t_on <= t_off).
+
   Raises:
     ValueError: a missing or unreadable file, not JSON, no timings in it, or
-      timings that ``validate`` rejects.
+      not 7 numbers for each of t_on and t_off.
   """
   path = pathlib.Path(path)
   try:
@@ -118,4 +121,4 @@ def load(path) -> Timings:
     numbers = isinstance(v, list) and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)
     if not numbers or len(v) != N_MTG:
       raise ValueError(f"{path}: {key} must be a list of {N_MTG} numbers")
-  return split(validate(Timings(doc["t_on"], doc["t_off"])))
+  return Timings(np.asarray(doc["t_on"], dtype=float), np.asarray(doc["t_off"], dtype=float))

@@ -128,7 +128,7 @@ def test_optimize_writes_result_and_trajectory(tmp_path, capsys):
   assert set(doc["timings"]) == {"t_on", "t_off"} and len(doc["timings"]["t_on"]) == 7
   assert {"ball_velocity", "cost", "feasible", "constraints", "history", "stages", "config", "environment"} <= set(doc)
   assert doc["config"]["swarm_size"] == 8 and doc["config"]["seed"] == 1
-  assert doc["n_rollouts"] == 6 * 4  # the initial swarm and 3 iterations
+  assert doc["n_rollouts"] == 8 * 4  # the initial swarm and 3 iterations
   assert doc["stages"][0]["exit_flag"] == 0 and doc["environment"]["versions"]["jax"]
   traj = np.load(tmp_path / "run" / "trajectory.npz")
   np.testing.assert_allclose(traj["ball_vel"][-1], doc["ball_velocity"], rtol=1e-5)
