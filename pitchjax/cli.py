@@ -183,9 +183,10 @@ def _render(args):
 def _use_compilation_cache():
   """Points JAX's persistent compilation cache at pitchjax's, unless the user has chosen one.
 
-  A second run then loads the rollouts it compiled before: the default optimize
-  run (``benchmarks/results/default_run.md``).  Only the console script does
-  this: ``main``, called from Python, leaves JAX's configuration alone.
+  A second run then loads what the first compiled: the default optimize run
+  took 79 s instead of 112 s on a 2-core CPU (``benchmarks/results/default_run.md``).
+  Only the console script does this: ``main``, called from Python, leaves
+  JAX's configuration alone.
   """
   if jax.config.jax_compilation_cache_dir is None:
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
