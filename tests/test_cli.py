@@ -104,6 +104,7 @@ def test_console_script_exit_code(tmp_path):
   assert "Traceback" not in run.stderr
 
 
+@pytest.mark.end_to_end
 def test_console_script_keeps_compiled_programs(tmp_path):
   # The console script keeps JAX's compilation cache under $XDG_CACHE_HOME/pitchjax (no cache chosen);
   # main(), called in this process, leaves JAX's configuration alone.
