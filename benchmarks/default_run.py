@@ -20,7 +20,7 @@ import tempfile
 import time
 
 import pitchjax
-from pitchjax import results, solve
+from pitchjax import devices, results, solve
 
 
 def _console(seed, cache, out):
@@ -67,7 +67,7 @@ def main():
       "# The default optimize run (benchmarks/default_run.py)",
       "",
       f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}, "
-      f"{len(os.sched_getaffinity(0))} CPU cores; jax {env['versions']['jax']}, "
+      f"{devices.available_cores()} CPU cores; jax {env['versions']['jax']}, "
       f"mujoco-mjx {env['versions']['mujoco-mjx']}. The default configuration "
       f"(`pitchjax.solve.preset('default')`), seed {args.seed}. Wall: the whole process or call; "
       "in-run: `Result.wall_time` (from the optimizer's start to its end).",

@@ -16,14 +16,13 @@ PSO generation (ask, the swarm's rollouts, tell) of a swarm of ``--swarm``.
 """
 
 import argparse
-import os
 import time
 
 import jax
 import mujoco
 
 import pitchjax
-from pitchjax import objective, reference, results, timings
+from pitchjax import devices, objective, reference, results, timings
 from pitchjax.optim import pso
 
 _STAGES = {"euler": 1, "rk4": 4}
@@ -77,7 +76,7 @@ def main():
   generation = _generation_time(problem, args.swarm)
 
   env = results.environment()
-  cores = len(os.sched_getaffinity(0))
+  cores = devices.available_cores()
   lines = [
     "# Throughput (benchmarks/throughput.py)",
     "",

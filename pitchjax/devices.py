@@ -20,6 +20,11 @@ from jax._src import xla_bridge
 _FLAG = "--xla_force_host_platform_device_count"
 
 
+def available_cores() -> int:
+  """The CPU cores this process may run on."""
+  return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def configure_host_devices() -> None:
   """Gives XLA one CPU device per available core, unless XLA_FLAGS sets a count or JAX has started.
 
@@ -30,8 +35,7 @@ def configure_host_devices() -> None:
   flags = os.environ.get("XLA_FLAGS", "")
   if _FLAG in flags or xla_bridge.backends_are_initialized():
     return
-  cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-  os.environ["XLA_FLAGS"] = f"{flags} {_FLAG}={cores}".strip()
+  os.environ["XLA_FLAGS"] = f"{flags} {_FLAG}={available_cores()}".strip()
 
 
 @functools.cache
