@@ -135,10 +135,8 @@ def _optimize(args):
     result = solve.optimize(model, config, progress=bar)
   finally:
     bar.close()
-  traj = sim.simulate(
-    model, result.timings, duration=config.duration, dt=config.dt, integrator=config.integrator, validate=False
-  )
-  doc = results.result_document(result, traj)
+  traj = result.trajectory
+  doc = results.result_document(result)
   for stage in result.stages:
     print(
       f"{stage['method']}: {stage['iterations']} iterations, {stage['rollouts']} rollouts, "

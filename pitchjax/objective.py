@@ -118,10 +118,15 @@ def forward_velocity(cost, kind: str = "neg_vx"):
 
 @functools.cache
 def _evaluator(model, n_steps, dt, integrator, cost):
-  """The jitted batch objective, closing over the model; one per configuration, so it compiles once."""
+  """The jitted batch of (Evaluation, Trajectory), closing over the model; one per configuration, so it compiles once.
+
+  The trajectory is returned because it costs nothing extra: the constraints
+  read the whole of it, so the program holds it anyway.
+  """
 
   def one(x):
-    return evaluate_trajectory(model, x, sim.rollout(model, x, n_steps, dt, integrator), cost)
+    traj = sim.rollout(model, x, n_steps, dt, integrator)
+    return evaluate_trajectory(model, x, traj, cost), traj
 
   return jax.jit(jax.vmap(one))
 
@@ -170,6 +175,10 @@ class Problem:
 
   def eval(self, x) -> Evaluation:
     """Evaluates a batch (B, 14) of timing vectors (s)."""
+    return self.rollout(x)[0]
+
+  def rollout(self, x) -> tuple[Evaluation, sim.Trajectory]:
+    """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (the same program)."""
     dtype = self.model.params.t_max.dtype
     flat, b = devices.shard(jnp.asarray(x, dtype))
     return jax.tree.map(lambda a: a[:b], self._eval(flat))

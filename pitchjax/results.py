@@ -92,11 +92,11 @@ def release_report(traj: sim.Trajectory, timings: timings_lib.Timings) -> dict:
   }
 
 
-def result_document(result: solve.Result, traj: sim.Trajectory) -> dict:
+def result_document(result: solve.Result) -> dict:
   """The JSON form of an optimization result, with its configuration and environment."""
   ev = result.evaluation
   return {
-    **release_report(traj, result.timings),
+    **release_report(result.trajectory, result.timings),
     "cost": float(ev.cost),
     "feasible": bool(objective.feasible_within_tolerance(ev)),
     "feasible_tolerance": objective.REPORT_TOLERANCE,
@@ -104,7 +104,7 @@ def result_document(result: solve.Result, traj: sim.Trajectory) -> dict:
       "rom_violation_deg": np.asarray(ev.rom, dtype=float).tolist(),
       "torque_violation_nm": np.asarray(ev.torque, dtype=float).tolist(),
       "timing_violation_ms": np.asarray(ev.timing, dtype=float).tolist(),
-      "active": active_constraints(result, traj),
+      "active": active_constraints(result),
     },
     "n_rollouts": result.n_rollouts,
     "n_gradients": result.n_gradients,
@@ -118,9 +118,9 @@ def result_document(result: solve.Result, traj: sim.Trajectory) -> dict:
   }
 
 
-def active_constraints(result: solve.Result, traj: sim.Trajectory, margin_deg=0.5, margin_nm=1.0) -> list[str]:
+def active_constraints(result: solve.Result, margin_deg=0.5, margin_nm=1.0) -> list[str]:
   """The constraints within a margin of binding at the optimum: ROM limits, joint torque limits, bounds."""
-  out = []
+  out, traj = [], result.trajectory
   q = np.rad2deg(np.asarray(traj.q, dtype=float))
   for j, name in enumerate(model_lib.JOINTS):
     lo, hi = paper.ROM_DEG[j]

@@ -118,6 +118,7 @@ class Result:
   Attributes:
     timings: the best timings found.
     evaluation: the objective there (cost, ball velocity, each constraint's violation).
+    trajectory: the simulation there (``pitchjax.simulate`` of ``timings``).
     history: one row per iteration of each stage: (stage, iteration, best cost, rollouts so far, wall s).
     stages: per stage: method, exit flag, reason, iterations, rollouts, best cost, wall time.
     n_rollouts: forward rollouts in all.
@@ -128,6 +129,7 @@ class Result:
 
   timings: timings_lib.Timings
   evaluation: objective.Evaluation
+  trajectory: sim.Trajectory
   history: list
   stages: list
   n_rollouts: int
@@ -169,8 +171,7 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
         x, f = xr, fr
   if config.method == "patternsearch":  # MATLAB's patternsearch needs an x0: the middle of the box
     x = 0.5 * (problem.lower + problem.upper)
-    f = float(problem.eval(x[None]).cost[0])
-    run.rollouts += 1
+    f = float(run.eval(x[None]).cost[0])
   if config.method == "gradient":
     u = jax.random.uniform(key, (config.starts, problem.lower.size))
     x, f = run.gradient(problem.lower + u * (problem.upper - problem.lower))
@@ -178,10 +179,13 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
     x, f = _better(run.gradient(x[None]), (x, f))
   elif config.method.endswith("patternsearch"):
     x, f = _better(run.pattern_search(x, f), (x, f))
-  evaluation = jax.tree.map(lambda a: np.asarray(a[0]), problem.eval(x[None]))
+  # The optimum, rolled out in a batch of the last stage's size: a program
+  # already compiled, where a batch of one would compile another.
+  evaluation, trajectory = problem.rollout(np.repeat(np.asarray(x)[None], run.batch, axis=0))
   return Result(
     timings=timings_lib.split(np.asarray(x)),
-    evaluation=evaluation,
+    evaluation=jax.tree.map(lambda a: np.asarray(a[0]), evaluation),
+    trajectory=jax.tree.map(lambda a: a[0], trajectory),
     history=run.history,
     stages=run.stages,
     n_rollouts=run.rollouts,
@@ -202,7 +206,13 @@ class _Run:
   def __init__(self, problem, config, progress):
     self.problem, self.config, self.progress = problem, config, progress
     self.rollouts, self.gradients, self.history, self.stages = 0, 0, [], []
+    self.batch = None  # the size of the last batch evaluated
     self.start = time.perf_counter()
+
+  def eval(self, x):
+    self.rollouts += x.shape[0]
+    self.batch = x.shape[0]
+    return self.problem.eval(x)
 
   def _record(self, stage, iteration, best):
     elapsed = time.perf_counter() - self.start
@@ -218,8 +228,7 @@ class _Run:
     while True:
       key, k = jax.random.split(key)
       x, state = pso.ask(k, state, p)
-      state = pso.tell(state, x, self.problem.eval(x).cost, p)
-      self.rollouts += c.swarm_size
+      state = pso.tell(state, x, self.eval(x).cost, p)
       self._record(stage, int(state.iteration), float(state.best_f))
       flag = int(pso.exit_flag(state, c.max_stall_iterations, p))
       if flag != pso.RUNNING:
@@ -234,8 +243,7 @@ class _Run:
     state = pattern_search.init(x, f, self.problem.lower, self.problem.upper, p)
     while True:
       points = pattern_search.ask(state)
-      state = pattern_search.tell(state, points, self.problem.eval(points).cost, p, complete=c.complete_poll)
-      self.rollouts += points.shape[0]
+      state = pattern_search.tell(state, points, self.eval(points).cost, p, complete=c.complete_poll)
       self._record("patternsearch", int(state.iteration), float(state.f))
       flag = int(pattern_search.exit_flag(state, max_iterations, max_evaluations, p))
       if flag != pattern_search.RUNNING:
@@ -251,9 +259,8 @@ class _Run:
     for _ in range(c.gradient_iterations):
       x = gradient.ask(state)
       _, _, g = self.problem.value_and_grad(x, c.width)
-      state = gradient.tell(state, g, self.problem.eval(x).cost, tx)
+      state = gradient.tell(state, g, self.eval(x).cost, tx)
       self.gradients += x.shape[0]
-      self.rollouts += x.shape[0]
       self._record("gradient", int(state.iteration), float(state.best_f.min()))
     x, f = gradient.best(state)
     self._stage("gradient", 0, "max iterations", int(state.iteration), start, float(f))

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import pitchjax
 from pitchjax import objective, solve
 
 
@@ -19,6 +20,11 @@ def test_hybrid_improves_on_the_swarm_and_is_feasible(arm):
   assert all(b <= a for a, b in zip(costs, costs[1:], strict=False))  # pattern search never gets worse
   x = np.concatenate([r.timings.t_on, r.timings.t_off])
   assert np.all((x >= 0) & (x <= r.config.duration))
+  # The optimum's trajectory, from the optimizer's own batch, is the one simulate gives (float32 round-off).
+  traj = pitchjax.simulate(arm, r.timings, validate=False)
+  for name in ("q", "qdot", "ball_vel", "mtg_torque"):
+    np.testing.assert_allclose(getattr(r.trajectory, name), getattr(traj, name), rtol=1e-4, atol=1e-4, err_msg=name)
+  np.testing.assert_array_equal(r.trajectory.ball_vel[-1], r.evaluation.ball_velocity)
 
 
 @pytest.mark.end_to_end
