@@ -115,9 +115,9 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_
       tau, act = torques(t, qs, vs)
       d = forward(qs, vs, tau)
       k = (vs, d.qacc, tau, act)
-      return k, (jax.tree.map(lambda a: w * a, k), _ball(model, d))
+      return k[:2], (jax.tree.map(lambda a: w * a, k), _ball(model, d))
 
-    zero = (jnp.zeros_like(q), jnp.zeros_like(qdot), jnp.zeros(len(JOINTS), dtype), jnp.zeros(N_MTG, dtype))
+    zero = (_batched_like(jnp.zeros_like(q), q), _batched_like(jnp.zeros_like(qdot), q))
     _, (weighted, ball) = jax.lax.scan(stage, zero, (jnp.asarray(_RK4_H * dt, dtype), jnp.asarray(_RK4_W, dtype)))
     mean = jax.tree.map(lambda a: a.sum(axis=0), weighted)
     return q + dt * mean[0], qdot + dt * mean[1], mean[2], mean[3], jax.tree.map(lambda a: a[0], ball)
@@ -129,7 +129,7 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_
     q1, qdot1, tau, act, ball = step(t, q, qdot)
     return (q1, qdot1), (q1, qdot1, tau, act, ball)
 
-  q0, qdot0 = jnp.asarray(model.q0, dtype), jnp.asarray(model.qdot0, dtype)
+  q0, qdot0 = (_batched_like(jnp.asarray(a, dtype), x) for a in (model.q0, model.qdot0))
   time = jnp.arange(n_steps + 1, dtype=dtype) * dt
   # Rematerialized per step: reverse mode keeps only each step's carry, not
   # every intermediate of the forward dynamics; the forward pass is unchanged.
@@ -148,6 +148,17 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_
     act,
     tau,
   )
+
+
+def _batched_like(a, like):
+  """``a`` (unchanged where ``like`` is finite), as a function of ``like``: batched wherever ``like`` is.
+
+  Under ``vmap``, a scan whose carry starts unbatched traces its body twice
+  (the second time with the carry batched, once the first has shown that it
+  becomes so).  A rollout's body is thousands of operations: starting its
+  carries batched takes about a third off the time to trace a batched rollout.
+  """
+  return a + (0 * jnp.sum(like)).astype(a.dtype)
 
 
 def _forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
