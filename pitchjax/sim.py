@@ -25,7 +25,7 @@ from mujoco import mjx
 
 from pitchjax import devices, mtg, paper
 from pitchjax import timings as timings_lib
-from pitchjax.model import JOINTS, Model
+from pitchjax.model import Model
 from pitchjax.timings import N_MTG
 
 INTEGRATORS = ("euler", "rk4")
