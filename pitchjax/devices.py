@@ -58,3 +58,10 @@ def shard(x):
   if pad:
     x = jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)])
   return jax.device_put(x, sharding), b
+
+
+def unpad(tree, b):
+  """The first ``b`` rows of every leaf: a batch that ``shard`` padded, cut back; the tree itself if none was added."""
+  if all(a.shape[0] == b for a in jax.tree.leaves(tree)):
+    return tree
+  return jax.tree.map(lambda a: a[:b], tree)

@@ -175,13 +175,13 @@ class Problem:
 
   def eval(self, x) -> Evaluation:
     """Evaluates a batch (B, 14) of timing vectors (s)."""
-    return self.rollout(x)[0]
+    flat, b = devices.shard(jnp.asarray(x, self.model.params.t_max.dtype))
+    return devices.unpad(self._eval(flat)[0], b)
 
   def rollout(self, x) -> tuple[Evaluation, sim.Trajectory]:
     """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (the same program)."""
-    dtype = self.model.params.t_max.dtype
-    flat, b = devices.shard(jnp.asarray(x, dtype))
-    return jax.tree.map(lambda a: a[:b], self._eval(flat))
+    flat, b = devices.shard(jnp.asarray(x, self.model.params.t_max.dtype))
+    return devices.unpad(self._eval(flat), b)
 
   def value_and_grad(self, x, width: float = mtg.DEFAULT_WIDTH) -> tuple[jax.Array, Evaluation, jax.Array]:
     """The penalized cost, its gradient (per s) and the Evaluation, all of the smoothed model, at a batch (B, 14).
@@ -199,4 +199,4 @@ class Problem:
     dtype = self.model.params.t_max.dtype
     flat, b = devices.shard(jnp.asarray(x, dtype))
     (value, ev), grad = self._value_and_grad(flat, jnp.asarray(width, dtype))
-    return jax.tree.map(lambda a: a[:b], (value, ev, grad))
+    return devices.unpad((value, ev, grad), b)

@@ -241,4 +241,4 @@ def simulate(
   dtype = model.params.t_max.dtype
   flat, b = devices.shard(jnp.reshape(jnp.asarray(x, dtype), (-1, timings_lib.SIZE)))
   traj = _compiled(model, n_steps, dt, integrator)(flat, jnp.asarray(width, dtype))
-  return jax.tree.map(lambda a: jnp.reshape(a[:b], batch + a.shape[1:]), traj)
+  return jax.tree.map(lambda a: jnp.reshape(a, batch + a.shape[1:]), devices.unpad(traj, b))

@@ -5,12 +5,13 @@ import subprocess
 import sys
 
 import jax
+import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
 
 import pitchjax
-from pitchjax import model, paper, reference, sim
+from pitchjax import devices, model, paper, reference, sim
 
 # MJX and MuJoCo C in float64 do the same arithmetic in a different order; over
 # a rollout the difference stays at round-off, so 1e-9 (rad, m/s) leaves 1e6
@@ -277,6 +278,15 @@ def test_results_do_not_depend_on_device_count(tmp_path, random_x):
     assert run.stdout.split()[-1] == str(n)
     out[n] = np.load(tmp_path / f"v{n}.npy")
   np.testing.assert_allclose(out[3], out[1], rtol=0, atol=_BATCH_TOL * np.max(np.abs(out[1])))
+
+
+def test_shard_pads_to_the_devices_and_unpad_cuts_back():
+  x = jnp.arange(6.0).reshape(3, 2)
+  padded, b = devices.shard(x)
+  assert b == 3 and padded.shape[0] % jax.device_count() == 0
+  np.testing.assert_array_equal(devices.unpad({"x": padded}, b)["x"], x)
+  tree = {"x": x}
+  assert devices.unpad(tree, 3) is tree  # nothing was added: nothing to cut
 
 
 def test_package_import_asks_for_one_host_device_per_core():
