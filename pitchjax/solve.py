@@ -118,7 +118,7 @@ class Result:
   Attributes:
     timings: the best timings found.
     evaluation: the objective there (cost, ball velocity, each constraint's violation).
-    trajectory: the simulation there (``pitchjax.simulate`` of ``timings``).
+    trajectory: the simulation there (``pitchjax.simulate`` of ``timings``), as NumPy arrays.
     history: one row per iteration of each stage: (stage, iteration, best cost, rollouts so far, wall s).
     stages: per stage: method, exit flag, reason, iterations, rollouts, best cost, wall time.
     n_rollouts: forward rollouts in all.
@@ -181,11 +181,12 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
     x, f = _better(run.pattern_search(x, f), (x, f))
   # The optimum, rolled out in a batch of the last stage's size: a program
   # already compiled, where a batch of one would compile another.
-  evaluation, trajectory = problem.rollout(np.repeat(np.asarray(x)[None], run.batch, axis=0))
+  batch = problem.rollout(np.repeat(np.asarray(x)[None], run.batch, axis=0))
+  evaluation, trajectory = jax.tree.map(lambda a: np.asarray(a)[0], batch)
   return Result(
     timings=timings_lib.split(np.asarray(x)),
-    evaluation=jax.tree.map(lambda a: np.asarray(a[0]), evaluation),
-    trajectory=jax.tree.map(lambda a: a[0], trajectory),
+    evaluation=evaluation,
+    trajectory=trajectory,
     history=run.history,
     stages=run.stages,
     n_rollouts=run.rollouts,
