@@ -54,6 +54,12 @@ def _parser():
   o.add_argument("--swarm-size", type=int, default=None, help="particles (default: the preset's)")
   o.add_argument("--max-iterations", type=int, default=None, help="PSO iteration limit (default: the preset's)")
   o.add_argument("--restarts", type=int, default=None, help="independent swarms (default: the preset's)")
+  o.add_argument(
+    "--initial-sample",
+    type=int,
+    default=None,
+    help="start each swarm as the best of this many random timings (0: uniform, MATLAB's; default: the preset's)",
+  )
   o.add_argument("--optimizer", choices=gradient.OPTIMIZERS, default=None, help="gradient methods' optimizer")
   o.add_argument("--starts", type=int, default=None, help="random starts of --method gradient")
   o.add_argument("--gradient-iterations", type=int, default=None, help="steps of the gradient methods")
@@ -118,6 +124,7 @@ def _optimize(args):
       "swarm_size": args.swarm_size,
       "max_iterations": args.max_iterations,
       "restarts": args.restarts,
+      "initial_sample": args.initial_sample,
       "optimizer": args.optimizer,
       "starts": args.starts,
       "gradient_iterations": args.gradient_iterations,

@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from pitchjax import mtg, objective, paper, sim
@@ -47,6 +48,10 @@ class Config:
     max_iterations: PSO iteration limit.
     max_stall_iterations: PSO stall window.
     restarts: independent swarms run one after another (new keys); the best is kept.
+    initial_sample: 0 for MATLAB's uniform initial swarm; else each swarm starts
+      as the best ``swarm_size`` of this many random timing vectors with
+      t_on <= t_off (rounded up to whole swarms, counted in the rollouts),
+      MATLAB's ``InitialSwarmMatrix``.
     complete_poll: poll all 2N points and take the best, instead of the first improving one.
     optimizer: the gradient methods' optax optimizer, ``"adam"`` or ``"lbfgs"``.
     starts: random starts of ``"gradient"`` (``"pso+gradient"`` starts from the swarm's best).
@@ -63,6 +68,7 @@ class Config:
   max_iterations: int = pso.default_max_iterations(timings_lib.SIZE)
   max_stall_iterations: int = 20
   restarts: int = 1
+  initial_sample: int = 0
   complete_poll: bool = False
   optimizer: str = "adam"
   starts: int = 8
@@ -87,6 +93,9 @@ class Config:
       v = getattr(self, name)
       if not isinstance(v, int) or isinstance(v, bool) or v < (2 if name == "swarm_size" else 1):
         raise ValueError(f"{name} must be an integer >= {2 if name == 'swarm_size' else 1}, got {v!r}")
+    s = self.initial_sample
+    if not isinstance(s, int) or isinstance(s, bool) or not (s == 0 or s >= self.swarm_size):
+      raise ValueError(f"initial_sample must be 0 or an integer >= swarm_size = {self.swarm_size}, got {s!r}")
     if not isinstance(self.seed, int) or self.seed < 0:
       raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
     sim.steps(self.duration, self.dt)
@@ -224,8 +233,9 @@ class _Run:
   def pso(self, key, stage):
     c, p = self.config, pso.DEFAULTS
     start = self._mark()
-    key, k = jax.random.split(key)
-    state = pso.init(k, self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p)
+    key, k, k_sample = jax.random.split(key, 3)
+    initial = self._best_of_sample(k_sample, f"{stage} initial sample") if c.initial_sample else None
+    state = pso.init(k, self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p, initial)
     while True:
       key, k = jax.random.split(key)
       x, state = pso.ask(k, state, p)
@@ -236,6 +246,18 @@ class _Run:
         break
     self._stage(stage, flag, _PSO_REASONS[flag], int(state.iteration), start, float(state.best_f))
     return np.asarray(state.best_x), float(state.best_f)
+
+  def _best_of_sample(self, key, stage):
+    """The best ``swarm_size`` of ``initial_sample`` random timing vectors, evaluated a swarm at a time."""
+    c, n_mtg = self.config, timings_lib.N_MTG
+    n = -(-c.initial_sample // c.swarm_size) * c.swarm_size
+    t = jax.random.uniform(key, (n, 2, n_mtg), maxval=self.problem.duration)
+    x = np.asarray(jnp.sort(t, axis=1).reshape(n, 2 * n_mtg))  # t_on <= t_off: the sorted pair of each MTG
+    f = np.full(n, np.inf)
+    for i in range(0, n, c.swarm_size):
+      f[i : i + c.swarm_size] = self.eval(x[i : i + c.swarm_size]).cost
+      self._record(stage, i // c.swarm_size, float(f.min()))
+    return x[np.argsort(f, kind="stable")[: c.swarm_size]]
 
   def pattern_search(self, x, f):
     c, p = self.config, pattern_search.DEFAULTS

@@ -83,6 +83,19 @@ def test_pso_init_matches_matlab():
   np.testing.assert_array_equal(x, state.x)  # the initial swarm is evaluated first
 
 
+def test_pso_initial_swarm_is_matlabs_initial_swarm_matrix():
+  uniform = pso.init(jax.random.key(0), LOWER, UPPER, 10, 5)
+  given = np.array([np.full(D, 1.0), np.full(D, 9.0)])  # the second row outside the bounds
+  state = pso.init(jax.random.key(0), LOWER, UPPER, 10, 5, initial_swarm=given)
+  np.testing.assert_array_equal(state.x[0], given[0])
+  np.testing.assert_array_equal(state.x[1], np.full(D, 5.0))  # clipped to the bounds
+  np.testing.assert_array_equal(state.x[2:], uniform.x[2:])  # the rest as without it
+  np.testing.assert_array_equal(state.v, uniform.v)
+  for bad in (np.zeros((11, D)), np.zeros((2, D + 1)), np.zeros(D)):
+    with pytest.raises(ValueError, match="initial_swarm"):
+      pso.init(jax.random.key(0), LOWER, UPPER, 10, 5, initial_swarm=bad)
+
+
 def _told(state, f):
   x, state = pso.ask(jax.random.key(0), state)
   return pso.tell(state, x, f(x))

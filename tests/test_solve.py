@@ -34,9 +34,27 @@ def test_restarts_keep_the_best(arm):
   assert float(r.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in r.stages), rel=1e-5)
 
 
+@pytest.mark.end_to_end
+def test_initial_sample_starts_the_swarm_at_its_best(arm):
+  r = solve.optimize(arm, method="pso", swarm_size=8, max_iterations=2, initial_sample=20, seed=3)
+  sample = [c for s, _, c, _, _ in r.history if s == "pso initial sample"]
+  assert len(sample) == 3  # 20 rounded up to 3 swarms of 8
+  assert r.n_rollouts == r.stages[0]["rollouts"] == 3 * 8 + 3 * 8  # the sample, the initial swarm and 2 iterations
+  first = next(c for s, i, c, _, _ in r.history if s == "pso" and i == 0)
+  assert first == sample[-1]  # the initial swarm holds the sample's best
+  assert all(b <= a for a, b in zip(sample, sample[1:], strict=False))
+
+
 @pytest.mark.parametrize(
   "overrides, message",
-  [({"method": "sgd"}, "method"), ({"swarm_size": 1}, "swarm_size"), ({"seed": -1}, "seed"), ({"dt": 0}, "dt")],
+  [
+    ({"method": "sgd"}, "method"),
+    ({"swarm_size": 1}, "swarm_size"),
+    ({"seed": -1}, "seed"),
+    ({"dt": 0}, "dt"),
+    ({"initial_sample": 99}, "initial_sample"),
+    ({"initial_sample": -1}, "initial_sample"),
+  ],
 )
 def test_bad_configuration(overrides, message):
   with pytest.raises(ValueError, match=message):

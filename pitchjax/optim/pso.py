@@ -84,7 +84,9 @@ def _min_neighbors(swarm_size, params):
   return jnp.maximum(2, jnp.floor(swarm_size * params.min_neighbors_fraction)).astype(jnp.int32)
 
 
-def init(key, lower, upper, swarm_size: int, max_iterations: int, params: Params = DEFAULTS) -> State:
+def init(
+  key, lower, upper, swarm_size: int, max_iterations: int, params: Params = DEFAULTS, initial_swarm=None
+) -> State:
   """A swarm uniform in the bounds, velocities uniform in ``[-r, r]``, ``r = min(ub - lb, span)``.
 
   Args:
@@ -94,6 +96,8 @@ def init(key, lower, upper, swarm_size: int, max_iterations: int, params: Params
     swarm_size: number of particles S (static).
     max_iterations: iteration limit (static; sizes the history).
     params: coefficients.
+    initial_swarm: MATLAB's ``InitialSwarmMatrix``, (K, D) with K <= S: the
+      first K particles, clipped to the bounds; the other S - K are uniform.
 
   Returns:
     The state; ``ask`` then returns the initial positions to evaluate.
@@ -106,6 +110,11 @@ def init(key, lower, upper, swarm_size: int, max_iterations: int, params: Params
   kx, kv = jax.random.split(key)
   dim = lower.shape[0]
   x = jax.random.uniform(kx, (swarm_size, dim), lower.dtype, lower, upper)
+  if initial_swarm is not None:
+    given = jnp.asarray(initial_swarm, lower.dtype)
+    if given.ndim != 2 or given.shape[1] != dim or given.shape[0] > swarm_size:
+      raise ValueError(f"initial_swarm must be (K, {dim}) with K <= swarm_size = {swarm_size}, got {given.shape}")
+    x = x.at[: given.shape[0]].set(jnp.clip(given, lower, upper))
   r = jnp.minimum(upper - lower, params.initial_swarm_span)
   v = jax.random.uniform(kv, (swarm_size, dim), lower.dtype, -r, r)
   inf = jnp.asarray(jnp.inf, lower.dtype)
