@@ -26,6 +26,9 @@ CONFIGS = {
   "s1000": {"swarm_size": 1000},
   "s400r3": {"swarm_size": 400, "restarts": 3},
   "s400r4": {"swarm_size": 400, "restarts": 4},
+  # Swarms of 100 started as the best of 5000 random timings, stopped on a looser stall test, then restarts.
+  "i5k": {"initial_sample": 5000},
+  "i5kr8t3": {"initial_sample": 5000, "restarts": 8, "function_tolerance": 1e-3},
 }
 
 

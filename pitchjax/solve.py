@@ -47,6 +47,8 @@ class Config:
     swarm_size: particles per generation.
     max_iterations: PSO iteration limit.
     max_stall_iterations: PSO stall window.
+    function_tolerance: PSO stall test: stop once the best value changed by at
+      most this (relative) over the stall window; MATLAB's 1e-6.
     restarts: independent swarms run one after another (new keys); the best is kept.
     initial_sample: 0 for MATLAB's uniform initial swarm; else each swarm starts
       as the best ``swarm_size`` of this many random timing vectors with
@@ -67,6 +69,7 @@ class Config:
   swarm_size: int = pso.default_swarm_size(timings_lib.SIZE)
   max_iterations: int = pso.default_max_iterations(timings_lib.SIZE)
   max_stall_iterations: int = 20
+  function_tolerance: float = pso.DEFAULTS.function_tolerance
   restarts: int = 1
   initial_sample: int = 0
   complete_poll: bool = False
@@ -85,7 +88,7 @@ class Config:
       raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
     if self.optimizer not in gradient.OPTIMIZERS:
       raise ValueError(f"optimizer must be one of {gradient.OPTIMIZERS}, got {self.optimizer!r}")
-    for name in ("learning_rate", "width"):
+    for name in ("function_tolerance", "learning_rate", "width"):
       v = getattr(self, name)
       if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be a positive number, got {v!r}")
@@ -231,7 +234,8 @@ class _Run:
       self.progress(stage, iteration, best, self.rollouts, elapsed)
 
   def pso(self, key, stage):
-    c, p = self.config, pso.DEFAULTS
+    c = self.config
+    p = pso.DEFAULTS._replace(function_tolerance=c.function_tolerance)
     start = self._mark()
     key, k, k_sample = jax.random.split(key, 3)
     initial = self._best_of_sample(k_sample, f"{stage} initial sample") if c.initial_sample else None

@@ -54,6 +54,7 @@ def test_initial_sample_starts_the_swarm_at_its_best(arm):
     ({"dt": 0}, "dt"),
     ({"initial_sample": 99}, "initial_sample"),
     ({"initial_sample": -1}, "initial_sample"),
+    ({"function_tolerance": 0.0}, "function_tolerance"),
   ],
 )
 def test_bad_configuration(overrides, message):
