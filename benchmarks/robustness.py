@@ -4,7 +4,10 @@ For each configuration and seed, runs ``pitchjax.optimize`` and records v_x,
 feasibility, rollouts and wall time (one JSON line per run, appended to
 ``--log`` as it goes, so a long study can be stopped and resumed).  The table
 (``--out``) gives, per configuration, the spread of v_x and the hit rate: the
-seeds whose v_x is within 1 % of the best v_x found by any run.
+seeds whose v_x is within 1 % of the best v_x found by any run, this study's
+or another's: ``--best-known`` holds the best timings found so far (a result
+file, which ``pitchjax simulate --timings`` reads), re-evaluated here and
+replaced when a run of the study beats them.
 
     python benchmarks/robustness.py [--seeds 10] [--configs matlab,s400,r4]
 """
@@ -16,7 +19,7 @@ import pathlib
 import numpy as np
 
 import pitchjax
-from pitchjax import objective, results, solve
+from pitchjax import objective, results, solve, timings
 
 CONFIGS = {
   "matlab": {},
@@ -38,6 +41,7 @@ def main():
   parser.add_argument("--configs", default="matlab,s400,r4")
   parser.add_argument("--log", default="benchmarks/results/robustness.jsonl")
   parser.add_argument("--out", default="benchmarks/results/robustness.md")
+  parser.add_argument("--best-known", default="benchmarks/results/best_known.json")
   args = parser.parse_args()
   log = pathlib.Path(args.log)
   done = {(r["config"], r["seed"]) for r in map(json.loads, log.read_text().splitlines())} if log.exists() else set()
@@ -61,11 +65,26 @@ def main():
       with log.open("a") as f:
         f.write(json.dumps(row) + "\n")
   rows = [json.loads(line) for line in log.read_text().splitlines()]
-  # Feasibility as reported: every run's optimum re-evaluated in one batch, within the report tolerance.
-  ev = objective.Problem(arm).eval(np.array([r["timings"] for r in rows]))
-  for r, ok in zip(rows, objective.feasible_within_tolerance(ev), strict=True):
-    r["feasible"] = bool(ok)
-  best = max(r["vx"] for r in rows if r["feasible"])
+  known_path = pathlib.Path(args.best_known)
+  known = json.loads(known_path.read_text()) if known_path.exists() else None
+  known_x = [timings.as_array(timings.load(known_path)).tolist()] if known else []
+  # Feasibility as reported: every run's optimum (and the best known) re-evaluated in one batch,
+  # within the report tolerance.
+  ev = objective.Problem(arm).eval(np.array([r["timings"] for r in rows] + known_x))
+  ok = objective.feasible_within_tolerance(ev)
+  for r, feasible in zip(rows, ok[: len(rows)], strict=True):
+    r["feasible"] = bool(feasible)
+  top = max((r for r in rows if r["feasible"]), key=lambda r: r["vx"])
+  known_vx = float(ev.ball_velocity[-1, 0]) if known and ok[-1] else -np.inf
+  if top["vx"] > known_vx:
+    known = {
+      "source": f"benchmarks/robustness.py, configuration {top['config']} {CONFIGS.get(top['config'])}, "
+      f"seed {top['seed']}",
+      "ball_velocity_x": top["vx"],
+      "timings": timings.split(np.array(top["timings"])).to_dict(),
+    }
+    results.write_json(known_path, known)
+  best = max(top["vx"], known_vx)
   env = results.environment()
   lines = [
     "# Robustness over seeds (benchmarks/robustness.py)",
@@ -73,8 +92,8 @@ def main():
     f"Device: {env['device']['kind']} x {env['device']['count']}, jax {env['versions']['jax']}, "
     f"mujoco-mjx {env['versions']['mujoco-mjx']}. Each run: PSO (MATLAB rules, the configuration's swarm size and "
     "restarts), then pattern search from the best. Best v_x found by any run: "
-    f"{best:.3f} m/s; a hit is a run within 1 % of it, feasible within {objective.REPORT_TOLERANCE} "
-    "(deg, N m, ms).",
+    f"{best:.3f} m/s ({known['source']}; its timings in {known_path.name}); a hit is a run within 1 % of it, "
+    f"feasible within {objective.REPORT_TOLERANCE} (deg, N m, ms).",
     "",
     "| configuration | runs | feasible | v_x min / median / max (m/s) | hits | rollouts (median) | wall s (median) |",
     "| --- | --- | --- | --- | --- | --- | --- |",
