@@ -237,8 +237,9 @@ class _Run:
     c = self.config
     p = pso.DEFAULTS._replace(function_tolerance=c.function_tolerance)
     start = self._mark()
-    key, k, k_sample = jax.random.split(key, 3)
-    initial = self._best_of_sample(k_sample, f"{stage} initial sample") if c.initial_sample else None
+    # A third key only for the sample: a uniform swarm draws what it always drew (same seed, same run).
+    key, k, *k_sample = jax.random.split(key, 3 if c.initial_sample else 2)
+    initial = self._best_of_sample(k_sample[0], f"{stage} initial sample") if c.initial_sample else None
     state = pso.init(k, self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p, initial)
     while True:
       key, k = jax.random.split(key)
