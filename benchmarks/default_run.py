@@ -1,6 +1,7 @@
 """Wall time of the default ``pitchjax optimize`` run: fresh process, warm compilation cache, compiled.
 
-Three measurements of the same run (the default configuration, ``--seed``):
+Three measurements of the same run (the ``--preset``, the default's unless
+told, and ``--seed``):
 * the console script in a fresh process with an empty compilation cache (what
   a first-time user waits);
 * the console script again, in a fresh process, with the cache the first run
@@ -8,7 +9,7 @@ Three measurements of the same run (the default configuration, ``--seed``):
 * ``pitchjax.optimize`` called twice in this process: the first call compiles,
   the second runs compiled programs only (a notebook's second run).
 
-    python benchmarks/default_run.py [--seed 0] [--out benchmarks/results/default_run.md]
+    python benchmarks/default_run.py [--preset default] [--seed 0] [--out benchmarks/results/default_run.md]
 """
 
 import argparse
@@ -23,13 +24,14 @@ import pitchjax
 from pitchjax import devices, results, solve
 
 
-def _console(seed, cache, out):
+def _console(preset, seed, cache, out):
   """Runs ``pitchjax optimize`` in a fresh process; its wall time (s) and result document."""
   env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
   env["XDG_CACHE_HOME"] = cache
   t0 = time.perf_counter()
+  cmd = ["optimize", "--preset", preset, "--seed", str(seed), "--out", out]
   subprocess.run(
-    [sys.executable, "-c", "from pitchjax import cli; cli.run()", "optimize", "--seed", str(seed), "--out", out],
+    [sys.executable, "-c", "from pitchjax import cli; cli.run()", *cmd],
     env=env,
     check=True,
     stdout=subprocess.DEVNULL,
@@ -41,6 +43,7 @@ def _console(seed, cache, out):
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--preset", choices=solve.PRESETS, default="default")
   parser.add_argument("--seed", type=int, default=0)
   parser.add_argument("--out", default="benchmarks/results/default_run.md")
   args = parser.parse_args()
@@ -48,13 +51,13 @@ def main():
   with tempfile.TemporaryDirectory() as tmp:
     cache = os.path.join(tmp, "cache")
     for label in ("console script, fresh process, empty cache", "console script, fresh process, warm cache"):
-      wall, doc = _console(args.seed, cache, os.path.join(tmp, label[-10:].replace(" ", "_")))
+      wall, doc = _console(args.preset, args.seed, cache, os.path.join(tmp, label[-10:].replace(" ", "_")))
       rows.append((label, wall, doc["n_rollouts"], doc["wall_time"], doc["ball_velocity"][0]))
       print(rows[-1], flush=True)
   arm = pitchjax.load_model()
   for label in ("pitchjax.optimize in this process, first call", "pitchjax.optimize in this process, second call"):
     t0 = time.perf_counter()
-    r = solve.optimize(arm, seed=args.seed)
+    r = solve.optimize(arm, solve.preset(args.preset, seed=args.seed))
     wall = time.perf_counter() - t0
     rows.append((label, wall, r.n_rollouts, r.wall_time, float(r.evaluation.ball_velocity[0])))
     print(rows[-1], flush=True)
@@ -64,19 +67,21 @@ def main():
   results.write_table(
     args.out,
     [
-      "# The default optimize run (benchmarks/default_run.py)",
+      f"# The {args.preset} preset's optimize run (benchmarks/default_run.py)",
       "",
       f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}, "
       f"{devices.available_cores()} CPU cores; jax {env['versions']['jax']}, "
-      f"mujoco-mjx {env['versions']['mujoco-mjx']}. The default configuration "
-      f"(`pitchjax.solve.preset('default')`), seed {args.seed}. Wall: the whole process or call; "
+      f"mujoco-mjx {env['versions']['mujoco-mjx']}. `pitchjax.solve.preset({args.preset!r})` "
+      f"({(solve.DEFAULT if args.preset == 'default' else {}) or 'MATLAB defaults'}), seed {args.seed}. "
+      "Wall: the whole process or call; "
       "in-run: `Result.wall_time` (from the optimizer's start to its end).",
       "",
       "| run | wall (s) | in-run (s) | rollouts | rollouts/s (in-run) | v_x (m/s) |",
       "| --- | --- | --- | --- | --- | --- |",
       *(f"| {label} | {wall:.1f} | {run:.1f} | {n} | {n / run:.0f} | {vx:.3f} |" for label, wall, n, run, vx in rows),
       "",
-      f"Second call, by stage: {stages}.",
+      f"Second call, by stage: {stages}. Active constraints at the optimum: "
+      f"{', '.join(results.active_constraints(r)) or 'none'}.",
     ],
   )
 
