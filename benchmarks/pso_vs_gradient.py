@@ -28,7 +28,14 @@ METHODS = ("pso", "pso+patternsearch", "gradient", "pso+gradient")
 # The budgets: "full" is the default configuration's, "quick" a smoke test of a minute or two.
 BUDGETS = {
   "full": {"swarm_size": 100, "max_iterations": 2800, "starts": 8, "gradient_iterations": 200},
-  "quick": {"swarm_size": 8, "max_iterations": 4, "starts": 1, "gradient_iterations": 4},
+  "quick": {
+    "swarm_size": 8,
+    "max_iterations": 4,
+    "restarts": 1,
+    "initial_sample": 0,
+    "starts": 1,
+    "gradient_iterations": 4,
+  },
 }
 
 

@@ -118,7 +118,7 @@ def test_console_script_keeps_compiled_programs(tmp_path):
   assert jax.config.jax_compilation_cache_dir == os.environ.get("JAX_COMPILATION_CACHE_DIR")
 
 
-_TINY = ["--method", "pso", "--swarm-size", "8", "--max-iterations", "3"]
+_TINY = ["--preset", "matlab", "--method", "pso", "--swarm-size", "8", "--max-iterations", "3"]
 
 
 @pytest.mark.end_to_end

@@ -60,8 +60,8 @@ def test_gradient_method_descends_and_keeps_timings_valid(arm):
 @pytest.mark.end_to_end
 def test_pso_plus_gradient_keeps_the_better(arm):
   swarm = {"swarm_size": 8, "max_iterations": 3, "seed": 1}
-  alone = solve.optimize(arm, method="pso", **swarm)
-  r = solve.optimize(arm, method="pso+gradient", gradient_iterations=3, **swarm)
+  alone = solve.optimize(arm, solve.preset("matlab"), method="pso", **swarm)
+  r = solve.optimize(arm, solve.preset("matlab"), method="pso+gradient", gradient_iterations=3, **swarm)
   assert [s["method"] for s in r.stages] == ["pso", "gradient"]
   assert r.stages[0]["best_cost"] == alone.stages[0]["best_cost"]  # same seed, same swarm
   assert float(r.evaluation.cost) <= float(alone.evaluation.cost) * (1 - 1e-6) or float(

@@ -29,7 +29,7 @@ def test_hybrid_improves_on_the_swarm_and_is_feasible(arm):
 
 @pytest.mark.end_to_end
 def test_restarts_keep_the_best(arm):
-  r = solve.optimize(arm, method="pso", swarm_size=8, max_iterations=2, restarts=2, seed=3)
+  r = solve.optimize(arm, solve.preset("matlab"), method="pso", swarm_size=8, max_iterations=2, restarts=2, seed=3)
   assert [s["method"] for s in r.stages] == ["pso 1/2", "pso 2/2"]
   assert float(r.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in r.stages), rel=1e-5)
 
