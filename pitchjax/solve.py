@@ -52,8 +52,8 @@ class Config:
     restarts: independent swarms run one after another (new keys); the best is kept.
     initial_sample: 0 for MATLAB's uniform initial swarm; else each swarm starts
       as the best ``swarm_size`` of this many random timing vectors with
-      t_on <= t_off (rounded up to whole swarms, counted in the rollouts),
-      MATLAB's ``InitialSwarmMatrix``.
+      t_on <= t_off (rounded up to whole swarms, so at least one; counted in
+      the rollouts), MATLAB's ``InitialSwarmMatrix``.
     complete_poll: poll all 2N points and take the best, instead of the first improving one.
     optimizer: the gradient methods' optax optimizer, ``"adam"`` or ``"lbfgs"``.
     starts: random starts of ``"gradient"`` (``"pso+gradient"`` starts from the swarm's best).
@@ -97,8 +97,8 @@ class Config:
       if not isinstance(v, int) or isinstance(v, bool) or v < (2 if name == "swarm_size" else 1):
         raise ValueError(f"{name} must be an integer >= {2 if name == 'swarm_size' else 1}, got {v!r}")
     s = self.initial_sample
-    if not isinstance(s, int) or isinstance(s, bool) or not (s == 0 or s >= self.swarm_size):
-      raise ValueError(f"initial_sample must be 0 or an integer >= swarm_size = {self.swarm_size}, got {s!r}")
+    if not isinstance(s, int) or isinstance(s, bool) or s < 0:
+      raise ValueError(f"initial_sample must be an integer >= 0, got {s!r}")
     if not isinstance(self.seed, int) or self.seed < 0:
       raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
     sim.steps(self.duration, self.dt)
@@ -118,9 +118,12 @@ def preset(name: str, **overrides) -> Config:
   raise ValueError(f"preset must be one of {PRESETS}, got {name!r}")
 
 
-# The project's default.  For now MATLAB's: the study that is to choose a more
-# robust one (benchmarks/robustness.py) has not finished.
-DEFAULT = {}
+# The project's default, chosen by measurement (benchmarks/results/robustness.md,
+# docs/model.md): eight swarms of 100, each started as the best of 5000 random
+# timings and stopped once its best moved less than 0.1 % in 20 iterations,
+# then pattern search from the best of them.  About 150k rollouts, five times
+# MATLAB's, for a run that lands far more often near the best optimum known.
+DEFAULT = {"initial_sample": 5000, "restarts": 8, "function_tolerance": 1e-3}
 
 
 @dataclasses.dataclass

@@ -154,7 +154,7 @@ def test_optimize_same_seed_same_result(tmp_path, capsys):
     (["--preset", "fastest"], "invalid choice"),
     (["--seed", "x"], "invalid int"),
     (["--restarts", "0"], "restarts"),
-    (["--initial-sample", "50"], "initial_sample"),
+    (["--initial-sample", "-5"], "initial_sample"),
   ],
 )
 def test_optimize_bad_options(tmp_path, capsys, args, message):

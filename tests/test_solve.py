@@ -52,8 +52,8 @@ def test_initial_sample_starts_the_swarm_at_its_best(arm):
     ({"swarm_size": 1}, "swarm_size"),
     ({"seed": -1}, "seed"),
     ({"dt": 0}, "dt"),
-    ({"initial_sample": 99}, "initial_sample"),
     ({"initial_sample": -1}, "initial_sample"),
+    ({"initial_sample": 1.5}, "initial_sample"),
     ({"function_tolerance": 0.0}, "function_tolerance"),
   ],
 )
