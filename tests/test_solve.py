@@ -36,7 +36,9 @@ def test_restarts_keep_the_best(arm):
 
 @pytest.mark.end_to_end
 def test_initial_sample_starts_the_swarm_at_its_best(arm):
-  r = solve.optimize(arm, method="pso", swarm_size=8, max_iterations=2, initial_sample=20, seed=3)
+  r = solve.optimize(
+    arm, solve.preset("matlab", initial_sample=20), method="pso", swarm_size=8, max_iterations=2, seed=3
+  )
   sample = [c for s, _, c, _, _ in r.history if s == "pso initial sample"]
   assert len(sample) == 3  # 20 rounded up to 3 swarms of 8
   assert r.n_rollouts == r.stages[0]["rollouts"] == 3 * 8 + 3 * 8  # the sample, the initial swarm and 2 iterations
