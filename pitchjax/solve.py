@@ -121,7 +121,7 @@ def preset(name: str, **overrides) -> Config:
 # The project's default, chosen by measurement (benchmarks/results/robustness.md,
 # docs/model.md): eight swarms of 100, each started as the best of 5000 random
 # timings and stopped once its best moved less than 0.1 % in 20 iterations,
-# then pattern search from the best of them.  About 150k rollouts, five times
+# then pattern search from the best of them.  About 150k rollouts, four times
 # MATLAB's, for a run that lands far more often near the best optimum known.
 DEFAULT = {"initial_sample": 5000, "restarts": 8, "function_tolerance": 1e-3}
 
