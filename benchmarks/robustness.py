@@ -32,6 +32,11 @@ CONFIGS = {
   # Swarms of 100 started as the best of 5000 random timings, stopped on a looser stall test, then restarts.
   "i5k": {"initial_sample": 5000},
   "i5kr8t3": {"initial_sample": 5000, "restarts": 8, "function_tolerance": 1e-3},
+  # Many swarms, side by side on a GPU: how many does a hit take, and how cheap can each swarm be?
+  "i5kr64t3": {"initial_sample": 5000, "restarts": 64, "function_tolerance": 1e-3},
+  "i5kr64t2": {"initial_sample": 5000, "restarts": 64, "function_tolerance": 1e-2},
+  "i1kr64t3": {"initial_sample": 1000, "restarts": 64, "function_tolerance": 1e-3},
+  "s50i2.5kr128t3": {"swarm_size": 50, "initial_sample": 2500, "restarts": 128, "function_tolerance": 1e-3},
 }
 
 
@@ -58,7 +63,7 @@ def main():
         "feasible": bool(r.evaluation.feasible),
         "rollouts": r.n_rollouts,
         "wall_time": r.wall_time,
-        "pso_vx": [-s["best_cost"] for s in r.stages if s["method"].startswith("pso")],
+        "pso_vx": [-s["best_cost"] for s in r.stages if s["method"].startswith("pso")],  # per swarm
         "timings": np.concatenate([r.timings.t_on, r.timings.t_off]).tolist(),
       }
       print(row, flush=True)
@@ -95,8 +100,9 @@ def main():
     f"{best:.3f} m/s ({known['source']}; its timings in {known_path.name}); a hit is a run within 1 % of it, "
     f"feasible within {objective.REPORT_TOLERANCE} (deg, N m, ms).",
     "",
-    "| configuration | runs | feasible | v_x min / median / max (m/s) | hits | rollouts (median) | wall s (median) |",
-    "| --- | --- | --- | --- | --- | --- | --- |",
+    "| configuration | runs | feasible | v_x min / median / max (m/s) | hits | swarms within 1 % | rollouts (median) "
+    "| wall s (median) |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- |",
   ]
   for name in CONFIGS:
     rs = [r for r in rows if r["config"] == name]
@@ -104,11 +110,12 @@ def main():
       continue
     vx = np.array([r["vx"] for r in rs])
     hits = sum(r["feasible"] and r["vx"] >= 0.99 * best for r in rs)
+    swarms = [v for r in rs for v in r["pso_vx"]]  # each swarm's best, before pattern search
+    swarm_hits = sum(v >= 0.99 * best for v in swarms)
     lines.append(
       f"| {name} {CONFIGS[name] or '(MATLAB defaults)'} | {len(rs)} | {sum(r['feasible'] for r in rs)} | "
-      f"{vx.min():.2f} / {np.median(vx):.2f} / "
-      f"{vx.max():.2f} | {hits}/{len(rs)} | {np.median([r['rollouts'] for r in rs]):.0f} | "
-      f"{np.median([r['wall_time'] for r in rs]):.1f} |"
+      f"{vx.min():.2f} / {np.median(vx):.2f} / {vx.max():.2f} | {hits}/{len(rs)} | {swarm_hits}/{len(swarms)} | "
+      f"{np.median([r['rollouts'] for r in rs]):.0f} | {np.median([r['wall_time'] for r in rs]):.1f} |"
     )
   results.write_table(args.out, lines)
 

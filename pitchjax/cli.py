@@ -55,6 +55,12 @@ def _parser():
   o.add_argument("--max-iterations", type=int, default=None, help="PSO iteration limit (default: the preset's)")
   o.add_argument("--restarts", type=int, default=None, help="independent swarms (default: the preset's)")
   o.add_argument(
+    "--parallel-swarms",
+    type=int,
+    default=None,
+    help="restarts run side by side, one batch a generation (default: all on a GPU, one on a CPU)",
+  )
+  o.add_argument(
     "--initial-sample",
     type=int,
     default=None,
@@ -124,6 +130,7 @@ def _optimize(args):
       "swarm_size": args.swarm_size,
       "max_iterations": args.max_iterations,
       "restarts": args.restarts,
+      "parallel_swarms": args.parallel_swarms,
       "initial_sample": args.initial_sample,
       "optimizer": args.optimizer,
       "starts": args.starts,

@@ -49,7 +49,10 @@ class Config:
     max_stall_iterations: PSO stall window.
     function_tolerance: PSO stall test: stop once the best value changed by at
       most this (relative) over the stall window; MATLAB's 1e-6.
-    restarts: independent swarms run one after another (new keys); the best is kept.
+    restarts: independent swarms (new keys); the best is kept.
+    parallel_swarms: how many of them run side by side, each generation one
+      batch of all their particles; None: all on a GPU or TPU, one at a time
+      on a CPU.  Swarm r's path does not depend on it, up to round-off.
     initial_sample: 0 for MATLAB's uniform initial swarm; else each swarm starts
       as the best ``swarm_size`` of this many random timing vectors with
       t_on <= t_off (rounded up to whole swarms, so at least one; counted in
@@ -71,6 +74,7 @@ class Config:
   max_stall_iterations: int = 20
   function_tolerance: float = pso.DEFAULTS.function_tolerance
   restarts: int = 1
+  parallel_swarms: int | None = None
   initial_sample: int = 0
   complete_poll: bool = False
   optimizer: str = "adam"
@@ -96,6 +100,9 @@ class Config:
       v = getattr(self, name)
       if not isinstance(v, int) or isinstance(v, bool) or v < (2 if name == "swarm_size" else 1):
         raise ValueError(f"{name} must be an integer >= {2 if name == 'swarm_size' else 1}, got {v!r}")
+    v = self.parallel_swarms
+    if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 1):
+      raise ValueError(f"parallel_swarms must be None or an integer >= 1, got {v!r}")
     s = self.initial_sample
     if not isinstance(s, int) or isinstance(s, bool) or s < 0:
       raise ValueError(f"initial_sample must be an integer >= 0, got {s!r}")
@@ -180,10 +187,7 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
   key = jax.random.key(config.seed)
   x = f = None
   if config.method.startswith("pso"):
-    for r in range(config.restarts):
-      xr, fr = run.pso(jax.random.fold_in(key, r), f"pso {r + 1}/{config.restarts}" if config.restarts > 1 else "pso")
-      if f is None or fr < f:
-        x, f = xr, fr
+    x, f = run.pso(key)
   if config.method == "patternsearch":  # MATLAB's patternsearch needs an x0: the middle of the box
     x = 0.5 * (problem.lower + problem.upper)
     f = float(run.eval(x[None]).cost[0])
@@ -211,6 +215,30 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
   )
 
 
+def _parallel_swarms(config):
+  """``config.parallel_swarms``, or by default all restarts on an accelerator and one on a CPU.
+
+  A GPU runs a batch of thousands in about the time of a hundred; a CPU runs
+  no more rollouts per second in a larger batch (benchmarks/results/throughput.md).
+  """
+  if config.parallel_swarms is not None:
+    return config.parallel_swarms
+  return 1 if jax.default_backend() == "cpu" else config.restarts
+
+
+@jax.jit
+def _split(keys):
+  """Each swarm's key, split: (the key it keeps, the key of this generation)."""
+  pairs = jax.vmap(jax.random.split)(keys)
+  return pairs[:, 0], pairs[:, 1]
+
+
+# pso's functions over a stack of swarms, one per slot.
+_ask = jax.jit(jax.vmap(pso.ask, in_axes=(0, 0, None)))
+_tell = jax.jit(jax.vmap(pso.tell, in_axes=(0, 0, 0, None)))
+_exit_flag = jax.jit(jax.vmap(pso.exit_flag, in_axes=(0, None, None)))
+
+
 def _better(refined, start):
   """The refined (x, f) if its f is lower than the start's, else the start: a hybrid keeps only an improvement."""
   return refined if refined[1] < start[1] else start
@@ -236,36 +264,68 @@ class _Run:
     if self.progress is not None:
       self.progress(stage, iteration, best, self.rollouts, elapsed)
 
-  def pso(self, key, stage):
+  def pso(self, key):
+    """The restarts' swarms, ``parallel_swarms`` of them side by side; the best of all.
+
+    Each generation is one batch of every particle of the swarms in flight;
+    when a swarm stops, its slot takes the next restart.  Swarm r draws from
+    its own key, ``fold_in(key, r)``, so its path does not depend on what runs
+    beside it.
+    """
     c = self.config
     p = pso.DEFAULTS._replace(function_tolerance=c.function_tolerance)
-    start = self._mark()
     # A third key only for the sample: a uniform swarm draws what it always drew (same seed, same run).
-    key, k, *k_sample = jax.random.split(key, 3 if c.initial_sample else 2)
-    initial = self._best_of_sample(k_sample[0], f"{stage} initial sample") if c.initial_sample else None
-    state = pso.init(k, self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p, initial)
-    while True:
-      key, k = jax.random.split(key)
-      x, state = pso.ask(k, state, p)
-      state = pso.tell(state, x, self.eval(x).cost, p)
-      self._record(stage, int(state.iteration), float(state.best_f))
-      flag = int(pso.exit_flag(state, c.max_stall_iterations, p))
-      if flag != pso.RUNNING:
-        break
-    self._stage(stage, flag, _PSO_REASONS[flag], int(state.iteration), start, float(state.best_f))
-    return np.asarray(state.best_x), float(state.best_f)
+    keys = [jax.random.split(jax.random.fold_in(key, r), 3 if c.initial_sample else 2) for r in range(c.restarts)]
+    parallel = min(c.restarts, _parallel_swarms(c))
+    initial = self._best_of_samples([k[2] for k in keys], parallel) if c.initial_sample else [None] * c.restarts
+    names = [f"pso {r + 1}/{c.restarts}" if c.restarts > 1 else "pso" for r in range(c.restarts)]
 
-  def _best_of_sample(self, key, stage):
-    """The best ``swarm_size`` of ``initial_sample`` random timing vectors, evaluated a swarm at a time."""
+    def start(r):
+      init = pso.init(keys[r][1], self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p, initial[r])
+      return keys[r][0], init
+
+    slots = list(range(parallel))  # the restart each slot runs, None once it has no more to run
+    key, state = jax.tree.map(lambda *a: jnp.stack(a), *map(start, slots))
+    starts = [self._mark() for _ in slots]
+    best_x, best_f, generation = None, np.inf, -1  # generation 0: the initial swarms
+    while any(r is not None for r in slots):
+      key, k = _split(key)
+      x, state = _ask(k, state, p)
+      state = _tell(state, x, self.eval(x.reshape(-1, x.shape[-1])).cost.reshape(x.shape[:2]), p)
+      generation += 1
+      flags = np.asarray(_exit_flag(state, c.max_stall_iterations, p))
+      for i, r in enumerate(slots):
+        if r is None or flags[i] == pso.RUNNING:
+          continue
+        f, iterations = float(state.best_f[i]), int(state.iteration[i])
+        # Its own rollouts: the batch also held the swarms beside it.
+        self._stage(
+          names[r], int(flags[i]), _PSO_REASONS[flags[i]], iterations, starts[i], f, c.swarm_size * (iterations + 1)
+        )
+        if f < best_f:
+          best_x, best_f = np.asarray(state.best_x[i]), f
+        slots[i] = r + parallel if r + parallel < c.restarts else None
+        if slots[i] is not None:
+          key, state = jax.tree.map(lambda a, b, i=i: a.at[i].set(b), (key, state), start(slots[i]))
+          starts[i] = self._mark()
+      self._record("pso", generation, min(best_f, float(jnp.min(state.best_f))))
+    return best_x, best_f
+
+  def _best_of_samples(self, keys, parallel):
+    """Per key, the best ``swarm_size`` of ``initial_sample`` random timing vectors; batches of ``parallel`` swarms."""
     c, n_mtg = self.config, timings_lib.N_MTG
+    start = self._mark()
     n = -(-c.initial_sample // c.swarm_size) * c.swarm_size
-    t = jax.random.uniform(key, (n, 2, n_mtg), maxval=self.problem.duration)
-    x = np.asarray(jnp.sort(t, axis=1).reshape(n, 2 * n_mtg))  # t_on <= t_off: the sorted pair of each MTG
-    f = np.full(n, np.inf)
-    for i in range(0, n, c.swarm_size):
-      f[i : i + c.swarm_size] = self.eval(x[i : i + c.swarm_size]).cost
-      self._record(stage, i // c.swarm_size, float(f.min()))
-    return x[np.argsort(f, kind="stable")[: c.swarm_size]]
+    t = jnp.concatenate([jax.random.uniform(k, (n, 2, n_mtg), maxval=self.problem.duration) for k in keys])
+    x = np.asarray(jnp.sort(t, axis=1).reshape(-1, 2 * n_mtg))  # t_on <= t_off: the sorted pair of each MTG
+    f = np.full(x.shape[0], np.inf)
+    batch = parallel * c.swarm_size
+    for i in range(0, x.shape[0], batch):
+      f[i : i + batch] = self.eval(x[i : i + batch]).cost
+      self._record("initial sample", i // batch, float(f.min()))
+    self._stage("initial sample", 0, "sampled", -(-x.shape[0] // batch), start, float(f.min()))
+    best = np.argsort(f.reshape(len(keys), n), axis=1, kind="stable")[:, : c.swarm_size]
+    return [xs[b] for xs, b in zip(x.reshape(len(keys), n, -1), best, strict=True)]
 
   def pattern_search(self, x, f):
     c, p = self.config, pattern_search.DEFAULTS
@@ -300,7 +360,7 @@ class _Run:
   def _mark(self):
     return time.perf_counter(), self.rollouts, self.gradients
 
-  def _stage(self, stage, flag, reason, iterations, start, best):
+  def _stage(self, stage, flag, reason, iterations, start, best, rollouts=None):
     t0, r0, g0 = start
     self.stages.append(
       {
@@ -308,7 +368,7 @@ class _Run:
         "exit_flag": flag,
         "reason": reason,
         "iterations": iterations,
-        "rollouts": self.rollouts - r0,
+        "rollouts": self.rollouts - r0 if rollouts is None else rollouts,
         "gradients": self.gradients - g0,
         "best_cost": best,
         "wall_time": time.perf_counter() - t0,

@@ -35,13 +35,31 @@ def test_restarts_keep_the_best(arm):
 
 
 @pytest.mark.end_to_end
+def test_swarms_side_by_side_follow_their_own_paths(arm):
+  config = solve.preset("matlab", method="pso", swarm_size=8, max_iterations=4, restarts=3, initial_sample=16, seed=1)
+  one, two = (solve.optimize(arm, config, parallel_swarms=p) for p in (1, 2))
+  by_name = [{s["method"]: s for s in r.stages} for r in (one, two)]
+  assert by_name[0].keys() == by_name[1].keys() == {"initial sample", "pso 1/3", "pso 2/3", "pso 3/3"}
+  for name, s in by_name[0].items():  # the same swarms, up to the round-off of another batch
+    assert by_name[1][name]["rollouts"] == s["rollouts"]
+    assert by_name[1][name]["best_cost"] == pytest.approx(s["best_cost"], rel=1e-4)
+  assert [by_name[1]["initial sample"]["iterations"], by_name[0]["initial sample"]["iterations"]] == [3, 6]  # batches
+  assert one.n_rollouts == 3 * 16 + 3 * 5 * 8
+  # Side by side, each generation is one batch of both slots; swarm 3 runs beside a stopped one.
+  assert two.n_rollouts == 3 * 16 + 2 * 2 * 5 * 8
+  assert [i for s, i, *_ in two.history if s == "pso"] == list(range(10))
+  assert float(two.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in two.stages[1:]), rel=1e-5)
+
+
+@pytest.mark.end_to_end
 def test_initial_sample_starts_the_swarm_at_its_best(arm):
   r = solve.optimize(
     arm, solve.preset("matlab", initial_sample=20), method="pso", swarm_size=8, max_iterations=2, seed=3
   )
-  sample = [c for s, _, c, _, _ in r.history if s == "pso initial sample"]
+  sample = [c for s, _, c, _, _ in r.history if s == "initial sample"]
   assert len(sample) == 3  # 20 rounded up to 3 swarms of 8
-  assert r.n_rollouts == r.stages[0]["rollouts"] == 3 * 8 + 3 * 8  # the sample, the initial swarm and 2 iterations
+  assert [s["rollouts"] for s in r.stages] == [3 * 8, 3 * 8]  # the sample; the initial swarm and 2 iterations
+  assert r.n_rollouts == 6 * 8
   first = next(c for s, i, c, _, _ in r.history if s == "pso" and i == 0)
   assert first == sample[-1]  # the initial swarm holds the sample's best
   assert all(b <= a for a, b in zip(sample, sample[1:], strict=False))
@@ -57,6 +75,7 @@ def test_initial_sample_starts_the_swarm_at_its_best(arm):
     ({"initial_sample": -1}, "initial_sample"),
     ({"initial_sample": 1.5}, "initial_sample"),
     ({"function_tolerance": 0.0}, "function_tolerance"),
+    ({"parallel_swarms": 0}, "parallel_swarms"),
   ],
 )
 def test_bad_configuration(overrides, message):
