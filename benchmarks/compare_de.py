@@ -1,12 +1,13 @@
 """Our PSO + pattern search against scipy's differential evolution, same objective, same rollouts.
 
-For each seed, runs ``pitchjax.optimize`` with the matlab preset, then scipy's
+For each seed, runs ``pitchjax.optimize`` with a preset (the paper's, ``matlab``,
+unless ``--preset default``), then scipy's
 ``differential_evolution`` (vectorized: each generation is one batch through
 ``objective.Problem.eval``, as our swarm is) with a population of 98 (popsize 7 x
 14 variables) and as many generations as our run's rollouts allow, no polish.
 Needs scipy (``pip install -e ".[bench]"``).
 
-    python benchmarks/compare_de.py [--seeds 3] [--out benchmarks/results/compare_de.md]
+    python benchmarks/compare_de.py [--seeds 3] [--preset matlab|default] [--out benchmarks/results/compare_de.md]
 """
 
 import argparse
@@ -23,13 +24,14 @@ _POPSIZE = 7  # x 14 variables = 98 members, near MATLAB's swarm of 100
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--seeds", type=int, default=3)
+  parser.add_argument("--preset", choices=solve.PRESETS, default="matlab")
   parser.add_argument("--out", default="benchmarks/results/compare_de.md")
   args = parser.parse_args()
   arm = pitchjax.load_model()
   problem = objective.Problem(arm)
   rows = []
   for seed in range(args.seeds):
-    ours = solve.optimize(arm, solve.preset("matlab", seed=seed))
+    ours = solve.optimize(arm, solve.preset(args.preset, seed=seed))
     members = _POPSIZE * 14
     calls = {"rollouts": 0}
 
@@ -65,7 +67,8 @@ def main():
   lines = [
     "# PSO + pattern search against scipy differential evolution (benchmarks/compare_de.py)",
     "",
-    f"Device: {env['device']['kind']} x {env['device']['count']}; jax {env['versions']['jax']}. Same objective "
+    f"Ours: the {args.preset} preset. Device: {env['device']['kind']} x {env['device']['count']}; "
+    f"jax {env['versions']['jax']}. Same objective "
     f"(-v_x with the constraint penalties), DE population {_POPSIZE * 14}, generations to match our rollouts.",
     "",
     "| seed | ours: rollouts | ours: v_x (m/s) | feasible | DE: rollouts | DE: v_x (m/s) | feasible "
