@@ -40,6 +40,12 @@ CONFIGS = {
 }
 
 
+def _restart(stage):
+  """A PSO stage's restart index (``"pso 3/64"``: 3), to list the swarms in restart order, not in the order they stopped."""
+  name = stage["method"]
+  return int(name.split()[1].split("/")[0]) if name.startswith("pso ") else 0
+
+
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--seeds", type=int, default=10)
@@ -63,7 +69,7 @@ def main():
         "feasible": bool(r.evaluation.feasible),
         "rollouts": r.n_rollouts,
         "wall_time": r.wall_time,
-        "pso_vx": [-s["best_cost"] for s in r.stages if s["method"].startswith("pso")],  # per swarm
+        "pso_vx": [-s["best_cost"] for s in sorted(r.stages, key=_restart) if s["method"].startswith("pso")],
         "timings": np.concatenate([r.timings.t_on, r.timings.t_off]).tolist(),
       }
       print(row, flush=True)

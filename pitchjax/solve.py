@@ -141,9 +141,10 @@ class Result:
     timings: the best timings found.
     evaluation: the objective there (cost, ball velocity, each constraint's violation).
     trajectory: the simulation there (``pitchjax.simulate`` of ``timings``), as NumPy arrays.
-    history: one row per iteration of each stage: (stage, iteration, best cost, rollouts so far, wall s).
+    history: one row per iteration of each stage: (stage, iteration, best cost, rollouts so far, wall s);
+      the PSO's rows are generations of all the swarms in flight, with the best of every swarm so far.
     stages: per stage: method, exit flag, reason, iterations, rollouts, best cost, wall time.
-    n_rollouts: forward rollouts in all.
+    n_rollouts: forward rollouts in all, with those of a stopped swarm left in a side-by-side batch.
     n_gradients: gradient evaluations in all (one per start and step of a gradient method).
     wall_time: seconds in all, compilation included.
     config: the configuration.
