@@ -41,7 +41,7 @@ CONFIGS = {
 
 
 def _restart(stage):
-  """A PSO stage's restart index (``"pso 3/64"``: 3), to list the swarms in restart order, not in the order they stopped."""
+  """A PSO stage's restart (``"pso 3/64"``: 3): the swarms in restart order, not in the order they stopped."""
   name = stage["method"]
   return int(name.split()[1].split("/")[0]) if name.startswith("pso ") else 0
 
