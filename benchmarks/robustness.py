@@ -123,7 +123,29 @@ def main():
       f"{vx.min():.2f} / {np.median(vx):.2f} / {vx.max():.2f} | {hits}/{len(rs)} | {swarm_hits}/{len(swarms)} | "
       f"{np.median([r['rollouts'] for r in rs]):.0f} | {np.median([r['wall_time'] for r in rs]):.1f} |"
     )
+  lines += [
+    "",
+    "Fewer restarts, read from the same runs. Restart r's swarm draws from its own key, so a run of k restarts "
+    "holds the first k swarms of a run of more (exactly, one after another on a CPU; up to round-off side by side). "
+    "Counted here: the runs with one of their first k swarms within 1 % before pattern search, which only refines, "
+    "so a lower bound on the hits of k restarts.",
+    "",
+    "| configuration | runs with a hit among the first k swarms |",
+    "| --- | --- |",
+  ]
+  for name in CONFIGS:
+    rs = [r for r in rows if r["config"] == name]
+    n = min((len(r["pso_vx"]) for r in rs), default=0)
+    if n < 2:
+      continue
+    cells = [f"k={k}: {sum(max(r['pso_vx'][:k]) >= 0.99 * best for r in rs)}/{len(rs)}" for k in _powers_of_two(n)]
+    lines.append(f"| {name} | {', '.join(cells)} |")
   results.write_table(args.out, lines)
+
+
+def _powers_of_two(n):
+  """1, 2, 4, ... up to n, and n."""
+  return sorted({2**i for i in range(n.bit_length()) if 2**i <= n} | {n})
 
 
 if __name__ == "__main__":

@@ -195,8 +195,8 @@ def _render(args):
 def _use_compilation_cache():
   """Points JAX's persistent compilation cache at pitchjax's, unless the user has chosen one.
 
-  A second run then loads what the first compiled: the default optimize run
-  took 79 s instead of 112 s on a 2-core CPU (``benchmarks/results/default_run.md``).
+  A second run then loads what the first compiled: the matlab preset's run
+  took 82 s instead of 102 s on a 2-core CPU (``benchmarks/results/default_run_matlab.md``).
   Only the console script does this: ``main``, called from Python, leaves
   JAX's configuration alone.
   """

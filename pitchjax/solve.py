@@ -126,11 +126,12 @@ def preset(name: str, **overrides) -> Config:
 
 
 # The project's default, chosen by measurement (benchmarks/results/robustness.md,
-# docs/model.md): eight swarms of 100, each started as the best of 5000 random
+# docs/model.md): 64 swarms of 100, each started as the best of 5000 random
 # timings and stopped once its best moved less than 0.1 % in 20 iterations,
-# then pattern search from the best of them.  About 150k rollouts, four times
-# MATLAB's, for a run that lands far more often near the best optimum known.
-DEFAULT = {"initial_sample": 5000, "restarts": 8, "function_tolerance": 1e-3}
+# then pattern search from the best of them.  About 1.2M rollouts, 34 times
+# MATLAB's: the best basin known is found by about one swarm in 14, so a run
+# needs many swarms to find it reliably.  On a GPU they run side by side.
+DEFAULT = {"initial_sample": 5000, "restarts": 64, "function_tolerance": 1e-3}
 
 
 @dataclasses.dataclass

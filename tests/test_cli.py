@@ -155,6 +155,7 @@ def test_optimize_same_seed_same_result(tmp_path, capsys):
     (["--seed", "x"], "invalid int"),
     (["--restarts", "0"], "restarts"),
     (["--initial-sample", "-5"], "initial_sample"),
+    (["--parallel-swarms", "0"], "parallel_swarms"),
   ],
 )
 def test_optimize_bad_options(tmp_path, capsys, args, message):
