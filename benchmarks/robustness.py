@@ -110,10 +110,8 @@ def main():
     "| wall s (median) |",
     "| --- | --- | --- | --- | --- | --- | --- | --- |",
   ]
-  for name in CONFIGS:
-    rs = [r for r in rows if r["config"] == name]
-    if not rs:
-      continue
+  runs = {name: rs for name in CONFIGS if (rs := [r for r in rows if r["config"] == name])}
+  for name, rs in runs.items():
     vx = np.array([r["vx"] for r in rs])
     hits = sum(r["feasible"] and r["vx"] >= 0.99 * best for r in rs)
     swarms = [v for r in rs for v in r["pso_vx"]]  # each swarm's best, before pattern search
@@ -133,9 +131,8 @@ def main():
     "| configuration | runs with a hit among the first k swarms |",
     "| --- | --- |",
   ]
-  for name in CONFIGS:
-    rs = [r for r in rows if r["config"] == name]
-    n = min((len(r["pso_vx"]) for r in rs), default=0)
+  for name, rs in runs.items():
+    n = min(len(r["pso_vx"]) for r in rs)
     if n < 2:
       continue
     cells = [f"k={k}: {sum(max(r['pso_vx'][:k]) >= 0.99 * best for r in rs)}/{len(rs)}" for k in _powers_of_two(n)]

@@ -96,19 +96,29 @@ class Config:
       v = getattr(self, name)
       if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be a positive number, got {v!r}")
-    for name in ("swarm_size", "max_iterations", "max_stall_iterations", "restarts", "starts", "gradient_iterations"):
-      v = getattr(self, name)
-      if not isinstance(v, int) or isinstance(v, bool) or v < (2 if name == "swarm_size" else 1):
-        raise ValueError(f"{name} must be an integer >= {2 if name == 'swarm_size' else 1}, got {v!r}")
-    v = self.parallel_swarms
-    if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 1):
-      raise ValueError(f"parallel_swarms must be None or an integer >= 1, got {v!r}")
-    s = self.initial_sample
-    if not isinstance(s, int) or isinstance(s, bool) or s < 0:
-      raise ValueError(f"initial_sample must be an integer >= 0, got {s!r}")
+    minimum = {"swarm_size": 2, "initial_sample": 0}
+    for name in (
+      "swarm_size",
+      "max_iterations",
+      "max_stall_iterations",
+      "restarts",
+      "initial_sample",
+      "starts",
+      "gradient_iterations",
+    ):
+      v, lo = getattr(self, name), minimum.get(name, 1)
+      if not _is_int_at_least(v, lo):
+        raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    if self.parallel_swarms is not None and not _is_int_at_least(self.parallel_swarms, 1):
+      raise ValueError(f"parallel_swarms must be None or an integer >= 1, got {self.parallel_swarms!r}")
     if not isinstance(self.seed, int) or self.seed < 0:
       raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
     sim.steps(self.duration, self.dt)
+
+
+def _is_int_at_least(v, minimum):
+  """Whether ``v`` is an int (not a bool) of at least ``minimum``."""
+  return isinstance(v, int) and not isinstance(v, bool) and v >= minimum
 
 
 def preset(name: str, **overrides) -> Config:
