@@ -3,11 +3,13 @@
 For each seed, runs ``pitchjax.optimize`` with a preset (the paper's, ``matlab``,
 unless ``--preset default``), then scipy's
 ``differential_evolution`` (vectorized: each generation is one batch through
-``objective.Problem.eval``, as our swarm is) with a population of 98 (popsize 7 x
-14 variables) and as many generations as our run's rollouts allow, no polish.
-Needs scipy (``pip install -e ".[bench]"``).
+``objective.Problem.eval``, as our swarm is) with a population of ``--popsize`` x
+14 variables (7: 98, near MATLAB's swarm of 100; for the default's 64 swarms side
+by side on a GPU, 457: 6398, about their batch) and as many generations as our
+run's rollouts allow, no polish.  Needs scipy (``pip install -e ".[bench]"``).
 
-    python benchmarks/compare_de.py [--seeds 3] [--preset matlab|default] [--out benchmarks/results/compare_de.md]
+    python benchmarks/compare_de.py [--seeds 3] [--preset matlab|default] [--popsize 7]
+        [--out benchmarks/results/compare_de.md]
 """
 
 import argparse
@@ -18,21 +20,20 @@ from scipy import optimize as scipy_optimize
 import pitchjax
 from pitchjax import objective, results, solve
 
-_POPSIZE = 7  # x 14 variables = 98 members, near MATLAB's swarm of 100
-
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--seeds", type=int, default=3)
   parser.add_argument("--preset", choices=solve.PRESETS, default="matlab")
+  parser.add_argument("--popsize", type=int, default=7, help="DE's population, per variable")
   parser.add_argument("--out", default="benchmarks/results/compare_de.md")
   args = parser.parse_args()
   arm = pitchjax.load_model()
   problem = objective.Problem(arm)
+  members = args.popsize * problem.lower.size
   rows = []
   for seed in range(args.seeds):
     ours = solve.optimize(arm, solve.preset(args.preset, seed=seed))
-    members = _POPSIZE * 14
     calls = {"rollouts": 0}
 
     def batch_cost(x, calls=calls):
@@ -42,7 +43,7 @@ def main():
     de = scipy_optimize.differential_evolution(
       batch_cost,
       bounds=list(zip(problem.lower, problem.upper, strict=True)),
-      popsize=_POPSIZE,
+      popsize=args.popsize,
       maxiter=max(1, ours.n_rollouts // members - 1),
       tol=0,
       polish=False,
@@ -69,7 +70,7 @@ def main():
     "",
     f"Ours: the {args.preset} preset. Device: {env['device']['kind']} x {env['device']['count']}; "
     f"jax {env['versions']['jax']}. Same objective "
-    f"(-v_x with the constraint penalties), DE population {_POPSIZE * 14}, generations to match our rollouts.",
+    f"(-v_x with the constraint penalties), DE population {members}, generations to match our rollouts.",
     "",
     "| seed | ours: rollouts | ours: v_x (m/s) | feasible | DE: rollouts | DE: v_x (m/s) | feasible "
     "| ours - DE (m/s) |",

@@ -111,7 +111,7 @@ class Config:
         raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
     if self.parallel_swarms is not None and not _is_int_at_least(self.parallel_swarms, 1):
       raise ValueError(f"parallel_swarms must be None or an integer >= 1, got {self.parallel_swarms!r}")
-    if not isinstance(self.seed, int) or self.seed < 0:
+    if not _is_int_at_least(self.seed, 0):
       raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
     sim.steps(self.duration, self.dt)
 

@@ -71,6 +71,7 @@ def test_initial_sample_starts_the_swarm_at_its_best(arm):
     ({"method": "sgd"}, "method"),
     ({"swarm_size": 1}, "swarm_size"),
     ({"seed": -1}, "seed"),
+    ({"seed": True}, "seed"),
     ({"dt": 0}, "dt"),
     ({"initial_sample": -1}, "initial_sample"),
     ({"initial_sample": 1.5}, "initial_sample"),
