@@ -183,7 +183,8 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
     config: a ``Config`` (default: ``preset("default")``); keyword arguments
       override its fields (``optimize(model, method="pso", seed=3)``).
     progress: called after every iteration with (stage, iteration, best cost,
-      rollouts so far, seconds so far).
+      rollouts so far, seconds so far); with restarts, the PSO's stage reads
+      ``"pso, 3/64 swarms done"``.
 
   Returns:
     The result.
@@ -270,11 +271,12 @@ class _Run:
     self.batch = x.shape[0]
     return self.problem.eval(x)
 
-  def _record(self, stage, iteration, best):
+  def _record(self, stage, iteration, best, label=None):
+    """A history row of ``stage``; the progress callback sees ``label`` (default: the stage)."""
     elapsed = time.perf_counter() - self.start
     self.history.append((stage, iteration, best, self.rollouts, elapsed))
     if self.progress is not None:
-      self.progress(stage, iteration, best, self.rollouts, elapsed)
+      self.progress(label or stage, iteration, best, self.rollouts, elapsed)
 
   def pso(self, key):
     """The restarts' swarms, ``parallel_swarms`` of them side by side; the best of all.
@@ -299,7 +301,7 @@ class _Run:
     slots = list(range(parallel))  # the restart each slot runs, None once it has no more to run
     key, state = jax.tree.map(lambda *a: jnp.stack(a), *map(start, slots))
     starts = [self._mark() for _ in slots]
-    best_x, best_f, generation = None, np.inf, -1  # generation 0: the initial swarms
+    best_x, best_f, generation, done = None, np.inf, -1, 0  # generation 0: the initial swarms
     while any(r is not None for r in slots):
       key, k = _split(key)
       x, state = _ask(k, state, p)
@@ -314,13 +316,15 @@ class _Run:
         self._stage(
           names[r], int(flags[i]), _PSO_REASONS[flags[i]], iterations, starts[i], f, c.swarm_size * (iterations + 1)
         )
+        done += 1
         if f < best_f:
           best_x, best_f = np.asarray(state.best_x[i]), f
         slots[i] = r + parallel if r + parallel < c.restarts else None
         if slots[i] is not None:
           key, state = jax.tree.map(lambda a, b, i=i: a.at[i].set(b), (key, state), start(slots[i]))
           starts[i] = self._mark()
-      self._record("pso", generation, min(best_f, float(jnp.min(state.best_f))))
+      label = f"pso, {done}/{c.restarts} swarms done" if c.restarts > 1 else None
+      self._record("pso", generation, min(best_f, float(jnp.min(state.best_f))), label)
     return best_x, best_f
 
   def _best_of_samples(self, keys, parallel):

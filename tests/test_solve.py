@@ -29,8 +29,19 @@ def test_hybrid_improves_on_the_swarm_and_is_feasible(arm):
 
 @pytest.mark.end_to_end
 def test_restarts_keep_the_best(arm):
-  r = solve.optimize(arm, solve.preset("matlab"), method="pso", swarm_size=8, max_iterations=2, restarts=2, seed=3)
+  labels = []
+  r = solve.optimize(
+    arm,
+    solve.preset("matlab"),
+    progress=lambda stage, *_: labels.append(stage),
+    method="pso",
+    swarm_size=8,
+    max_iterations=2,
+    restarts=2,
+    seed=3,
+  )
   assert [s["method"] for s in r.stages] == ["pso 1/2", "pso 2/2"]
+  assert list(dict.fromkeys(labels)) == [f"pso, {k}/2 swarms done" for k in range(3)]  # what the progress bar shows
   assert float(r.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in r.stages), rel=1e-5)
 
 
