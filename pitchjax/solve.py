@@ -139,7 +139,7 @@ def preset(name: str, **overrides) -> Config:
 # docs/model.md): 64 swarms of 100, each started as the best of 5000 random
 # timings and stopped once its best moved less than 0.1 % in 20 iterations,
 # then pattern search from the best of them.  About 1.2M rollouts, 34 times
-# MATLAB's: the best basin known is found by about one swarm in 15, so a run
+# MATLAB's: the best basin known is found by about one swarm in 14, so a run
 # needs many swarms to find it reliably.  On a GPU they run side by side.
 DEFAULT = {"initial_sample": 5000, "restarts": 64, "function_tolerance": 1e-3}
 
