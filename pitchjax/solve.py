@@ -96,8 +96,9 @@ class Config:
       v = getattr(self, name)
       if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be a positive number, got {v!r}")
-    minimum = {"swarm_size": 2, "initial_sample": 0}
+    minimum = {"swarm_size": 2, "initial_sample": 0, "seed": 0}
     for name in (
+      "seed",
       "swarm_size",
       "max_iterations",
       "max_stall_iterations",
@@ -111,8 +112,6 @@ class Config:
         raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
     if self.parallel_swarms is not None and not _is_int_at_least(self.parallel_swarms, 1):
       raise ValueError(f"parallel_swarms must be None or an integer >= 1, got {self.parallel_swarms!r}")
-    if not _is_int_at_least(self.seed, 0):
-      raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
     sim.steps(self.duration, self.dt)
 
 
