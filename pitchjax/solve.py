@@ -332,7 +332,7 @@ class _Run:
     start = self._mark()
     n = -(-c.initial_sample // c.swarm_size) * c.swarm_size
     t = jnp.concatenate([jax.random.uniform(k, (n, 2, n_mtg), maxval=self.problem.duration) for k in keys])
-    x = np.asarray(jnp.sort(t, axis=1).reshape(-1, 2 * n_mtg))  # t_on <= t_off: the sorted pair of each MTG
+    x = timings_lib.from_pairs(t)
     f = np.full(x.shape[0], np.inf)
     batch = parallel * c.swarm_size
     for i in range(0, x.shape[0], batch):

@@ -54,10 +54,15 @@ def paper_timings() -> Timings:
   return Timings(np.array(paper.TABLE_IV_T_ON_MS) / 1e3, np.array(paper.TABLE_IV_T_OFF_MS) / 1e3)
 
 
+def from_pairs(t) -> np.ndarray:
+  """Timing vectors (n, 14) from two times per MTG (n, 2, 7): each pair sorted, so that t_on <= t_off."""
+  t = np.sort(np.asarray(t), axis=1)
+  return t.reshape(len(t), SIZE)
+
+
 def random_valid(seed: int, n: int, duration: float = paper.DURATION) -> np.ndarray:
   """``n`` random timing vectors (n, 14), each t_on <= t_off, uniform in [0, duration] (s); for tests and benchmarks."""
-  t = np.sort(np.random.default_rng(seed).uniform(0, duration, (n, 2, N_MTG)), axis=1)
-  return np.concatenate([t[:, 0], t[:, 1]], axis=-1)
+  return from_pairs(np.random.default_rng(seed).uniform(0, duration, (n, 2, N_MTG)))
 
 
 def validate(timings) -> np.ndarray:

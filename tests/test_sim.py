@@ -201,6 +201,19 @@ def test_bad_timings_raise(arm, timings, message):
     pitchjax.simulate(arm, timings)
 
 
+def test_random_timings_are_valid_pairs():
+  x = pitchjax.timings.random_valid(0, 50)
+  assert x.shape == (50, 14)
+  t = pitchjax.timings.split(x)
+  assert np.all(t.t_on <= t.t_off) and np.all(x >= 0) and np.all(x <= paper.DURATION)
+  # from_pairs keeps each MTG's two times, in order; it does not pair times across MTGs.
+  pairs = np.random.default_rng(1).uniform(size=(4, 2, 7))
+  t = pitchjax.timings.split(pitchjax.timings.from_pairs(pairs))
+  np.testing.assert_array_equal(t.t_on, pairs.min(axis=1))
+  np.testing.assert_array_equal(t.t_off, pairs.max(axis=1))
+  pitchjax.timings.validate(x)  # raises on any bad vector
+
+
 @pytest.mark.parametrize(
   "kwargs, message",
   [
