@@ -1,7 +1,7 @@
 """How often does each configuration reach the best ball velocity found? Seeds x configurations.
 
 For each configuration and seed, runs ``pitchjax.optimize`` and records v_x,
-feasibility, rollouts and wall time (one JSON line per run, appended to
+feasibility, rollouts, wall time and the device (one JSON line per run, appended to
 ``--log`` as it goes, so a long study can be stopped and resumed).  The table
 (``--out``) gives, per configuration, the spread of v_x and the hit rate: the
 seeds whose v_x is within 1 % of the best v_x found by any run, this study's
@@ -57,6 +57,7 @@ def main():
   log = pathlib.Path(args.log)
   done = {(r["config"], r["seed"]) for r in map(json.loads, log.read_text().splitlines())} if log.exists() else set()
   arm = pitchjax.load_model()
+  env = results.environment()
   for name in args.configs.split(","):
     for seed in range(args.seeds):
       if (name, seed) in done:
@@ -65,6 +66,7 @@ def main():
       row = {
         "config": name,
         "seed": seed,
+        "device": f"{env['device']['kind']} x {env['device']['count']}, jax {env['versions']['jax']}",
         "vx": float(r.evaluation.ball_velocity[0]),
         "feasible": bool(r.evaluation.feasible),
         "rollouts": r.n_rollouts,
@@ -90,18 +92,19 @@ def main():
   if top["vx"] > known_vx:
     known = {
       "source": f"benchmarks/robustness.py, configuration {top['config']} {CONFIGS.get(top['config'])}, "
-      f"seed {top['seed']}",
+      f"seed {top['seed']}, on {top['device']}",
       "ball_velocity_x": top["vx"],
       "timings": timings.split(np.array(top["timings"])).to_dict(),
     }
     results.write_json(known_path, known)
   best = max(top["vx"], known_vx)
-  env = results.environment()
+  devices = sorted({r["device"] for r in rows})
   lines = [
     "# Robustness over seeds (benchmarks/robustness.py)",
     "",
-    f"Device: {env['device']['kind']} x {env['device']['count']}, jax {env['versions']['jax']}, "
-    f"mujoco-mjx {env['versions']['mujoco-mjx']}. Each run: PSO (MATLAB rules, the configuration's swarm size and "
+    f"Runs on: {', '.join(devices)}. Re-evaluated (feasibility, the best known) on: {env['device']['kind']} x "
+    f"{env['device']['count']}, jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}. "
+    "Each run: PSO (MATLAB rules, the configuration's swarm size and "
     "restarts), then pattern search from the best. Best v_x found by any run: "
     f"{best:.3f} m/s ({known['source']}; its timings in {known_path.name}); a hit is a run within 1 % of it, "
     f"feasible within {objective.REPORT_TOLERANCE} (deg, N m, ms).",

@@ -82,7 +82,7 @@ def main():
     "",
     f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}, "
     f"{cores} CPU cores; jax {env['versions']['jax']}, mujoco {env['versions']['mujoco']}, "
-    f"mujoco-mjx {env['versions']['mujoco-mjx']}, Python {env['python']}.",
+    f"mujoco-mjx {env['versions']['mujoco-mjx']}, Python {env['python']}; XLA_FLAGS: {env['xla_flags'] or 'none'}.",
     f"Rollout: {problem.integrator}, {n_steps} steps of {problem.dt * 1e3:.2f} ms ({evals} dynamics evaluations), "
     f"float32 on the device, float64 in C.",
     f"Baselines (one core): C + Python torques {1 / c_python:.1f} rollouts/s; "

@@ -94,11 +94,14 @@ def penalized_cost(ev: Evaluation, cost: str = "neg_vx", weight: float = PENALTY
   return _raw_cost(ev.ball_velocity[..., 0], cost) + weight * violation
 
 
-# Round-off: the same timings evaluated in batches of other sizes differ by
-# about 1e-6 relative, and an optimum sits on its active constraints.  A point
-# counts as feasible when reported if no violation exceeds these (deg, N m, ms),
-# a thousand times that noise; the cost itself uses no tolerance.
-REPORT_TOLERANCE = {"rom": 1e-3, "torque": 1e-2, "timing": 1e-3}
+# An optimum sits on its active constraints in the arithmetic that found it;
+# other arithmetic moves it a little past them.  Optima found in float32 on an
+# H200, re-evaluated in float32 or float64 on a CPU, exceeded their limits by up
+# to 1.9e-3 deg and 1.3e-2 N m (docs/model.md, "Decision: report tolerance").
+# A point counts as feasible when reported if no violation exceeds these (deg,
+# N m, ms): five times that, and a tenth of the rollout's accuracy (0.1 deg).
+# The cost itself uses no tolerance.
+REPORT_TOLERANCE = {"rom": 1e-2, "torque": 1e-1, "timing": 1e-3}
 
 
 def feasible_within_tolerance(ev: Evaluation) -> np.ndarray:

@@ -61,7 +61,7 @@ def best_of(fn, repeats: int) -> float:
 
 
 def environment() -> dict:
-  """Library versions, Python, and the device that ran the computation."""
+  """Library versions, Python, the device that ran the computation, and the XLA flags (None: XLA's defaults)."""
   versions = {}
   for name in _PACKAGES:
     try:
@@ -74,6 +74,7 @@ def environment() -> dict:
     "python": platform.python_version(),
     "device": {"platform": device.platform, "kind": device.device_kind, "count": jax.device_count()},
     "machine": platform.machine(),
+    "xla_flags": os.environ.get("XLA_FLAGS"),
   }
 
 

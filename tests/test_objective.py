@@ -1,5 +1,8 @@
 """The cost, each constraint's penalty, and the batch objective (paper, section III.A)."""
 
+import json
+import pathlib
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -75,7 +78,8 @@ def test_timing_penalty_and_ordering(arm, good_x):
 
 def test_reported_feasibility_tolerates_round_off_only(arm, good_x):
   q = np.tile(model.paper.Q0_DEG, (5, 1))
-  for excess, expected in ((1e-4, True), (1e-2, False)):  # deg past the elbow's extension limit
+  # deg past the elbow's extension limit: another device's round-off; half the rollout's accuracy (0.1 deg)
+  for excess, expected in ((2e-3, True), (5e-2, False)):
     q[2, 3] = model.paper.ROM_DEG[3][0] - excess
     ev = objective.evaluate_trajectory(arm, good_x, _trajectory(q_deg=q))
     assert not bool(ev.feasible)  # the cost counts any violation ...
@@ -97,6 +101,15 @@ def test_problem_eval_batch(arm, good_x, random_x):
   np.testing.assert_allclose(ev.ball_velocity[0], traj.ball_vel[-1], rtol=1e-5, atol=1e-5)
   np.testing.assert_array_equal(problem.lower, 0.0)
   np.testing.assert_array_equal(problem.upper, model.paper.DURATION)
+
+
+def test_an_optimum_found_on_a_gpu_is_feasible_here(arm):
+  # The H200 runs of the default whose optima exceeded the old tolerance (1e-3 deg, 1e-2 N m) on this CPU.
+  rows = (pathlib.Path(__file__).parents[1] / "benchmarks/results/robustness_h200.jsonl").read_text().splitlines()
+  runs = [r for r in map(json.loads, rows) if r["config"] == "i5kr64t3" and r["seed"] in (3, 6, 8, 9)]
+  ev = objective.Problem(arm).eval(np.array([r["timings"] for r in runs]))  # a batch of 4, as above
+  assert objective.feasible_within_tolerance(ev).all()
+  np.testing.assert_allclose(ev.ball_velocity[:, 0], [r["vx"] for r in runs], rtol=1e-4)
 
 
 def test_problem_rejects_bad_options(arm):
