@@ -58,6 +58,7 @@ def main():
   done = {(r["config"], r["seed"]) for r in map(json.loads, log.read_text().splitlines())} if log.exists() else set()
   arm = pitchjax.load_model()
   env = results.environment()
+  device = f"{env['device']['kind']} x {env['device']['count']}, jax {env['versions']['jax']}"
   for name in args.configs.split(","):
     for seed in range(args.seeds):
       if (name, seed) in done:
@@ -66,7 +67,7 @@ def main():
       row = {
         "config": name,
         "seed": seed,
-        "device": f"{env['device']['kind']} x {env['device']['count']}, jax {env['versions']['jax']}",
+        "device": device,
         "vx": float(r.evaluation.ball_velocity[0]),
         "feasible": bool(r.evaluation.feasible),
         "rollouts": r.n_rollouts,
@@ -98,12 +99,12 @@ def main():
     }
     results.write_json(known_path, known)
   best = max(top["vx"], known_vx)
-  devices = sorted({r["device"] for r in rows})
+  run_devices = sorted({r["device"] for r in rows})
   lines = [
     "# Robustness over seeds (benchmarks/robustness.py)",
     "",
-    f"Runs on: {', '.join(devices)}. Re-evaluated (feasibility, the best known) on: {env['device']['kind']} x "
-    f"{env['device']['count']}, jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}. "
+    f"Runs on: {', '.join(run_devices)}. Re-evaluated (feasibility, the best known) on: {device}, "
+    f"mujoco-mjx {env['versions']['mujoco-mjx']}. "
     "Each run: PSO (MATLAB rules, the configuration's swarm size and "
     "restarts), then pattern search from the best. Best v_x found by any run: "
     f"{best:.3f} m/s ({known['source']}; its timings in {known_path.name}); a hit is a run within 1 % of it, "
