@@ -1,4 +1,8 @@
-"""Where a rollout step's time goes: the rollout timed with its pieces taken out one after another.
+"""Where a step of the MJX rollout goes: the rollout timed with its pieces taken out one after another.
+
+The MJX dynamics (``pitchjax.load_model(dynamics="mjx")``), whose stages this
+names; the default ``chain`` dynamics is one fused expression
+(``pitchjax.chain``) and ``benchmarks/throughput.py`` times it against MJX's.
 
 Timing each piece on its own measures mostly call overhead, and XLA drops work
 whose result nobody reads; so this times the whole batched rollout (the
@@ -57,8 +61,8 @@ def _no_ball(model, d):
   return jnp.zeros(3, d.qpos.dtype), jnp.zeros(3, d.qpos.dtype)
 
 
-def _constant_torques(params, t0, dt, q, qdot, t_on, t_off, width=0.0):
-  return jnp.full(q.shape, 1.0, q.dtype) + t0 * t_on[0], jnp.zeros(t_on.shape, q.dtype)
+def _constant_torques(params, activation, q, qdot):
+  return jnp.full(q.shape, 1.0, q.dtype) + activation[0], jnp.zeros(activation.shape, q.dtype)
 
 
 # (what is taken out, its replacement), applied cumulatively
@@ -107,7 +111,7 @@ def main():
   parser.add_argument("--repeats", type=int, default=7)
   parser.add_argument("--out", default="benchmarks/results/step_profile.md")
   args = parser.parse_args()
-  arm = pitchjax.load_model()
+  arm = pitchjax.load_model(dynamics="mjx")
   problem = objective.Problem(arm)
   n, dt = problem.n_steps, problem.dt
   x = devices.shard(jnp.asarray(timings.random_valid(0, args.batch), arm.params.t_max.dtype))[0]
@@ -119,7 +123,7 @@ def main():
     assert 'jacobian="sparse"' in text, "the MJCF no longer asks for the sparse mass matrix"
     f.write(text.replace('jacobian="sparse"', 'jacobian="dense"'))
     f.flush()
-    variants.append(_compiled(pitchjax.load_model(f.name), x, n, dt, {}))
+    variants.append(_compiled(pitchjax.load_model(f.name, dynamics="mjx"), x, n, dt, {}))
   for _, patch in _STEPS:
     patches = {**patches, **patch}
     variants.append(_compiled(arm, x, n, dt, patches))

@@ -1,4 +1,4 @@
-"""Rollouts per second of the batched MJX rollout, against two MuJoCo C baselines run alongside.
+"""Rollouts per second of the batched rollout, against two MuJoCo C baselines run alongside.
 
 Baselines, on the same MJCF and in the same run:
 * "C + Python torques": ``pitchjax.reference.rollout`` with the default
@@ -7,12 +7,15 @@ Baselines, on the same MJCF and in the same run:
 * "bare mj_step": ``mujoco.mj_step`` as many times as the default rollout
   evaluates the dynamics (4 per RK4 step), no torques: the floor for C.
 
-The MJX rollout is ``objective.Problem.eval`` (what the optimizers call: the
-rollout, the constraint penalties, the batch split over the local devices).
-Compile time is reported apart from the steady-state time.  Last, one whole
-PSO generation (ask, the swarm's rollouts, tell) of a swarm of ``--swarm``.
+The rollout is ``objective.Problem.eval`` (what the optimizers call: the
+rollout, the constraint penalties, the batch split over the local devices),
+with each of ``--dynamics`` (``pitchjax.load_model``'s choice: ``chain``, the
+default, or ``mjx``).  Compile time is reported apart from the steady-state
+time.  Last, for each, one whole PSO generation (ask, the swarm's rollouts,
+tell) of a swarm of ``--swarm``.
 
-    python benchmarks/throughput.py [--batches 1,8,64,512,2048] [--swarm 100] [--out benchmarks/results/throughput.md]
+    python benchmarks/throughput.py [--batches 1,8,64,512,2048] [--mjx-batches 64,512] [--swarm 100]
+        [--out benchmarks/results/throughput.md]
 """
 
 import argparse
@@ -45,7 +48,8 @@ def _generation_time(problem, swarm_size, repeats=20):
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-  parser.add_argument("--batches", default="1,8,64,512")
+  parser.add_argument("--batches", default="1,8,64,512", help="batch sizes of the default dynamics (chain)")
+  parser.add_argument("--mjx-batches", default="64,512", help="batch sizes of MJX's dynamics ('' for none)")
   parser.add_argument("--out", default="benchmarks/results/throughput.md")
   parser.add_argument("--swarm", type=int, default=100, help="swarm size of the timed PSO generation")
   args = parser.parse_args()
@@ -63,17 +67,21 @@ def main():
       mujoco.mj_step(m, d)
 
   c_bare = results.best_of(bare, 5)
-  rows = []
-  for b in map(int, args.batches.split(",")):
-    x = timings.random_valid(b, b)
-    t0 = time.perf_counter()
-    jax.block_until_ready(problem.eval(x))
-    compile_s = time.perf_counter() - t0
-    x2 = timings.random_valid(b + 1, b)
-    run_s = results.best_of(lambda x2=x2: jax.block_until_ready(problem.eval(x2)), 3)
-    rows.append((b, compile_s, run_s))
-    print(rows[-1], flush=True)
-  generation = _generation_time(problem, args.swarm)
+  rows, generations = [], {}
+  for dynamics, batches in (("chain", args.batches), ("mjx", args.mjx_batches)):
+    if not batches:
+      continue
+    problem = objective.Problem(pitchjax.load_model(dynamics=dynamics))
+    for b in map(int, batches.split(",")):
+      x = timings.random_valid(b, b)
+      t0 = time.perf_counter()
+      jax.block_until_ready(problem.eval(x))
+      compile_s = time.perf_counter() - t0
+      x2 = timings.random_valid(b + 1, b)
+      run_s = results.best_of(lambda x2=x2, p=problem: jax.block_until_ready(p.eval(x2)), 3)
+      rows.append((dynamics, b, compile_s, run_s))
+      print(rows[-1], flush=True)
+    generations[dynamics] = _generation_time(problem, args.swarm)
 
   env = results.environment()
   cores = devices.available_cores()
@@ -88,17 +96,20 @@ def main():
     f"Baselines (one core): C + Python torques {1 / c_python:.1f} rollouts/s; "
     f"bare mj_step x {evals}: {1 / c_bare:.0f} rollouts/s ({evals / c_bare:.0f} steps/s).",
     "",
-    "| batch | compile (s) | run (ms) | rollouts/s | steps/s | vs C + Python | vs bare mj_step | "
+    "| dynamics | batch | compile (s) | run (ms) | rollouts/s | steps/s | vs C + Python | vs bare mj_step | "
     "vs bare mj_step per core |",
-    "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
   ]
-  for b, compile_s, run_s in rows:
+  for dynamics, b, compile_s, run_s in rows:
     rate = b / run_s
     lines.append(
-      f"| {b} | {compile_s:.1f} | {run_s * 1e3:.2f} | {rate:.0f} | {rate * n_steps:.0f} | "
+      f"| {dynamics} | {b} | {compile_s:.1f} | {run_s * 1e3:.2f} | {rate:.0f} | {rate * n_steps:.0f} | "
       f"{rate * c_python:.1f}x | {rate * c_bare:.2f}x | {rate * c_bare / cores:.2f}x |"
     )
-  lines += ["", f"One PSO generation of a swarm of {args.swarm} (ask, rollouts, tell): {generation * 1e3:.2f} ms."]
+  lines += [""] + [
+    f"One PSO generation of a swarm of {args.swarm} (ask, rollouts, tell), {dynamics}: {g * 1e3:.2f} ms."
+    for dynamics, g in generations.items()
+  ]
   results.write_table(args.out, lines)
 
 

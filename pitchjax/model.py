@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from pitchjax import mtg, paper
+from pitchjax import chain, mtg, paper
 
 # mujoco-mjx prints "Failed to import warp" to stdout when its optional Warp
 # backend is absent; this package uses the JAX implementation only.
@@ -43,6 +43,10 @@ Q0 = np.deg2rad(paper.Q0_DEG)
 QDOT0 = np.deg2rad(paper.QDOT0_DEG)
 
 BALL_SITE = "ball"
+
+# How a rollout computes the forward dynamics: "chain", the tree's dynamics written
+# out for XLA to fuse (pitchjax.chain), or "mjx", MJX's stages (docs/model.md, speed).
+DYNAMICS = ("chain", "mjx")
 
 _ASSET = "pitcher.xml"
 
@@ -96,9 +100,11 @@ class Model:
   qdot0: np.ndarray
   ball_site: int
   path: pathlib.Path
+  dynamics: str
+  tree: chain.Tree
 
 
-def load_model(path=None) -> Model:
+def load_model(path=None, *, dynamics: str = "chain") -> Model:
   """Loads the MJCF once on the host and puts it on the device.
 
   A second call with the same file (unchanged) and the same ``jax_enable_x64``
@@ -116,12 +122,14 @@ def load_model(path=None) -> Model:
       what ``pitchjax.sim``'s dynamics leave out (actuators, tendons,
       constraints, contacts, passive forces).
   """
+  if dynamics not in DYNAMICS:
+    raise ValueError(f"dynamics must be one of {DYNAMICS}, got {dynamics!r}")
   path = pathlib.Path(path).resolve() if path is not None else default_path()
   if not path.is_file():
     raise ValueError(f"no MJCF file at {path}")
   # Cached on what decides the result, so that a second call reuses the model
   # and with it every rollout already compiled for it.
-  return _load(path, path.stat().st_mtime_ns, jax.config.jax_enable_x64)
+  return _load(path, path.stat().st_mtime_ns, jax.config.jax_enable_x64, dynamics)
 
 
 def _unsupported(m: mujoco.MjModel) -> list[str]:
@@ -144,7 +152,7 @@ def _unsupported(m: mujoco.MjModel) -> list[str]:
 
 
 @functools.lru_cache(maxsize=16)
-def _load(path: pathlib.Path, mtime_ns: int, x64: bool) -> Model:
+def _load(path: pathlib.Path, mtime_ns: int, x64: bool, dynamics: str) -> Model:
   del mtime_ns, x64  # cache keys only
   try:
     m = mujoco.MjModel.from_xml_path(str(path))
@@ -159,4 +167,4 @@ def _load(path: pathlib.Path, mtime_ns: int, x64: bool) -> Model:
   if unsupported := _unsupported(m):
     raise ValueError(f"{path}: pitchjax's dynamics leave out {', '.join(unsupported)}; the MJCF must have none")
   mx = mjx.put_model(m, impl="jax")
-  return Model(m, mx, mtg_params(), Q0, QDOT0, ball, path)
+  return Model(m, mx, mtg_params(), Q0, QDOT0, ball, path, dynamics, chain.tree(m, ball))

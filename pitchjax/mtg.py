@@ -206,27 +206,23 @@ class Params(NamedTuple):
   t_deact: jax.Array
 
 
-def joint_torques(params: Params, t0, dt, q, qdot, t_on, t_off, width=0.0):
-  """Generalized torques over one step, and the torque of each MTG.
+def joint_torques(params: Params, activation, q, qdot):
+  """Generalized torques at a state, and the torque of each MTG.
 
   Args:
     params: the MTG set.
-    t0: step start (s).
-    dt: step length (s).
+    activation: (7,) each MTG's activation (``step_activation``: its mean over
+      the step).
     q: (5,) joint angles (rad).
     qdot: (5,) joint velocities (rad/s).
-    t_on: (7,) activation times (s).
-    t_off: (7,) deactivation times (s).
-    width: activation edge width (s), 0 for the paper's exact law.
 
   Returns:
     ``(tau, mtg)``: tau (5,), the total torque on each joint (N m), active and
     passive; mtg (7,), each MTG's torque on its joint (N m), signed in joint
     coordinates.
   """
-  a = step_activation(t0, dt, t_on, t_off, width, params.t_act, params.t_deact)
   omega = params.sign * (params.mtg_to_joint.T @ qdot)
   fv = torque_velocity(omega, params.omega_max, params.r, params.tr, params.s)
-  mtg = params.sign * params.t_max * a * fv
+  mtg = params.sign * params.t_max * activation * fv
   passive = passive_torque(q, qdot, *params.passive.T, c1=params.c1)
   return params.mtg_to_joint @ mtg + passive, mtg

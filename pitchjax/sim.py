@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from pitchjax import devices, mtg, paper
+from pitchjax import chain, devices, mtg, paper
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
 from pitchjax.timings import N_MTG
@@ -95,47 +95,63 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_
   t_on, t_off = x[:N_MTG], x[N_MTG:]
   d0 = mjx.make_data(model.mj_model)
 
-  def torques(t, q, qdot):
-    return mtg.joint_torques(params, t, dt, q, qdot, t_on, t_off, width)
+  def torques(a, q, qdot):
+    return mtg.joint_torques(params, a, q, qdot)
 
   def forward(q, qdot, tau):
-    return _forward(m, d0.replace(qpos=q, qvel=qdot, qfrc_applied=tau))
+    if model.dynamics == "chain":
+      return chain.forward(model.tree, q, qdot, tau)
+    d = _forward(m, d0.replace(qpos=q, qvel=qdot, qfrc_applied=tau))
+    return d.qacc, _ball(model, d)
 
-  def euler(t, q, qdot):
-    tau, act = torques(t, q, qdot)
-    d = forward(q, qdot, tau)
-    qdot1 = qdot + dt * d.qacc
-    return q + dt * qdot1, qdot1, tau, act, _ball(model, d)
+  def euler(a, q, qdot):
+    tau, act = torques(a, q, qdot)
+    qacc, ball = forward(q, qdot, tau)
+    qdot1 = qdot + dt * qacc
+    return q + dt * qdot1, qdot1, tau, act, ball
 
-  def rk4(t, q, qdot):
-    # The four stages run as a scan, so that forward dynamics compiles once.
-    def stage(k, coef):
-      h, w = coef
-      qs, vs = q + h * k[0], qdot + h * k[1]
-      tau, act = torques(t, qs, vs)
-      d = forward(qs, vs, tau)
-      k = (vs, d.qacc, tau, act)
-      return k[:2], (jax.tree.map(lambda a: w * a, k), _ball(model, d))
+  def rk4_stage(a, q, qdot, k, h):
+    qs, vs = q + h * k[0], qdot + h * k[1]
+    tau, act = torques(a, qs, vs)
+    qacc, ball = forward(qs, vs, tau)
+    return (vs, qacc, tau, act), ball
 
+  def rk4(a, q, qdot):
     zero = (_batched_like(jnp.zeros_like(q), q), _batched_like(jnp.zeros_like(qdot), q))
-    _, (weighted, ball) = jax.lax.scan(stage, zero, (jnp.asarray(_RK4_H * dt, dtype), jnp.asarray(_RK4_W, dtype)))
-    mean = jax.tree.map(lambda a: a.sum(axis=0), weighted)
-    return q + dt * mean[0], qdot + dt * mean[1], mean[2], mean[3], jax.tree.map(lambda a: a[0], ball)
+    if model.dynamics == "chain":  # a few fused loops: unrolled, the stages compile in seconds
+      ks, balls, k = [], [], zero
+      for h in _RK4_H:
+        kk, ball = rk4_stage(a, q, qdot, k, h * dt)
+        ks, balls, k = ks + [kk], balls + [ball], kk[:2]
+      mean = jax.tree.map(lambda *s: sum(w * x for w, x in zip(_RK4_W, s, strict=True)), *ks)
+      ball = balls[0]
+    else:  # MJX's dynamics are thousands of operations: a scan compiles them once
+
+      def stage(k, coef):
+        h, w = coef
+        kk, ball = rk4_stage(a, q, qdot, k, h)
+        return kk[:2], (jax.tree.map(lambda x: w * x, kk), ball)
+
+      _, (weighted, ball) = jax.lax.scan(stage, zero, (jnp.asarray(_RK4_H * dt, dtype), jnp.asarray(_RK4_W, dtype)))
+      mean = jax.tree.map(lambda x: x.sum(axis=0), weighted)
+      ball = jax.tree.map(lambda x: x[0], ball)
+    return q + dt * mean[0], qdot + dt * mean[1], mean[2], mean[3], ball
 
   step = {"euler": euler, "rk4": rk4}[integrator]
 
-  def body(carry, t):
+  def body(carry, a):
     q, qdot = carry
-    q1, qdot1, tau, act, ball = step(t, q, qdot)
+    q1, qdot1, tau, act, ball = step(a, q, qdot)
     return (q1, qdot1), (q1, qdot1, tau, act, ball)
 
   q0, qdot0 = (_batched_like(jnp.asarray(a, dtype), x) for a in (model.q0, model.qdot0))
   time = jnp.arange(n_steps + 1, dtype=dtype) * dt
+  # The activation over each step depends on the timings alone, not the state:
+  # every step's is computed at once, outside the sequential scan.
+  a = mtg.step_activation(time[:-1, None], dt, t_on, t_off, width, params.t_act, params.t_deact)
   # Rematerialized per step: reverse mode keeps only each step's carry, not
   # every intermediate of the forward dynamics; the forward pass is unchanged.
-  (q_end, qdot_end), (q, qdot, tau, act, (ball_pos, ball_vel)) = jax.lax.scan(
-    jax.checkpoint(body), (q0, qdot0), time[:-1]
-  )
+  (q_end, qdot_end), (q, qdot, tau, act, (ball_pos, ball_vel)) = jax.lax.scan(jax.checkpoint(body), (q0, qdot0), a)
   # The scan records q and qdot after each step and the ball before it (from
   # that step's forward pass); the ball at the final state needs one more pass.
   pos_end, vel_end = ball_state(model, q_end, qdot_end)
@@ -177,6 +193,8 @@ def _forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
 
 def ball_state(model: Model, q, qdot):
   """World position (3,) and linear velocity (3,) of the ball's centre at state (q, qdot)."""
+  if model.dynamics == "chain":
+    return chain.site_state(model.tree, q, qdot)
   d = mjx.make_data(model.mj_model).replace(qpos=q, qvel=qdot)
   return _ball(model, mjx.com_pos(model.mjx_model, mjx.kinematics(model.mjx_model, d)))
 
