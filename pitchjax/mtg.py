@@ -221,8 +221,18 @@ def joint_torques(params: Params, activation, q, qdot):
     passive; mtg (7,), each MTG's torque on its joint (N m), signed in joint
     coordinates.
   """
-  omega = params.sign * (params.mtg_to_joint.T @ qdot)
+  omega = params.sign * jnp.sum(params.mtg_to_joint * qdot[..., :, None], axis=-2)
   fv = torque_velocity(omega, params.omega_max, params.r, params.tr, params.s)
   mtg = params.sign * params.t_max * activation * fv
   passive = passive_torque(q, qdot, *params.passive.T, c1=params.c1)
-  return params.mtg_to_joint @ mtg + passive, mtg
+  return on_joints(params, mtg) + passive, mtg
+
+
+def on_joints(params: Params, mtg):
+  """The MTGs' torques (..., 7) summed on their joints (..., 5).
+
+  A sum of products, not a matrix product: on recent NVIDIA GPUs XLA computes a
+  float32 matrix product in TensorFloat-32 by default (10-bit mantissa; JAX's
+  "Matmul precision" docs), which would round every torque to 1e-3.
+  """
+  return jnp.sum(params.mtg_to_joint * mtg[..., None, :], axis=-1)

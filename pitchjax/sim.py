@@ -34,6 +34,10 @@ DEFAULT_INTEGRATOR = "rk4"
 # angle within 0.1 deg of a converged reference (docs/model.md, convergence).
 DEFAULT_DT = 5e-4
 
+# MJX's stages multiply matrices, which XLA computes in TensorFloat-32 on recent
+# NVIDIA GPUs unless told otherwise (pitchjax.mtg.on_joints); the chain has none.
+_FULL_FLOAT32 = jax.default_matmul_precision("float32")
+
 # Classic RK4: the stage offsets (fractions of the step) and weights.
 _RK4_H = np.array([0.0, 0.5, 0.5, 1.0])
 _RK4_W = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
@@ -76,7 +80,15 @@ def steps(duration, dt) -> tuple[int, float]:
   return n, duration / n
 
 
-def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_INTEGRATOR, width=0.0) -> Trajectory:
+def rollout(
+  model: Model,
+  x,
+  n_steps: int,
+  dt: float,
+  integrator: str = DEFAULT_INTEGRATOR,
+  width=0.0,
+  unroll_stages: bool = False,
+) -> Trajectory:
   """One rollout from Table II's state, traceable (no checks on the values of ``x``).
 
   Args:
@@ -86,6 +98,10 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_
     dt: step (s, static).
     integrator: ``"euler"`` or ``"rk4"`` (static).
     width: activation edge width (s), 0 for the paper's exact law.
+    unroll_stages: RK4's four stages written out instead of a scan (static):
+      for the chain dynamics on the 2-core CPU, 1.6x the rollouts/s and 3x the
+      compile time forward, 6x the compile time in reverse mode; so
+      ``objective.Problem.eval`` asks for it and gradients do not.
 
   Returns:
     The trajectory, unbatched.
@@ -101,8 +117,9 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_
   def forward(q, qdot, tau):
     if model.dynamics == "chain":
       return chain.forward(model.tree, q, qdot, tau)
-    d = _forward(m, d0.replace(qpos=q, qvel=qdot, qfrc_applied=tau))
-    return d.qacc, _ball(model, d)
+    with _FULL_FLOAT32:
+      d = _forward(m, d0.replace(qpos=q, qvel=qdot, qfrc_applied=tau))
+      return d.qacc, _ball(model, d)
 
   def euler(a, q, qdot):
     tau, act = torques(a, q, qdot)
@@ -110,31 +127,28 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = DEFAULT_
     qdot1 = qdot + dt * qacc
     return q + dt * qdot1, qdot1, tau, act, ball
 
-  def rk4_stage(a, q, qdot, k, h):
-    qs, vs = q + h * k[0], qdot + h * k[1]
-    tau, act = torques(a, qs, vs)
-    qacc, ball = forward(qs, vs, tau)
-    return (vs, qacc, tau, act), ball
-
   def rk4(a, q, qdot):
+    # The four stages run as a scan, so that forward dynamics compiles once (unless unroll_stages).
+    def stage(k, coef):
+      h, w = coef
+      qs, vs = q + h * k[0], qdot + h * k[1]
+      tau, act = torques(a, qs, vs)
+      qacc, ball = forward(qs, vs, tau)
+      k = (vs, qacc, tau, act)
+      return k[:2], (jax.tree.map(lambda x: w * x, k), ball)
+
     zero = (_batched_like(jnp.zeros_like(q), q), _batched_like(jnp.zeros_like(qdot), q))
-    if model.dynamics == "chain":  # a few fused loops: unrolled, the stages compile in seconds
-      ks, balls, k = [], [], zero
-      for h in _RK4_H:
-        kk, ball = rk4_stage(a, q, qdot, k, h * dt)
-        ks, balls, k = ks + [kk], balls + [ball], kk[:2]
-      mean = jax.tree.map(lambda *s: sum(w * x for w, x in zip(_RK4_W, s, strict=True)), *ks)
-      ball = balls[0]
-    else:  # MJX's dynamics are thousands of operations: a scan compiles them once
-
-      def stage(k, coef):
-        h, w = coef
-        kk, ball = rk4_stage(a, q, qdot, k, h)
-        return kk[:2], (jax.tree.map(lambda x: w * x, kk), ball)
-
-      _, (weighted, ball) = jax.lax.scan(stage, zero, (jnp.asarray(_RK4_H * dt, dtype), jnp.asarray(_RK4_W, dtype)))
-      mean = jax.tree.map(lambda x: x.sum(axis=0), weighted)
-      ball = jax.tree.map(lambda x: x[0], ball)
+    if unroll_stages:
+      k, outs = zero, []
+      for h, w in zip(_RK4_H * dt, _RK4_W, strict=True):
+        k, out = stage(k, (h, w))
+        outs.append(out)
+      weighted, ball = jax.tree.map(lambda *x: jnp.stack(x), *outs)
+    else:
+      coefs = (jnp.asarray(_RK4_H * dt, dtype), jnp.asarray(_RK4_W, dtype))
+      _, (weighted, ball) = jax.lax.scan(stage, zero, coefs)
+    mean = jax.tree.map(lambda x: x.sum(axis=0), weighted)
+    ball = jax.tree.map(lambda x: x[0], ball)
     return q + dt * mean[0], qdot + dt * mean[1], mean[2], mean[3], ball
 
   step = {"euler": euler, "rk4": rk4}[integrator]
@@ -196,7 +210,8 @@ def ball_state(model: Model, q, qdot):
   if model.dynamics == "chain":
     return chain.site_state(model.tree, q, qdot)
   d = mjx.make_data(model.mj_model).replace(qpos=q, qvel=qdot)
-  return _ball(model, mjx.com_pos(model.mjx_model, mjx.kinematics(model.mjx_model, d)))
+  with _FULL_FLOAT32:
+    return _ball(model, mjx.com_pos(model.mjx_model, mjx.kinematics(model.mjx_model, d)))
 
 
 def _ball(model: Model, d: mjx.Data):

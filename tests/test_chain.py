@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import pitchjax
-from pitchjax import chain, sim
+from pitchjax import chain, objective, sim
 
 # float64: the same quantities as mj_forward in another order of arithmetic,
 # observed to agree to 5e-14 of the largest acceleration; 1e-10 leaves a margin
@@ -111,3 +111,18 @@ def test_only_hinges():
 def test_unknown_dynamics_is_refused():
   with pytest.raises(ValueError, match="dynamics must be one of"):
     pitchjax.load_model(dynamics="warp")
+
+
+def test_the_default_rollout_multiplies_no_matrices(arm, paper_x):
+  # XLA computes a float32 matrix product in TensorFloat-32 on recent NVIDIA
+  # GPUs (10-bit mantissa): the default rollout and its constraints have none.
+  def program(model):
+    n, dt = sim.steps(pitchjax.paper.DURATION, sim.DEFAULT_DT)
+
+    def one(x):
+      return objective.evaluate_trajectory(model, x, sim.rollout(model, x, n, dt))
+
+    return str(jax.make_jaxpr(one)(jnp.asarray(paper_x, jnp.float32)))
+
+  assert "dot_general" not in program(arm)
+  assert "dot_general" in program(pitchjax.load_model(dynamics="mjx"))  # what the test would catch
