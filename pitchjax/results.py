@@ -115,6 +115,7 @@ def result_document(result: solve.Result) -> dict:
       {"stage": s, "iteration": i, "best_cost": c, "rollouts": n, "wall_time": t} for s, i, c, n, t in result.history
     ],
     "config": dataclasses.asdict(result.config),
+    "dynamics": result.dynamics,
     "environment": environment(),
   }
 

@@ -158,6 +158,7 @@ class Result:
     n_gradients: gradient evaluations in all (one per start and step of a gradient method).
     wall_time: seconds in all, compilation included.
     config: the configuration.
+    dynamics: the model's forward dynamics (``pitchjax.load_model``'s ``dynamics``).
   """
 
   timings: timings_lib.Timings
@@ -169,6 +170,7 @@ class Result:
   n_gradients: int
   wall_time: float
   config: Config
+  dynamics: str
 
 
 Progress = Callable[[str, int, float, int, float], None]
@@ -224,6 +226,7 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
     n_gradients=run.gradients,
     wall_time=time.perf_counter() - run.start,
     config=config,
+    dynamics=model.dynamics,
   )
 
 

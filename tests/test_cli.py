@@ -128,7 +128,7 @@ def test_optimize_writes_result_and_trajectory(tmp_path, capsys):
   doc = json.loads((tmp_path / "run" / "result.json").read_text())
   assert set(doc["timings"]) == {"t_on", "t_off"} and len(doc["timings"]["t_on"]) == 7
   assert {"ball_velocity", "cost", "feasible", "constraints", "history", "stages", "config", "environment"} <= set(doc)
-  assert doc["config"]["swarm_size"] == 8 and doc["config"]["seed"] == 1
+  assert doc["config"]["swarm_size"] == 8 and doc["config"]["seed"] == 1 and doc["dynamics"] == "chain"
   assert doc["n_rollouts"] == 8 * 4  # the initial swarm and 3 iterations
   assert doc["stages"][0]["exit_flag"] == 0 and doc["environment"]["versions"]["jax"]
   traj = np.load(tmp_path / "run" / "trajectory.npz")
