@@ -1,8 +1,8 @@
 """The pitching arm: the MJCF loaded once, name maps, the MTG set and the initial state.
 
 ``load_model`` reads ``assets/pitcher.xml`` on the host, checks that it has the
-joints and the ball this package relies on, and puts it on the device with
-``mjx.put_model(m, impl="jax")``.  The paper's numbers come from
+joints and the ball this package relies on, puts it on the device with
+``mjx.put_model(m, impl="jax")`` and reads its tree for ``pitchjax.chain``.  The paper's numbers come from
 ``pitchjax.paper``; this module turns them into the arrays the simulator uses.
 """
 
@@ -91,6 +91,8 @@ class Model:
     qdot0: (5,) initial joint velocities (rad/s), Table II.
     ball_site: id of the ``ball`` site.
     path: where the MJCF was read from.
+    dynamics: how a rollout computes the forward dynamics, one of ``DYNAMICS``.
+    tree: the MJCF's bodies and hinges for ``pitchjax.chain``.
   """
 
   mj_model: mujoco.MjModel
@@ -112,12 +114,15 @@ def load_model(path=None, *, dynamics: str = "chain") -> Model:
 
   Args:
     path: an MJCF file; by default the packaged ``assets/pitcher.xml``.
+    dynamics: ``"chain"`` (the default: ``pitchjax.chain``, the tree's dynamics
+      as one fused expression) or ``"mjx"`` (MJX's stages); the two agree to
+      round-off (``tests/test_chain.py``).
 
   Returns:
     The model.
 
   Raises:
-    ValueError: the file is missing, not valid MJCF, lacks the joints (in
+    ValueError: an unknown ``dynamics``; the file is missing, not valid MJCF, lacks the joints (in
       order, all hinges) or the ``ball`` site this package relies on, or has
       what ``pitchjax.sim``'s dynamics leave out (actuators, tendons,
       constraints, contacts, passive forces).

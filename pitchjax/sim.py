@@ -1,10 +1,11 @@
-"""The rollout: ``lax.scan`` over MJX forward dynamics, driven by the MTG torques.
+"""The rollout: ``lax.scan`` over the arm's forward dynamics, driven by the MTG torques.
 
 Each step computes the generalized torque of every MTG and passive element from
-the state at the step's start (the activation averaged over the step, see
-``pitchjax.mtg.step_activation``), hands it to the forward dynamics (``_forward``,
-the stages of ``mjx.forward`` this model uses) as ``qfrc_applied``, and
-integrates.  Two integrators:
+the state (the activation averaged over the step, see
+``pitchjax.mtg.step_activation``, computed for every step before the scan),
+hands it to the forward dynamics as ``qfrc_applied``, and integrates.  The
+forward dynamics is the model's choice: ``pitchjax.chain`` (the default) or
+``_forward``, the stages of ``mjx.forward`` this model uses.  Two integrators:
 
 * ``"euler"``: MuJoCo's semi-implicit Euler (velocity first, then position with
   the new velocity), what ``mujoco.mj_step`` does for this model;
