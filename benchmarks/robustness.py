@@ -58,7 +58,7 @@ def main():
   done = {(r["config"], r["seed"]) for r in map(json.loads, log.read_text().splitlines())} if log.exists() else set()
   arm = pitchjax.load_model()
   env = results.environment()
-  device = f"{env['device']['kind']} x {env['device']['count']}, jax {env['versions']['jax']}"
+  device = f"{env['device']['kind']} x {env['device']['count']}, jax {env['versions']['jax']}, {arm.dynamics} dynamics"
   for name in args.configs.split(","):
     for seed in range(args.seeds):
       if (name, seed) in done:
