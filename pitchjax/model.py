@@ -2,8 +2,9 @@
 
 ``load_model`` reads ``assets/pitcher.xml`` on the host, checks that it has the
 joints and the ball this package relies on, puts it on the device with
-``mjx.put_model(m, impl="jax")`` and reads its tree for ``pitchjax.chain``.  The paper's numbers come from
-``pitchjax.paper``; this module turns them into the arrays the simulator uses.
+``mjx.put_model(m, impl="jax")`` and reads its tree for ``pitchjax.chain``.
+The paper's numbers come from ``pitchjax.paper``; this module turns them into
+the arrays the simulator uses.
 """
 
 import contextlib
@@ -122,10 +123,10 @@ def load_model(path=None, *, dynamics: str = "chain") -> Model:
     The model.
 
   Raises:
-    ValueError: an unknown ``dynamics``; the file is missing, not valid MJCF, lacks the joints (in
-      order, all hinges) or the ``ball`` site this package relies on, or has
-      what ``pitchjax.sim``'s dynamics leave out (actuators, tendons,
-      constraints, contacts, passive forces).
+    ValueError: an unknown ``dynamics``; or the file is missing, not valid
+      MJCF, lacks the joints (in order, all hinges) or the ``ball`` site this
+      package relies on, or has what ``pitchjax.sim``'s dynamics leave out
+      (actuators, tendons, constraints, contacts, passive forces).
   """
   if dynamics not in DYNAMICS:
     raise ValueError(f"dynamics must be one of {DYNAMICS}, got {dynamics!r}")

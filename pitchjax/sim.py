@@ -99,10 +99,11 @@ def rollout(
     dt: step (s, static).
     integrator: ``"euler"`` or ``"rk4"`` (static).
     width: activation edge width (s), 0 for the paper's exact law.
-    unroll_stages: RK4's four stages written out instead of a scan (static):
-      for the chain dynamics on the 2-core CPU, 1.6x the rollouts/s and 3x the
-      compile time forward, 6x the compile time in reverse mode; so
-      ``objective.Problem.eval`` asks for it and gradients do not.
+    unroll_stages: RK4's four stages written out instead of a scan (static).
+      For the chain dynamics on the 2-core CPU: 1.5x the rollouts/s for 3.5x
+      the compile time forward, and 2 to 6x the compile time in reverse mode
+      (docs/model.md, speed); so ``objective.Problem.eval`` asks for it and
+      gradients do not.
 
   Returns:
     The trajectory, unbatched.
