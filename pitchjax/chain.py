@@ -266,7 +266,7 @@ def forward(tr: Tree, q, qdot, tau):
       for k in dofs:
         if k <= j:
           mass[j][k] = _add(mass[j][k], _mul(tr.mass[b], _dot(jv[j], jv[k])), _dot(s, jw[k]))
-  qacc = _cholesky_solve(mass, [_add(t, _neg(bi)) for t, bi in zip(tau, bias, strict=True)])
+  qacc = _cholesky_solve(mass, _vsub(tau, bias))
   x, xd = _point(rot, org, w, v, tr.site_body, tr.site_pos)
   return jnp.stack(qacc), (jnp.stack(x), jnp.stack(xd))
 

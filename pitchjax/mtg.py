@@ -221,6 +221,7 @@ def joint_torques(params: Params, activation, q, qdot):
     passive; mtg (7,), each MTG's torque on its joint (N m), signed in joint
     coordinates.
   """
+  # Each MTG's joint velocity: a sum of products, not a matrix product (see on_joints).
   omega = params.sign * jnp.sum(params.mtg_to_joint * qdot[..., :, None], axis=-2)
   fv = torque_velocity(omega, params.omega_max, params.r, params.tr, params.s)
   mtg = params.sign * params.t_max * activation * fv
