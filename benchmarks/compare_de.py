@@ -64,12 +64,11 @@ def main():
       )
     )
     print(rows[-1], flush=True)
-  env = results.environment()
   lines = [
     "# PSO + pattern search against scipy differential evolution (benchmarks/compare_de.py)",
     "",
-    f"Ours: the {args.preset} preset. Device: {env['device']['kind']} x {env['device']['count']}; "
-    f"jax {env['versions']['jax']}. Same objective "
+    results.header(),
+    f"Ours: the {args.preset} preset. Same objective "
     f"(-v_x with the constraint penalties), DE population {members}, generations to match our rollouts.",
     "",
     "| seed | ours: rollouts | ours: v_x (m/s) | feasible | DE: rollouts | DE: v_x (m/s) | feasible "

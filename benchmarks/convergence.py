@@ -1,19 +1,24 @@
 """Convergence study: integrator and step against a converged fine-step reference.
 
-For the paper's Table IV timings and a few random valid timing vectors, each
-(integrator, step) is compared with RK4 at 0.06 s / 19200 in float64 (itself
-checked against 0.06 s / 9600).  Errors are measured in float64 (discretisation
-only) and, for the chosen default, also in float32 (what users run).  The time
-per rollout is one unbatched, jitted float32 rollout on this machine, compile
-time excluded.
+For the paper's Table IV timings, the best known optimum before the steps
+started at every switch (where the torque limits bind) and a few random valid
+timing vectors, each (integrator, step count) is compared with RK4 at 0.06 s /
+19200 in float64 (itself checked against 0.06 s / 9600).  Every rollout's
+steps are the regular ones split at the 14 switches (``pitchjax.sim.time_grid``),
+so the reference's boundaries include every coarse one and the joint angles
+are compared there.  Errors are measured in float64 (discretisation only) and,
+for the chosen default, also in float32 (what users run): the ball speed at
+release, the joint angles, each joint's extremes (what the range-of-motion
+constraints read) and each joint's peak net MTG torque (what the torque limits
+read).  The observed order is log2 of the error's ratio from n to 2n steps.
+The time per rollout is one unbatched, jitted float32 rollout on this machine,
+compile time excluded.
 
     python benchmarks/convergence.py [--out benchmarks/results/convergence.md]
 """
 
 import argparse
-import importlib.metadata
-import platform
-import time
+import pathlib
 
 import jax
 import numpy as np
@@ -22,31 +27,39 @@ import pitchjax
 from pitchjax import paper, results, sim
 
 _REFERENCE_STEPS = 19200
-_CANDIDATES = {"euler": (300, 600, 1200, 2400, 4800), "rk4": (30, 60, 80, 96, 100, 120, 160, 240, 480)}
+_CANDIDATES = {"euler": (300, 600, 1200, 2400, 4800), "rk4": (15, 30, 40, 60, 80, 96, 120, 160, 240, 480)}
 _N_RANDOM = 4
+_OLD_BEST = pathlib.Path(__file__).parent / "results" / "best_known_regular_grid.json"
+# The criteria: ball speed 0.1 %, joint angles 0.1 deg (issue 1), peak torque 1 N m (issue 18).
+_SPEED_TOL, _ANGLE_TOL_DEG, _PEAK_TOL_NM = 1e-3, 0.1, 1.0
 
 
 def _timing_set(seed=0):
+  fixed = [pitchjax.timings.paper_timings(), pitchjax.timings.load(_OLD_BEST)]
   random = pitchjax.timings.random_valid(seed, _N_RANDOM)
-  return np.concatenate([pitchjax.timings.as_array(pitchjax.paper_timings())[None], random])
+  return np.concatenate([np.stack([pitchjax.timings.as_array(t) for t in fixed]), random])
 
 
-def _errors(traj, ref, n):
-  """Max over the timing set of the relative ball-speed error at release and the joint-angle error (deg)."""
-  stride = _REFERENCE_STEPS // n
+def _errors(traj, ref):
+  """Max over the timing set: ball speed (relative), joint angle at release and anywhere (deg),
+  each joint's extremes (deg) and peak net MTG torque (N m)."""
+  t, t_ref = np.asarray(traj.time), np.asarray(ref.time)
+  # Every boundary of the coarse grid is one of the reference's: the regular points divide, the switches are shared.
+  at = np.abs(t[:, :, None] - t_ref[:, None, :]).argmin(axis=-1)
+  assert np.all(np.abs(np.take_along_axis(t_ref, at, axis=1) - t) < 1e-12)
+  q, q_ref = np.rad2deg(np.asarray(traj.q)), np.rad2deg(np.asarray(ref.q))
+  dq = np.abs(q - np.take_along_axis(q_ref, at[..., None], axis=1))
   speed = np.linalg.norm(np.asarray(traj.ball_vel)[:, -1], axis=-1)
   ref_speed = np.linalg.norm(np.asarray(ref.ball_vel)[:, -1], axis=-1)
-  dq = np.rad2deg(np.abs(np.asarray(traj.q) - np.asarray(ref.q)[:, ::stride]))
-  return np.max(np.abs(speed / ref_speed - 1)), np.max(dq[:, -1]), np.max(dq)
+  extremes = max(np.abs(f(q, axis=1) - f(q_ref, axis=1)).max() for f in (np.max, np.min))
+  peak = np.abs(np.asarray(traj.mtg_peak).max(axis=1) - np.asarray(ref.mtg_peak).max(axis=1)).max()
+  return np.max(np.abs(speed / ref_speed - 1)), np.max(dq[:, -1]), np.max(dq), extremes, peak
 
 
-def _time_per_rollout(model, integrator, n, x, repeats=20):
-  dt = paper.DURATION / n
-  jax.block_until_ready(pitchjax.simulate(model, x, integrator=integrator, dt=dt))
-  t0 = time.perf_counter()
-  for _ in range(repeats):
-    jax.block_until_ready(pitchjax.simulate(model, x, integrator=integrator, dt=dt))
-  return (time.perf_counter() - t0) / repeats
+def _order(rows, integrator, column):
+  """log2 of the error ratio for each doubling of the step count among the rows of ``integrator``."""
+  errors = {n: row[column] for i, n, *row in rows if i == integrator}
+  return {n: np.log2(errors[n] / errors[2 * n]) for n in errors if 2 * n in errors}
 
 
 def main():
@@ -58,41 +71,52 @@ def main():
     model64 = pitchjax.load_model()
     ref = pitchjax.simulate(model64, x, integrator="rk4", dt=paper.DURATION / _REFERENCE_STEPS)
     half = pitchjax.simulate(model64, x, integrator="rk4", dt=paper.DURATION / (_REFERENCE_STEPS // 2))
-    ref_check = _errors(half, ref, _REFERENCE_STEPS // 2)
+    ref_check = _errors(half, ref)
     rows = []
     for integrator, ns in _CANDIDATES.items():
       for n in ns:
         traj = pitchjax.simulate(model64, x, integrator=integrator, dt=paper.DURATION / n)
-        rows.append((integrator, n, *_errors(traj, ref, n)))
+        rows.append((integrator, n, *_errors(traj, ref)))
         print(rows[-1], flush=True)
   model32 = pitchjax.load_model()
   lines = [
     "# Convergence of the rollout (benchmarks/convergence.py)",
     "",
-    f"Device: {jax.devices()[0].device_kind} ({platform.processor() or platform.machine()}), "
-    f"jax {jax.__version__}, mujoco-mjx {importlib.metadata.version('mujoco-mjx')}.",
-    f"Timing set: Table IV and {_N_RANDOM} random valid vectors (seed 0); errors are the max over the set.",
+    results.header(),
+    f"Timing set: Table IV, the best known optimum before issue 18 and {_N_RANDOM} random valid vectors (seed 0); "
+    "errors are the max over the set. Steps: the regular ones split at the 14 switches (14 more).",
     f"Reference: RK4, {_REFERENCE_STEPS} steps, float64; against {_REFERENCE_STEPS // 2} steps it differs by "
-    f"{ref_check[0]:.1e} in ball speed and {ref_check[2]:.1e} deg in any joint angle.",
-    "Time per rollout: one unbatched jitted float32 rollout (`pitchjax.simulate`), compile excluded.",
+    f"{ref_check[0]:.1e} in ball speed, {ref_check[2]:.1e} deg in any joint angle and {ref_check[4]:.1e} N m "
+    "in any peak torque.",
+    "Time per rollout: one unbatched jitted float32 rollout (`pitchjax.simulate`), compile excluded, best of 20.",
     "",
     "| integrator | steps | dt (s) | ball speed error | joint angle error at release (deg) "
-    "| max joint angle error (deg) | meets 0.1 % / 0.1 deg | time per rollout (ms) |",
-    "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    "| max joint angle error (deg) | joint extremes error (deg) | peak torque error (N m) "
+    "| meets 0.1 % / 0.1 deg | meets 1 N m | time per rollout (ms) |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
   ]
-  for integrator, n, e_speed, e_final, e_max in rows:
-    ok = e_speed <= 1e-3 and e_max <= 0.1
-    ms = 1e3 * _time_per_rollout(model32, integrator, n, x[0])
-    lines.append(
-      f"| {integrator} | {n} | {paper.DURATION / n:.3g} | {e_speed:.2e} | {e_final:.3f} | {e_max:.3f} "
-      f"| {'yes' if ok else 'no'} | {ms:.1f} |"
+  for integrator, n, e_speed, e_final, e_max, e_ext, e_peak in rows:
+    ok = e_speed <= _SPEED_TOL and e_max <= _ANGLE_TOL_DEG and e_ext <= _ANGLE_TOL_DEG
+    dt = paper.DURATION / n
+    seconds = results.best_of(
+      lambda i=integrator, dt=dt: jax.block_until_ready(pitchjax.simulate(model32, x[0], integrator=i, dt=dt)), 21
     )
+    lines.append(
+      f"| {integrator} | {n} | {dt:.3g} | {e_speed:.2e} | {e_final:.3f} | {e_max:.3f} | {e_ext:.3f} | {e_peak:.3f} "
+      f"| {'yes' if ok else 'no'} | {'yes' if e_peak <= _PEAK_TOL_NM else 'no'} | {1e3 * seconds:.1f} |"
+    )
+  lines += ["", "Observed order, log2(error(n) / error(2n)):", ""]
+  for integrator in _CANDIDATES:
+    for column, name in ((0, "ball speed"), (2, "max joint angle"), (4, "peak torque")):
+      order = _order(rows, integrator, column)
+      lines.append(f"- {integrator}, {name}: " + ", ".join(f"{n} -> {2 * n}: {p:.1f}" for n, p in order.items()))
   default = pitchjax.simulate(model32, x)
-  e32 = _errors(default, ref, int(round(paper.DURATION / sim.DEFAULT_DT)))
+  e32 = _errors(default, ref)
   lines += [
     "",
     f"Default ({sim.DEFAULT_INTEGRATOR}, dt = {sim.DEFAULT_DT:.3g} s) run in float32: ball speed error "
-    f"{e32[0]:.2e}, joint angle error at release {e32[1]:.3f} deg, max {e32[2]:.3f} deg.",
+    f"{e32[0]:.2e}, joint angle error at release {e32[1]:.3f} deg, max {e32[2]:.3f} deg, extremes "
+    f"{e32[3]:.3f} deg, peak torque {e32[4]:.3f} N m.",
   ]
   results.write_table(args.out, lines)
 

@@ -21,7 +21,7 @@ import tempfile
 import time
 
 import pitchjax
-from pitchjax import devices, results, solve
+from pitchjax import results, solve
 
 
 def _console(preset, seed, cache, out):
@@ -63,15 +63,13 @@ def main():
     print(rows[-1], flush=True)
   stages = ", ".join(f"{s['method']} {s['rollouts']} rollouts in {s['wall_time']:.1f} s" for s in r.stages)
 
-  env = results.environment()
   results.write_table(
     args.out,
     [
       f"# The {args.preset} preset's optimize run (benchmarks/default_run.py)",
       "",
-      f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}, "
-      f"{devices.available_cores()} CPU cores; jax {env['versions']['jax']}, "
-      f"mujoco-mjx {env['versions']['mujoco-mjx']}. `pitchjax.solve.preset({args.preset!r})` "
+      results.header(),
+      f"`pitchjax.solve.preset({args.preset!r})` "
       f"({(solve.DEFAULT if args.preset == 'default' else {}) or 'MATLAB defaults'}), seed {args.seed}. "
       "Wall: the whole process or call; "
       "in-run: `Result.wall_time` (from the optimizer's start to its end).",

@@ -103,13 +103,11 @@ def main():
   }
   rows = width_study(points)
   cost = cost_and_memory(args.batch)
-  env = results.environment()
   lines = [
     "# Gradients through the rollout (benchmarks/gradients.py)",
     "",
-    f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}; "
-    f"jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}.  Rollout: the default "
-    f"({sim.DEFAULT_INTEGRATOR}, {sim.DEFAULT_DT * 1e3:g} ms steps).",
+    results.header(),
+    f"Rollout: the default ({sim.DEFAULT_INTEGRATOR}, {sim.DEFAULT_DT * 1e3:g} ms steps).",
     "",
     "## The smoothing width (float64)",
     "",

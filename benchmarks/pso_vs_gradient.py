@@ -103,13 +103,11 @@ def _gradients_until(result, i):
 
 
 def table(rows, ratio, compile_s, budget):
-  env = results.environment()
   best = max(r["vx"] for r in rows if r["feasible"])
   lines = [
     "# PSO against gradient descent (benchmarks/pso_vs_gradient.py)",
     "",
-    f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}; "
-    f"jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}, optax {env['versions']['optax']}.",
+    results.header(),
     f"Budget: {budget}; every other setting the default preset's.  A gradient costs {ratio:.1f} rollouts "
     f"(measured here: time of {budget['starts']} gradients / time of {budget['starts']} forward rollouts).",
     "Compile time, once per batch shape, before the timed runs: "

@@ -37,6 +37,10 @@ CONFIGS = {
   "i5kr64t2": {"initial_sample": 5000, "restarts": 64, "function_tolerance": 1e-2},
   "i1kr64t3": {"initial_sample": 1000, "restarts": 64, "function_tolerance": 1e-3},
   "s50i2.5kr128t3": {"swarm_size": 50, "initial_sample": 2500, "restarts": 128, "function_tolerance": 1e-3},
+  # Once the torque limits were read at every evaluation (issue 18): more swarms, or longer ones.
+  "i5kr256t3": {"initial_sample": 5000, "restarts": 256, "function_tolerance": 1e-3, "parallel_swarms": 64},
+  "i5kr64t4": {"initial_sample": 5000, "restarts": 64, "function_tolerance": 1e-4},
+  "i5kr256t4": {"initial_sample": 5000, "restarts": 256, "function_tolerance": 1e-4, "parallel_swarms": 64},
 }
 
 

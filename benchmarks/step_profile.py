@@ -175,14 +175,13 @@ def main():
       f"({whole_forward / full:.2f}x)"
     )
 
-  env = results.environment()
   results.write_table(
     out,
     [
       "# Where a rollout step's time goes (benchmarks/step_profile.py)",
       "",
-      f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}; "
-      f"jax {env['versions']['jax']}, mujoco-mjx {env['versions']['mujoco-mjx']}. {args.dynamics} dynamics, "
+      results.header(),
+      f"{args.dynamics} dynamics, "
       f"batch {b}, {arm.params.t_max.dtype}, {problem.integrator} {n} steps, best of {args.repeats}, interleaved. "
       "Each row: what taking that piece out of the rollout (on top of the rows above it) saved.",
       "",

@@ -83,14 +83,10 @@ def main():
       print(rows[-1], flush=True)
     generations[dynamics] = _generation_time(problem, args.swarm)
 
-  env = results.environment()
-  cores = devices.available_cores()
   lines = [
     "# Throughput (benchmarks/throughput.py)",
     "",
-    f"Device: {env['device']['kind']} ({env['device']['platform']}) x {env['device']['count']}, "
-    f"{cores} CPU cores; jax {env['versions']['jax']}, mujoco {env['versions']['mujoco']}, "
-    f"mujoco-mjx {env['versions']['mujoco-mjx']}, Python {env['python']}; XLA_FLAGS: {env['xla_flags'] or 'none'}.",
+    results.header(),
     f"Rollout: {problem.integrator}, {n_steps} steps of {problem.dt * 1e3:.2f} ms ({evals} dynamics evaluations), "
     f"float32 on the device, float64 in C.",
     f"Baselines (one core): C + Python torques {1 / c_python:.1f} rollouts/s; "
@@ -104,7 +100,7 @@ def main():
     rate = b / run_s
     lines.append(
       f"| {dynamics} | {b} | {compile_s:.1f} | {run_s * 1e3:.2f} | {rate:.0f} | {rate * n_steps:.0f} | "
-      f"{rate * c_python:.1f}x | {rate * c_bare:.2f}x | {rate * c_bare / cores:.2f}x |"
+      f"{rate * c_python:.1f}x | {rate * c_bare:.2f}x | {rate * c_bare / devices.available_cores():.2f}x |"
     )
   lines += [""] + [
     f"One PSO generation of a swarm of {args.swarm} (ask, rollouts, tell), {dynamics}: {g * 1e3:.2f} ms."

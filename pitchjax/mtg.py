@@ -10,10 +10,13 @@ The laws of the paper's section II.B (after McNally & McPhee's golf swing):
   (see ``torque_velocity``);
 * passive: Table III's double exponential with linear damping.
 
-The simulator applies each MTG with its activation averaged over the time step
-(``step_activation``), so that results are continuous in the timings.  A
-smoothed activation (logistic edges of a given width) replaces the exact one
-where gradients with respect to the timings are wanted.
+The simulator's steps start at every switch (``pitchjax.sim.time_grid``), and
+each MTG acts with the exact activation averaged over the step
+(``step_activation``): constant within a step, the box of the paper's law
+(its nanosecond time constants apart).  A smoothed activation (logistic
+edges of a given width, ``smooth_activation``), evaluated wherever the
+integrator evaluates the torques, can replace it; its edges are then the one
+thing not exact.
 
 Every law takes arrays of any broadcastable shape; ``joint_torques`` and
 ``on_joints``, which combine the seven MTGs and five joints, take and give
@@ -80,44 +83,42 @@ def smooth_activation(t, t_on, t_off, width):
   return jax.nn.sigmoid((t - t_on) / width) - jax.nn.sigmoid((t - t_off) / width)
 
 
-def step_activation(t0, dt, t_on, t_off, width=0.0, t_act=paper.T_ACT, t_deact=paper.T_DEACT):
-  """Mean activation over the step ``[t0, t0 + dt]``, exact or smoothed.
+def step_activation(t0, dt, t_on, t_off, t_act=paper.T_ACT, t_deact=paper.T_DEACT):
+  """Mean of the exact activation (``activation``, n = 1, the paper's) over the step ``[t0, t0 + dt]``.
 
-  The mean of ``activation`` (n = 1, the paper's) when ``width == 0``, else the
-  mean of ``smooth_activation``; both in closed form through the integral of
-  one edge.  An MTG switched on a fraction f of the way through a step gives
-  that step (1 - f) of its impulse, so the rollout moves continuously (and, with
-  ``width == 0``, piecewise linearly) with the timings.
+  The rollout's steps start at every switch (``pitchjax.sim.time_grid``), so
+  that within a step each edge is either wholly behind or wholly ahead: the
+  mean is then the box's value, up to the nanosecond time constants (1 - t_act
+  / dt just after an onset).  A switch inside a step (any other grid) gives
+  that step the switch's share of its impulse.  A step of length 0 gets the
+  law's value at ``t0``, the limit of the mean.  The closed form is written so
+  that a step of a few nanoseconds, or one long after an edge, loses no digits
+  to cancellation.
 
   Args:
     t0: step start (s).
-    dt: step length (s), > 0.
+    dt: step length (s), >= 0.
     t_on: activation time (s).
     t_off: deactivation time (s).
-    width: edge width (s) of the smoothed law, or 0 for the exact one; may be a
-      traced value.
-    t_act: activation time constant (s), exact law only.
-    t_deact: deactivation time constant (s), exact law only.
+    t_act: activation time constant (s).
+    t_deact: deactivation time constant (s).
 
   Returns:
     The mean activation over the step, broadcast over the inputs.
   """
-  t1 = t0 + dt
-
-  def edge(x, tau):
-    return _edge_integral(x, tau, width)
-
-  on = edge(t1 - t_on, t_act) - edge(t0 - t_on, t_act)
-  off = edge(t1 - t_off, t_deact) - edge(t0 - t_off, t_deact)
-  return (on - off) / dt
+  return _mean_rise(t0 - t_on, dt, t_act) - _mean_rise(t0 - t_off, dt, t_deact)
 
 
-def _edge_integral(x, tau, width):
-  """Integral over (-inf, x] of one rising edge: exact with time constant tau, or logistic."""
-  xp = jnp.maximum(x, 0.0)
-  exact = jnp.where(x > 0, xp + tau * jnp.expm1(-xp / tau), 0.0)
-  smoothed = width * jax.nn.softplus(x / jnp.where(width > 0, width, 1.0))
-  return jnp.where(width > 0, smoothed, exact)
+def _mean_rise(x0, h, tau):
+  """Mean over ``[x0, x0 + h]`` of one edge, ``1 - exp(-x / tau)`` for x > 0, else 0; at h = 0 its value."""
+  safe_h = jnp.where(h > 0, h, 1.0)
+  # Past the edge: 1 - (tau / h) e^(-x0 / tau) (1 - e^(-h / tau)), whose limit at h = 0 is the value at x0.
+  decay = jnp.exp(-jnp.maximum(x0, 0.0) / tau)
+  past = 1.0 - jnp.where(h > 0, tau * -jnp.expm1(-h / tau) / safe_h, 1.0) * decay
+  # Straddling it (x0 < 0 < x0 + h): the integral from the edge to x0 + h, over h.
+  x1 = jnp.maximum(x0 + h, 0.0)
+  straddle = jnp.where(h > 0, (x1 + tau * jnp.expm1(-x1 / tau)) / safe_h, 0.0)
+  return jnp.where(x0 >= 0, past, straddle)
 
 
 def torque_velocity(omega, omega_max, r=paper.SHAPE_R, tr=paper.ECCENTRIC_TR, s=paper.SLOPE_S):

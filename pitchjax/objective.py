@@ -16,8 +16,11 @@ Two costs:
   feasible point can.  Both costs have the same minimizers among forward throws.
 
 Penalties, each reported apart so that a user sees which one binds: the peak
-ROM violation (deg) of each joint, the peak excess of the net MTG torque at each
-joint over that joint's T_max (N m), and ``t_on - t_off`` where positive (ms).
+ROM violation (deg) of each joint at the rollout's step boundaries, the peak
+excess of the net MTG torque at each joint over that joint's T_max (N m) at
+every point the integrator evaluates it (``sim.Trajectory.mtg_peak``; the
+steps start at every switch, so the first evaluation after an onset sees its
+full torque), and ``t_on - t_off`` where positive (ms).
 An infeasible point costs ``_INFEASIBLE + total violation``, more than any
 feasible point and growing with the violation.  A rollout that is not finite
 costs ``+inf``.
@@ -64,9 +67,8 @@ def evaluate_trajectory(model: model_lib.Model, x, traj: sim.Trajectory, cost: s
   q_deg = jnp.rad2deg(traj.q)
   rom_deg = jnp.asarray(paper.ROM_DEG, q_deg.dtype)
   rom_violation = jnp.max(jnp.maximum(q_deg - rom_deg[:, 1], 0) + jnp.maximum(rom_deg[:, 0] - q_deg, 0), axis=0)
-  net = jnp.stack(mtg.on_joints(model.params, jnp.moveaxis(traj.mtg_torque, -1, 0)), axis=-1)
-  t_max = jnp.asarray(model_lib.JOINT_T_MAX, net.dtype)
-  torque_violation = jnp.max(jnp.maximum(jnp.abs(net) - t_max, 0), axis=0)
+  t_max = jnp.asarray(model_lib.JOINT_T_MAX, traj.mtg_peak.dtype)
+  torque_violation = jnp.max(jnp.maximum(traj.mtg_peak - t_max, 0), axis=0)
   timing_violation = 1e3 * jnp.maximum(x[:N_MTG] - x[N_MTG:], 0)
   violation = rom_violation.sum() + torque_violation.sum() + timing_violation.sum()
   feasible = violation == 0

@@ -2,11 +2,13 @@
 
 An independent check of ``pitchjax.sim`` (tests) and the baseline a user would
 write without this package (benchmarks): ``mujoco.mj_step`` for Euler, and
-``mujoco.mj_forward`` at each RK4 stage, on the same MJCF, with the torques of
+``mujoco.mj_forward`` at each RK4 stage, on the same MJCF and the same time
+grid (regular steps split at every switch), with the torques of
 ``pitchjax.mtg`` rewritten here in plain NumPy from the paper's equations.
 """
 
 import copy
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -21,16 +23,22 @@ _OMEGA_MAX = np.take(JOINT_OMEGA_MAX, _JOINT)
 _PASSIVE = np.array(paper.PASSIVE)
 
 
-def _mean_activation(t0, dt, t_on, t_off):
-  """Mean over [t0, t0 + dt] of the exact activation (n = 1)."""
+def _mean_rise(x0, h, tau):
+  """Mean over [x0, x0 + h] of (1 - exp(-x / tau)) for x > 0, else 0; its value at x0 for h = 0.
 
-  def integral(x, tau):  # integral of (1 - exp(-s / tau)) over s in [0, x], 0 for x <= 0
-    x = np.maximum(x, 0.0)
-    return x - tau * (1.0 - np.exp(-x / tau))
+  Written so that a step of a few nanoseconds, or one long after the edge,
+  loses no digits (a switch one rounding away from a grid point makes one).
+  """
+  if h == 0:
+    return np.where(x0 > 0, -np.expm1(-np.maximum(x0, 0.0) / tau), 0.0)
+  past = 1.0 + tau / h * np.exp(-np.maximum(x0, 0.0) / tau) * np.expm1(-h / tau)
+  x1 = np.maximum(x0 + h, 0.0)
+  return np.where(x0 >= 0, past, (x1 + tau * np.expm1(-x1 / tau)) / h)
 
-  rise = integral(t0 + dt - t_on, paper.T_ACT) - integral(t0 - t_on, paper.T_ACT)
-  fall = integral(t0 + dt - t_off, paper.T_DEACT) - integral(t0 - t_off, paper.T_DEACT)
-  return (rise - fall) / dt
+
+def _mean_activation(t0, h, t_on, t_off):
+  """Mean over [t0, t0 + h] of the exact activation (n = 1)."""
+  return _mean_rise(t0 - t_on, h, paper.T_ACT) - _mean_rise(t0 - t_off, h, paper.T_DEACT)
 
 
 def _force_velocity(w, w_max):
@@ -45,53 +53,80 @@ def _force_velocity(w, w_max):
 
 
 def torques(t0, dt, q, qdot, x):
-  """Generalized torque (5,) over the step [t0, t0 + dt] for timing vector x (14,)."""
+  """Generalized torque (5,) over the step [t0, t0 + dt] for timing vector x (14,), and the net MTG torque (5,)."""
   t_on, t_off = x[:7], x[7:]
   fv = _force_velocity(_SIGN * qdot[_JOINT], _OMEGA_MAX)
   active = _SIGN * _T_MAX * _mean_activation(t0, dt, t_on, t_off) * fv
-  tau = np.zeros(len(JOINTS))
-  np.add.at(tau, _JOINT, active)
+  net = np.zeros(len(JOINTS))
+  np.add.at(net, _JOINT, active)
   k1, k2, k3, k4, th1, th2 = _PASSIVE.T
-  return tau + k1 * np.exp(-k2 * (q - th1)) - k3 * np.exp(-k4 * (th2 - q)) - paper.DAMPING_C1 * qdot
+  return net + k1 * np.exp(-k2 * (q - th1)) - k3 * np.exp(-k4 * (th2 - q)) - paper.DAMPING_C1 * qdot, net
 
 
-def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler"):
+class Rollout(NamedTuple):
+  """A MuJoCo C rollout: N steps, N + 1 boundaries.
+
+  Attributes:
+    time: (N + 1,) step boundaries (s).
+    q: (N + 1, 5) joint angles (rad).
+    qdot: (N + 1, 5) joint velocities (rad/s).
+    ball_vel: (3,) the ball's world linear velocity at the end (m/s), from ``mj_objectVelocity``.
+    mtg_peak: (N, 5) per step, the largest |net MTG torque| at each joint among the evaluations (N m).
+  """
+
+  time: np.ndarray
+  q: np.ndarray
+  qdot: np.ndarray
+  ball_vel: np.ndarray
+  mtg_peak: np.ndarray
+
+
+def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler") -> Rollout:
   """Steps the MJCF with MuJoCo C from Table II's state.
+
+  The steps are ``n_steps`` of ``dt`` split at every switch time of ``x``, as
+  ``pitchjax.sim.time_grid`` splits them: ``n_steps + 14`` steps.
 
   Args:
     model: the arm (its host ``mj_model`` is used).
     x: (14,) timing vector (s).
-    n_steps: number of steps.
-    dt: step (s).
+    n_steps: number of regular steps.
+    dt: the regular step (s).
     integrator: ``"euler"`` (``mj_step``) or ``"rk4"`` (torques at every stage).
 
   Returns:
-    ``(q, qdot, ball_vel)`` at the end: joint angles (rad), velocities (rad/s) and
-    the ball's world linear velocity (m/s) from ``mj_objectVelocity``.
+    The rollout.
   """
   m = copy.copy(model.mj_model)  # leaves the caller's timestep alone
-  m.opt.timestep = dt
   d = mujoco.MjData(m)
   d.qpos[:], d.qvel[:] = model.q0, model.qdot0
   x = np.asarray(x, dtype=float)
-  for k in range(n_steps):
-    t = k * dt
+  duration = n_steps * dt
+  time = np.sort(np.concatenate([np.linspace(0.0, duration, n_steps + 1), np.clip(x, 0.0, duration)]))
+  qs, vs, peaks = [d.qpos.copy()], [d.qvel.copy()], []
+  for t, h in zip(time[:-1], np.diff(time), strict=True):
     if integrator == "euler":
-      d.qfrc_applied[:] = torques(t, dt, d.qpos, d.qvel, x)
+      d.qfrc_applied[:], net = torques(t, h, d.qpos, d.qvel, x)
+      peak = np.abs(net)
+      m.opt.timestep = h
       mujoco.mj_step(m, d)
     else:
       q, v = d.qpos.copy(), d.qvel.copy()
       dq, dv = np.zeros(len(JOINTS)), np.zeros(len(JOINTS))
-      sum_q, sum_v = np.zeros(len(JOINTS)), np.zeros(len(JOINTS))
-      for h, w in ((0.0, 1 / 6), (0.5, 1 / 3), (0.5, 1 / 3), (1.0, 1 / 6)):
-        d.qpos[:], d.qvel[:] = q + h * dt * dq, v + h * dt * dv
-        d.qfrc_applied[:] = torques(t, dt, d.qpos, d.qvel, x)
+      sum_q, sum_v, peak = np.zeros(len(JOINTS)), np.zeros(len(JOINTS)), np.zeros(len(JOINTS))
+      for c, w in ((0.0, 1 / 6), (0.5, 1 / 3), (0.5, 1 / 3), (1.0, 1 / 6)):
+        d.qpos[:], d.qvel[:] = q + c * h * dq, v + c * h * dv
+        d.qfrc_applied[:], net = torques(t, h, d.qpos, d.qvel, x)
+        peak = np.maximum(peak, np.abs(net))
         mujoco.mj_forward(m, d)
         dq, dv = d.qvel.copy(), d.qacc.copy()
         sum_q += w * dq
         sum_v += w * dv
-      d.qpos[:], d.qvel[:] = q + dt * sum_q, v + dt * sum_v
+      d.qpos[:], d.qvel[:] = q + h * sum_q, v + h * sum_v
+    qs.append(d.qpos.copy())
+    vs.append(d.qvel.copy())
+    peaks.append(peak)
   mujoco.mj_forward(m, d)
   vel = np.zeros(6)
   mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, model.ball_site, vel, 0)
-  return d.qpos.copy(), d.qvel.copy(), vel[3:]
+  return Rollout(time, np.array(qs), np.array(vs), vel[3:], np.array(peaks))

@@ -13,8 +13,8 @@ import time
 import jax
 import numpy as np
 
+from pitchjax import devices, objective, paper, sim, solve
 from pitchjax import model as model_lib
-from pitchjax import objective, paper, sim, solve
 from pitchjax import timings as timings_lib
 
 MPH = 0.44704  # m/s per mile per hour, exact (1609.344 m / 3600 s)
@@ -78,6 +78,17 @@ def environment() -> dict:
   }
 
 
+def header(env: dict | None = None) -> str:
+  """The line a benchmark's table starts with: the device, the CPU cores, the library versions, XLA's flags."""
+  env = env or environment()
+  d, v = env["device"], env["versions"]
+  return (
+    f"Device: {d['kind']} ({d['platform']}) x {d['count']}, {devices.available_cores()} CPU cores; "
+    f"jax {v['jax']}, mujoco {v['mujoco']}, mujoco-mjx {v['mujoco-mjx']}, optax {v['optax']}, "
+    f"Python {env['python']}; XLA_FLAGS: {env['xla_flags'] or 'none'}."
+  )
+
+
 def release_report(traj: sim.Trajectory, timings: timings_lib.Timings) -> dict:
   """Ball velocity, speed and joint angles at release, and the timings, for one unbatched trajectory."""
   v = np.asarray(traj.ball_vel[-1], dtype=float)
@@ -130,9 +141,9 @@ def active_constraints(result: solve.Result, margin_deg=0.5, margin_nm=1.0) -> l
       out.append(f"ROM {name} >= {lo} deg")
     if hi - q[:, j].max() < margin_deg:
       out.append(f"ROM {name} <= {hi} deg")
-  net = np.asarray(traj.mtg_torque, dtype=float) @ np.asarray(model_lib.mtg_params().mtg_to_joint).T
+  peak = np.asarray(traj.mtg_peak, dtype=float).max(axis=0)
   for j, name in enumerate(model_lib.JOINTS):
-    if model_lib.JOINT_T_MAX[j] - np.abs(net[:, j]).max() < margin_nm:
+    if model_lib.JOINT_T_MAX[j] - peak[j] < margin_nm:
       out.append(f"|torque {name}| <= {model_lib.JOINT_T_MAX[j]:g} N m")
   x = np.concatenate([result.timings.t_on, result.timings.t_off])
   for i, t in enumerate(x):

@@ -1,10 +1,13 @@
 """Which timing matters most: the gradient of the ball's velocity with respect to the 14 timings.
 
 At a solution, ``sensitivity`` differentiates the release ball speed and the
-velocity toward the batter through the smoothed activation and the MJX rollout
-(``pitchjax.sim.rollout``).  At an optimum the gradient of a timing at a bound
-or on an active constraint need not vanish: its sign says which way the bound
-holds the optimum back.
+velocity toward the batter through the rollout (``pitchjax.sim.rollout``).
+Its steps start at every switch, so the paper's exact law has a derivative:
+moving a timing moves a step boundary.  It is one-sided where a timing sits on
+a bound, on another switch (t_on == t_off) or on a point of the regular grid
+(there by about RK4's error).  At an optimum the gradient of a timing at a
+bound or on an active constraint need not vanish: its sign says which way the
+bound holds the optimum back.
 """
 
 import functools
@@ -14,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pitchjax import mtg, paper, sim
+from pitchjax import paper, sim
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
 
@@ -44,7 +47,7 @@ def sensitivity(
   model: Model,
   timings,
   *,
-  width: float = mtg.DEFAULT_WIDTH,
+  width: float = 0.0,
   duration: float = paper.DURATION,
   dt: float = sim.DEFAULT_DT,
   integrator: str = sim.DEFAULT_INTEGRATOR,
@@ -55,8 +58,10 @@ def sensitivity(
   Args:
     model: the arm.
     timings: a ``Timings`` or a (14,) array (s).
-    width: activation edge width (s), > 0 (the exact law's derivative is
-      one-sided at a bound or where t_on == t_off).
+    width: activation edge width (s) of the smoothed law, or 0, the default,
+      for the paper's exact law (the derivative of the model itself; the
+      smoothed law's differs from it by 3 to 50 % at the timings in
+      docs/model.md, gradients).
     duration, dt, integrator: the simulation, as for ``pitchjax.simulate``.
     validate: check the timings' values (finite, >= 0, t_on <= t_off); an
       optimizer's result may break t_on <= t_off (it is then infeasible), so
@@ -68,8 +73,8 @@ def sensitivity(
   Raises:
     ValueError: bad timings, width or simulation settings.
   """
-  if not (np.isfinite(width) and width > 0):
-    raise ValueError(f"width must be a positive number of seconds, got {width!r}")
+  if not (np.isfinite(width) and width >= 0):
+    raise ValueError(f"width must be a finite number of seconds >= 0, got {width!r}")
   if integrator not in sim.INTEGRATORS:
     raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
   x = timings_lib.as_array(timings)

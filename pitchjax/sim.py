@@ -1,9 +1,13 @@
 """The rollout: ``lax.scan`` over the arm's forward dynamics, driven by the MTG torques.
 
-Each step computes the generalized torque of every MTG and passive element from
-the state (the activation averaged over the step, see
-``pitchjax.mtg.step_activation``, computed for every step before the scan),
-hands it to the forward dynamics as ``qfrc_applied``, and integrates.  The
+The steps are a regular grid split at every switch (``time_grid``), so that
+within a step each MTG's activation is constant (``pitchjax.mtg.step_activation``,
+computed for every step before the scan) and the paper's box law is exact;
+the smoothed law, where it is asked for, is evaluated at each evaluation's time.
+Each step computes the generalized torque of every MTG and passive element
+from the state, hands it to the forward dynamics as ``qfrc_applied``, and
+integrates; at every evaluation it records the net MTG torque at each joint,
+whose peak the torque limits are checked on.  The
 forward dynamics is the model's choice: ``pitchjax.chain`` (the default) or
 ``_forward``, the stages of ``mjx.forward`` this model uses.  Two integrators:
 
@@ -47,6 +51,9 @@ _RK4_W = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
 class Trajectory(NamedTuple):
   """A rollout, sampled at the N + 1 step boundaries; leading batch dims first.
 
+  N is the regular step count plus 14: the steps start at every switch
+  (``time_grid``), so the boundaries are not evenly spaced.
+
   Attributes:
     time: (..., N + 1) time (s).
     q: (..., N + 1, 5) joint angles (rad), ``pitchjax.model.JOINTS`` order.
@@ -57,6 +64,9 @@ class Trajectory(NamedTuple):
       signed in joint coordinates (for RK4, the weighted mean of its stages).
     joint_torque: (..., N, 5) total torque on each joint over each step (N m),
       active and passive.
+    mtg_peak: (..., N, 5) the largest magnitude of the net MTG torque at each
+      joint among the integrator's evaluations in each step (N m): what the
+      torque limits are checked on (``pitchjax.objective``).
   """
 
   time: jax.Array
@@ -66,6 +76,7 @@ class Trajectory(NamedTuple):
   ball_vel: jax.Array
   mtg_torque: jax.Array
   joint_torque: jax.Array
+  mtg_peak: jax.Array
 
 
 def steps(duration, dt) -> tuple[int, float]:
@@ -79,6 +90,27 @@ def steps(duration, dt) -> tuple[int, float]:
       raise ValueError(f"{name} must be a positive number of seconds, got {v!r}")
   n = max(1, int(round(duration / dt)))
   return n, duration / n
+
+
+def time_grid(x, n_steps: int, duration: float):
+  """The rollout's step boundaries: ``n_steps`` equal steps over ``duration``, split at every switch.
+
+  The regular grid's ``n_steps + 1`` points merged with the 14 switch times of
+  ``x`` clipped to ``[0, duration]``, sorted: ``n_steps + 14`` steps, so that
+  the step count is static and each step lies between two switches, where
+  every MTG's activation is constant.  A switch that meets a grid point or
+  another switch makes a step of length 0, which changes nothing.
+
+  Args:
+    x: (14,) timing vector (s).
+    n_steps: number of regular steps (static).
+    duration: simulated time (s, static).
+
+  Returns:
+    (n_steps + 15,) times (s), from 0 to ``duration``.
+  """
+  regular = jnp.asarray(np.linspace(0.0, duration, n_steps + 1), x.dtype)
+  return jnp.sort(jnp.concatenate([regular, jnp.clip(x, 0.0, duration)]))
 
 
 def rollout(
@@ -95,14 +127,17 @@ def rollout(
   Args:
     model: the arm.
     x: (14,) timing vector (s).
-    n_steps: number of steps (static).
-    dt: step (s, static).
+    n_steps: number of regular steps (static); the rollout takes 14 more, one
+      starting at each switch (``time_grid``).
+    dt: the regular step (s, static).
     integrator: ``"euler"`` or ``"rk4"`` (static).
-    width: activation edge width (s), 0 for the paper's exact law.
+    width: activation edge width (s) of the smoothed law, evaluated at every
+      point the integrator evaluates the torques; 0 for the paper's exact law,
+      constant within each step.
     unroll_stages: RK4's four stages written out instead of a scan (static).
       For the chain dynamics on the 2-core CPU: 1.5x the rollouts/s for 3.5x
       the compile time forward, and 2 to 6x the compile time in reverse mode
-      (docs/model.md, speed); so ``objective.Problem.eval`` asks for it and
+      (docs/speed.md); so ``objective.Problem.eval`` asks for it and
       gradients do not.
 
   Returns:
@@ -121,56 +156,71 @@ def rollout(
     with _FULL_FLOAT32:
       return tuple(_forward(m, d).qacc)
 
-  def euler(a, q, qdot):
+  def torques(a, q, qdot):
+    """The joint torques, each MTG's, and the magnitude of the net MTG torque at each joint."""
     tau, act = mtg.joint_torques(params, a, q, qdot)
-    qdot1 = _axpy(qdot, dt, forward(q, qdot, tau))
-    return _axpy(q, dt, qdot1), qdot1, tau, act
+    return tau, act, tuple(jnp.abs(n) for n in mtg.on_joints(params, act))
 
-  def rk4(a, q, qdot):
+  def activation(a, t):
+    """The 7 activations at time t of a step whose exact mean is ``a``: that mean, or the smoothed law at t."""
+    smooth = mtg.smooth_activation(t, t_on, t_off, jnp.where(width > 0, width, 1.0))
+    return tuple(jnp.where(width > 0, smooth[k], a[k]) for k in range(N_MTG))
+
+  def euler(a, t, h, q, qdot):
+    tau, act, net = torques(activation(a, t), q, qdot)
+    qdot1 = _axpy(qdot, h, forward(q, qdot, tau))
+    return _axpy(q, h, qdot1), qdot1, tau, act, net
+
+  def rk4(a, t, h, q, qdot):
     # The four stages run as a scan, so that forward dynamics compiles once (unless unroll_stages).
     def stage(k, coef):
-      h, w = coef
-      qs, vs = _axpy(q, h, k[0]), _axpy(qdot, h, k[1])
-      tau, act = mtg.joint_torques(params, a, qs, vs)
-      k = (vs, forward(qs, vs, tau), tau, act)
-      return k[:2], jax.tree.map(lambda x: w * x, k)
+      c, w = coef
+      qs, vs = _axpy(q, c * h, k[0]), _axpy(qdot, c * h, k[1])
+      tau, act, net = torques(activation(a, t + c * h), qs, vs)
+      k = (vs, forward(qs, vs, tau))
+      return k, (jax.tree.map(lambda x: w * x, (*k, tau, act)), net)
 
     zero = jax.tree.map(lambda v: _batched_like(jnp.zeros_like(v), v), (q, qdot))
     if unroll_stages:
       k, outs = zero, []
-      for h, w in zip(_RK4_H * dt, _RK4_W, strict=True):
-        k, out = stage(k, (h, w))
+      for c, w in zip(_RK4_H, _RK4_W, strict=True):
+        k, out = stage(k, (c, w))
         outs.append(out)
-      # Added up, not stacked: a stack would interleave each rollout's stages (see mtg.joint_torques).
-      mean = jax.tree.map(lambda *x: sum(x), *outs)
+      # Added up (and the peaks taken), not stacked: a stack would interleave
+      # each rollout's stages (see mtg.joint_torques).
+      weighted, nets = zip(*outs, strict=True)
+      mean = jax.tree.map(lambda *x: sum(x), *weighted)
+      peak = jax.tree.map(lambda *x: functools.reduce(jnp.maximum, x), *nets)
     else:
-      coefs = (jnp.asarray(_RK4_H * dt, dtype), jnp.asarray(_RK4_W, dtype))
-      _, weighted = jax.lax.scan(stage, zero, coefs)
+      coefs = (jnp.asarray(_RK4_H, dtype), jnp.asarray(_RK4_W, dtype))
+      _, (weighted, nets) = jax.lax.scan(stage, zero, coefs)
       mean = jax.tree.map(lambda x: x.sum(axis=0), weighted)
-    return _axpy(q, dt, mean[0]), _axpy(qdot, dt, mean[1]), mean[2], mean[3]
+      peak = jax.tree.map(lambda x: x.max(axis=0), nets)
+    return _axpy(q, h, mean[0]), _axpy(qdot, h, mean[1]), mean[2], mean[3], peak
 
   step = {"euler": euler, "rk4": rk4}[integrator]
 
-  def body(carry, a):
+  def body(carry, inputs):
     q, qdot = carry
-    q1, qdot1, tau, act = step(a, q, qdot)
-    return (q1, qdot1), (q1, qdot1, tau, act)
+    q1, qdot1, tau, act, peak = step(*inputs, q, qdot)
+    return (q1, qdot1), (q1, qdot1, tau, act, peak)
 
   q0, qdot0 = (tuple(_batched_like(jnp.asarray(v, dtype), x) for v in a) for a in (model.q0, model.qdot0))
-  time = jnp.arange(n_steps + 1, dtype=dtype) * dt
-  # The activation over each step depends on the timings alone, not the state:
-  # every step's is computed at once, outside the sequential scan.
-  a = mtg.step_activation(time[:-1, None], dt, t_on, t_off, width, params.t_act, params.t_deact)
+  time = time_grid(x, n_steps, n_steps * dt)
+  t0, h = time[:-1], jnp.diff(time)
+  # The exact law's activation over each step depends on the timings alone, not
+  # the state: every step's is computed at once, outside the sequential scan.
+  a = mtg.step_activation(t0[:, None], h[:, None], t_on, t_off, params.t_act, params.t_deact)
   a = tuple(a[:, k] for k in range(N_MTG))
   # Rematerialized per step: reverse mode keeps only each step's carry, not
   # every intermediate of the forward dynamics; the forward pass is unchanged.
-  _, steps = jax.lax.scan(jax.checkpoint(body), (q0, qdot0), a)
-  q, qdot, tau, act = map(_stack, steps)
+  _, steps = jax.lax.scan(jax.checkpoint(body), (q0, qdot0), (a, t0, h))
+  q, qdot, tau, act, peak = map(_stack, steps)
   # The scan records each step's end; the trajectory starts at the initial state.
   q, qdot = (jnp.concatenate([_stack(x0)[None], x]) for x0, x in ((q0, q), (qdot0, qdot)))
   # The ball feeds nothing in the scan: it is computed after it, at every state at once.
   ball_pos, ball_vel = jax.vmap(functools.partial(ball_state, model))(q, qdot)
-  return Trajectory(time, q, qdot, ball_pos, ball_vel, act, tau)
+  return Trajectory(time, q, qdot, ball_pos, ball_vel, act, tau, peak)
 
 
 def _stack(components):

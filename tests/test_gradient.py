@@ -13,6 +13,9 @@ from pitchjax.timings import N_MTG
 # about (h / w)^2 relative: h = 1e-6 s on w = 1e-4 s gives 1e-4.
 _H = 1e-6
 _FD_RTOL = 1e-4
+# The exact law's cost is smooth but for kinks of the size of RK4's error where a
+# switch crosses a point of the regular grid (0.1 % of a component measured); 2e-3.
+_FD_RTOL_EXACT = 2e-3
 
 
 def _fd(arm, x, width, fn):
@@ -30,18 +33,19 @@ def _penalized(arm):
 def test_gradient_matches_central_differences(x64, paper_x, random_x):
   arm = pitchjax.load_model()
   problem = objective.Problem(arm)
-  # Table IV's timings (an MTG off, others at the bounds: the exact law's
-  # one-sided derivatives are where smoothing matters) and a random point
-  # (infeasible: the penalties' gradients count too).
-  for x in (paper_x, random_x[0]):
-    _, ev, grad = problem.value_and_grad(x[None], mtg.DEFAULT_WIDTH)
-    fd = _fd(arm, x, mtg.DEFAULT_WIDTH, _penalized(arm))
-    assert np.linalg.norm(grad[0] - fd) <= _FD_RTOL * np.linalg.norm(fd)
-    assert np.all(np.isfinite(grad))
-    # The exact law (width 0) has a finite, non-zero (one-sided where it kinks) gradient too.
-    _, _, exact = problem.value_and_grad(x[None], 0.0)
-    assert np.all(np.isfinite(exact)) and np.any(exact != 0)
-  assert bool(ev.feasible[0]) is False  # the random point's penalties were differentiated
+  # Random points (infeasible: the penalties' gradients count too), where no switch
+  # meets a bound, a grid point or another switch, so the cost is differentiable.
+  for x in random_x[:2]:
+    for width, rtol in ((mtg.DEFAULT_WIDTH, _FD_RTOL), (0.0, _FD_RTOL_EXACT)):
+      _, ev, grad = problem.value_and_grad(x[None], width)
+      fd = _fd(arm, x, width, _penalized(arm))
+      assert np.linalg.norm(grad[0] - fd) <= rtol * np.linalg.norm(fd)
+    assert bool(ev.feasible[0]) is False
+  # Table IV's timings: E_FLX's t_on = t_off and H_FLX's t_off at the bound, where the
+  # derivatives are one-sided (for both laws: the grid's steps start there); finite all the same.
+  for width in (mtg.DEFAULT_WIDTH, 0.0):
+    _, _, grad = problem.value_and_grad(paper_x[None], width)
+    assert np.all(np.isfinite(grad)) and np.any(grad != 0)
 
 
 @pytest.mark.end_to_end
@@ -70,21 +74,24 @@ def test_pso_plus_gradient_keeps_the_better(arm):
 
 
 # The default precision's derivatives against float64 central differences: a
-# float32 rollout's gradient carries round-off of about 1e-4 relative.
-_F32_RTOL = 1e-3
+# float32 rollout's gradient carries round-off of about 1e-4 relative, and the
+# exact law's kinks (_FD_RTOL_EXACT) come on top.
+_F32_RTOL = 3e-3
 
 
-def test_sensitivity_matches_central_differences(arm, paper_x):
-  s = sensitivity.sensitivity(arm, paper_x)  # the precision a user gets; its compile is shared with --plots
+def test_sensitivity_matches_central_differences(arm, paper_x, random_x):
+  # The exact law's derivative, at a point where it is two-sided (no timing on a bound or a tie).
+  s = sensitivity.sensitivity(arm, random_x[0])  # the precision a user gets
   assert s.speed.shape == s.vx.shape == (2 * N_MTG,)
-  rtol = _FD_RTOL if jax.config.jax_enable_x64 else _F32_RTOL
+  rtol = _FD_RTOL_EXACT if jax.config.jax_enable_x64 else _F32_RTOL
   with jax.enable_x64(True):
     arm64 = pitchjax.load_model()
     for got, fn in (
       (s.vx, lambda p, t: t.ball_vel[:, -1, 0]),
       (s.speed, lambda p, t: jnp.linalg.norm(t.ball_vel[:, -1], axis=-1)),
     ):
-      fd = 1e-3 * _fd(arm64, paper_x, mtg.DEFAULT_WIDTH, fn)  # per ms
+      fd = 1e-3 * _fd(arm64, random_x[0], 0.0, fn)  # per ms
       assert np.linalg.norm(got - fd) <= rtol * np.linalg.norm(fd)
+  assert np.all(np.isfinite(sensitivity.sensitivity(arm, paper_x).vx))  # one-sided at its bounds and tie
   with pytest.raises(ValueError, match="width"):
-    sensitivity.sensitivity(arm, paper_x, width=0.0)
+    sensitivity.sensitivity(arm, paper_x, width=-1e-4)

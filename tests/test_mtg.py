@@ -53,15 +53,26 @@ def test_smooth_activation_converges(width):
     assert float(l1) == pytest.approx(4 * math.log(2) * width, rel=_L1_TOL)  # 2 ln 2 width per edge
 
 
-@pytest.mark.parametrize("width", [0.0, 2e-4])
-@pytest.mark.parametrize("t0", [0.0, 0.0098, 0.0099, 0.0299, 0.02])
-def test_step_activation_is_mean_over_step(t0, width):
-  dt = 5e-4
+@pytest.mark.parametrize("dt", [5e-4, 3e-8])
+@pytest.mark.parametrize("t0", [0.0, 0.0098, 0.0099, 0.0299, 0.02, T_ON, T_OFF, T_ON - 1e-8])
+def test_step_activation_is_mean_over_step(t0, dt):
+  # Long steps and steps of a few time constants (t_act = 10 ns), straddling an edge or starting at one.
   with jax.enable_x64(True):
     t = t0 + (jnp.arange(200000) + 0.5) * dt / 200000  # midpoint rule
-    law = mtg.activation(t, T_ON, T_OFF) if width == 0 else mtg.smooth_activation(t, T_ON, T_OFF, width)
-    expected = float(jnp.mean(law))
-    assert float(mtg.step_activation(t0, dt, T_ON, T_OFF, width)) == pytest.approx(expected, abs=1e-6)
+    expected = float(jnp.mean(mtg.activation(t, T_ON, T_OFF)))
+    assert float(mtg.step_activation(t0, dt, T_ON, T_OFF)) == pytest.approx(expected, abs=1e-6)
+
+
+def test_step_activation_of_an_empty_step_is_the_law_there():
+  for t0 in (0.0, T_ON, T_ON + 1e-8, T_OFF, 0.02):
+    assert float(mtg.step_activation(t0, 0.0, T_ON, T_OFF)) == pytest.approx(float(mtg.activation(t0, T_ON, T_OFF)))
+
+
+def test_step_activation_keeps_its_digits_in_float32():
+  # A step one rounding long, long after the onset (what a switch next to a grid point makes): still 1, not 0 or 2.
+  t0 = jnp.float32(0.0145)
+  dt = jnp.nextafter(t0, jnp.float32(1)) - t0
+  assert float(mtg.step_activation(t0, dt, jnp.float32(0.001), jnp.float32(0.05))) == pytest.approx(1.0, abs=1e-6)
 
 
 def test_step_activation_linear_in_onset():
@@ -132,18 +143,20 @@ def test_joint_torques_maps_mtgs_to_joints():
 def test_no_nan_for_extreme_finite_inputs():
   params = model.mtg_params()
 
-  def total(q, qdot, t_on, t_off, width):
-    tau, torques = mtg.joint_torques(params, mtg.step_activation(0.02, 5e-4, t_on, t_off, width), q, qdot)
+  def total(q, qdot, t_on, t_off, dt, width):
+    exact = mtg.step_activation(0.02, dt, t_on, t_off)
+    a = jnp.where(width > 0, mtg.smooth_activation(0.02, t_on, t_off, jnp.where(width > 0, width, 1.0)), exact)
+    tau, torques = mtg.joint_torques(params, a, q, qdot)
     return sum(tau) + sum(torques)
 
-  grad = jax.grad(total, argnums=(0, 1, 2, 3, 4))
+  grad = jax.grad(total, argnums=(0, 1, 2, 3, 4, 5))
   for scale in (0.0, 1e-3, 1.0, 1e3):
-    for width in (0.0, 1e-4):
+    for dt, width in ((5e-4, 0.0), (0.0, 0.0), (5e-4, 1e-4)):
       q = jnp.array([1.0, -1.0, 1.0, -1.0, 1.0]) * scale * 100
       qdot = jnp.array([-1.0, 1.0, -1.0, 1.0, -1.0]) * scale * 1e4
       t_on = jnp.full(7, 0.02) * scale
       t_off = jnp.full(7, 0.02) * scale
-      args = (q, qdot, t_on, t_off, jnp.asarray(width))
+      args = (q, qdot, t_on, t_off, jnp.asarray(dt), jnp.asarray(width))
       assert np.isfinite(float(total(*args)))
       for g in grad(*args):
         assert np.all(np.isfinite(g))

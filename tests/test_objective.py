@@ -15,14 +15,14 @@ from pitchjax import model, objective, sim
 _TOL = 1e-4
 
 
-def _trajectory(q_deg=None, vx=10.0, mtg=None, n=4):
+def _trajectory(q_deg=None, vx=10.0, peak=None, n=4):
   q = np.tile(np.deg2rad(model.paper.Q0_DEG), (n + 1, 1)) if q_deg is None else np.deg2rad(q_deg)
   vel = np.zeros((n + 1, 3))
   vel[-1, 0] = vx
-  mtg = np.zeros((n, 7)) if mtg is None else mtg
+  peak = np.zeros((n, 5)) if peak is None else peak
   return sim.Trajectory(
     jnp.linspace(0, 0.06, n + 1), jnp.asarray(q), jnp.zeros((n + 1, 5)), jnp.zeros((n + 1, 3)), jnp.asarray(vel),
-    jnp.asarray(mtg), jnp.zeros((n, 5)),
+    jnp.zeros((n, 7)), jnp.zeros((n, 5)), jnp.asarray(peak),
   )  # fmt: skip
 
 
@@ -57,10 +57,11 @@ def test_rom_penalty(arm, good_x):
   assert float(ev.cost) == pytest.approx(1e3 + 2.5, abs=1e-2)
 
 
-def test_torque_penalty_on_the_net_mtg_torque(arm, good_x):
-  mtg = np.zeros((4, 7))
-  mtg[1, 3], mtg[1, 4] = 135.0, -30.0  # E_FLX eccentric at 1.5 T_max, E_EXT against it: net 105 > 90
-  ev = objective.evaluate_trajectory(arm, good_x, _trajectory(mtg=mtg))
+def test_torque_penalty_on_the_peak_net_mtg_torque(arm, good_x):
+  peak = np.zeros((4, 5))
+  peak[1, 3], peak[2, 3] = 105.0, 95.0  # the elbow's net MTG torque peaks at 105 N m in step 1, over its 90
+  peak[3, 2] = 160.0  # shoulder rotation at its limit, not past it
+  ev = objective.evaluate_trajectory(arm, good_x, _trajectory(peak=peak))
   np.testing.assert_allclose(ev.torque, [0, 0, 0, 15.0, 0], atol=_TOL)
 
 
@@ -103,13 +104,14 @@ def test_problem_eval_batch(arm, good_x, random_x):
   np.testing.assert_array_equal(problem.upper, model.paper.DURATION)
 
 
-def test_an_optimum_found_on_a_gpu_is_feasible_here(arm):
-  # The H200 runs of the default whose optima exceeded the old tolerance (1e-3 deg, 1e-2 N m) on this CPU.
-  rows = (pathlib.Path(__file__).parents[1] / "benchmarks/results/robustness_h200.jsonl").read_text().splitlines()
-  runs = [r for r in map(json.loads, rows) if r["config"] == "i5kr64t3" and r["seed"] in (3, 6, 8, 9)]
-  ev = objective.Problem(arm).eval(np.array([r["timings"] for r in runs]))  # a batch of 4, as above
-  assert objective.feasible_within_tolerance(ev).all()
-  np.testing.assert_allclose(ev.ball_velocity[:, 0], [r["vx"] for r in runs], rtol=1e-4)
+def test_the_optima_of_the_old_grid_break_the_torque_limits(arm):
+  # The default's optima found while the torque was read on the regular 0.5 ms grid
+  # (issue 18): every one places an onset where the grid hid its eccentric spike.
+  log = pathlib.Path(__file__).parents[1] / "benchmarks/results/robustness_h200_regular_grid.jsonl"
+  runs = [r for r in map(json.loads, log.read_text().splitlines()) if r["config"] == "i5kr64t3"]
+  ev = objective.Problem(arm).eval(np.array([r["timings"] for r in runs]))
+  assert len(runs) == 10 and not objective.feasible_within_tolerance(ev).any()
+  np.testing.assert_array_less(10.0, ev.torque.max(axis=-1))  # by more than 10 N m each
 
 
 def test_problem_rejects_bad_options(arm):

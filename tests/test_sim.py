@@ -1,6 +1,7 @@
 """The MJCF's conventions, the MJX rollout against MuJoCo C, and the rollout's JAX hygiene."""
 
 import os
+import pathlib
 import subprocess
 import sys
 
@@ -24,6 +25,18 @@ _PARITY_TOL_32 = 1e-3
 # Batched and unbatched runs may vectorise differently: float32 round-off, which
 # the dynamics amplify to about 1e-6 of each field's largest magnitude; 1e-5 of it.
 _BATCH_TOL = 1e-5
+# float32 round-off of an activation near 1.
+_ROUND_OFF = 1e-6
+# What issue 18 asks of the constraints' reading against continuous time: the
+# peak net MTG torque within 1 N m, each joint's extremes within 0.1 deg (the
+# rollout's accuracy); measured 0.2 N m and 0.01 deg.
+_PEAK_TOL_NM = 1.0
+_PEAK_TOL_DEG = 0.1
+_FINE_DT = 1e-5  # s: RK4 there is within 1e-3 N m of half of it
+# The best known optimum while the torque was read on the regular 0.5 ms grid (H200, 64 swarms, seed 4).
+_OLD_BEST = pitchjax.timings.as_array(
+  pitchjax.timings.load(pathlib.Path(__file__).parents[1] / "benchmarks/results/best_known_regular_grid.json")
+)
 
 
 def _body_frame(m, d, name):
@@ -104,22 +117,58 @@ def test_ball_is_the_table_i_sphere(arm):
 
 
 @pytest.mark.parametrize("integrator, n_steps", [("euler", 600), ("rk4", 120)])
-def test_mjx_matches_mujoco_c_float64(x64, integrator, n_steps, random_x):
+def test_mjx_matches_mujoco_c_float64(x64, integrator, n_steps, random_x, paper_x):
   arm64 = pitchjax.load_model()
-  for x in random_x[:2]:
-    q, qdot, ball_vel = reference.rollout(arm64, x, n_steps, paper.DURATION / n_steps, integrator)
+  # Table IV's timings switch on grid points (zero-length steps) and two MTGs at 0.
+  for x in (random_x[0], paper_x):
+    ref = reference.rollout(arm64, x, n_steps, paper.DURATION / n_steps, integrator)
     traj = pitchjax.simulate(arm64, x, integrator=integrator, dt=paper.DURATION / n_steps)
-    np.testing.assert_allclose(traj.q[-1], q, atol=_PARITY_TOL_64)
-    np.testing.assert_allclose(traj.qdot[-1], qdot, atol=_PARITY_TOL_64 * 100)  # rad/s run ~100x rad
-    np.testing.assert_allclose(traj.ball_vel[-1], ball_vel, atol=_PARITY_TOL_64)
+    np.testing.assert_allclose(traj.time, ref.time, atol=1e-15)
+    np.testing.assert_allclose(traj.q, ref.q, atol=_PARITY_TOL_64)
+    np.testing.assert_allclose(traj.qdot, ref.qdot, atol=_PARITY_TOL_64 * 100)  # rad/s run ~100x rad
+    np.testing.assert_allclose(traj.ball_vel[-1], ref.ball_vel, atol=_PARITY_TOL_64)
+    np.testing.assert_allclose(traj.mtg_peak, ref.mtg_peak, atol=_PARITY_TOL_64 * 1e3)  # N m run ~1e3x rad
 
 
 def test_mjx_default_precision_matches_mujoco_c(arm, paper_x):
   n_steps = int(round(paper.DURATION / sim.DEFAULT_DT))
-  q, _, ball_vel = reference.rollout(arm, paper_x, n_steps, sim.DEFAULT_DT, sim.DEFAULT_INTEGRATOR)
+  ref = reference.rollout(arm, paper_x, n_steps, sim.DEFAULT_DT, sim.DEFAULT_INTEGRATOR)
   traj = pitchjax.simulate(arm, paper_x)
-  np.testing.assert_allclose(traj.q[-1], q, atol=_PARITY_TOL_32)
-  np.testing.assert_allclose(traj.ball_vel[-1], ball_vel, rtol=_PARITY_TOL_32, atol=_PARITY_TOL_32)
+  np.testing.assert_allclose(traj.q[-1], ref.q[-1], atol=_PARITY_TOL_32)
+  np.testing.assert_allclose(traj.ball_vel[-1], ref.ball_vel, rtol=_PARITY_TOL_32, atol=_PARITY_TOL_32)
+
+
+def test_steps_start_at_every_switch(paper_x, random_x):
+  n = 120
+  for x in (paper_x, random_x[0], np.r_[paper_x[:7], paper_x[7:] + 0.05]):  # the last: t_off past the end
+    x = x.astype(np.float32)  # the rollout's precision, as the rollout has it
+    grid = np.asarray(sim.time_grid(jnp.asarray(x), n, paper.DURATION))
+    assert grid.shape == (n + 15,) and grid[0] == 0 and grid[-1] == pytest.approx(paper.DURATION)
+    assert np.all(np.diff(grid) >= 0)
+    assert np.all(np.isin(np.clip(x, 0, paper.DURATION), grid))
+    # So each step sees every MTG wholly on or wholly off: the box, up to its nanosecond time constants.
+    # A step of length h that starts at a switch averages the edge (1 - exp(-t / tau)) over h: 1 - tau / h.
+    h = np.diff(grid)[:, None]
+    a = np.asarray(pitchjax.mtg.step_activation(grid[:-1, None], h, x[:7], x[7:]))
+    off_box = np.minimum(a, 1 - a)
+    assert np.all(off_box <= paper.T_DEACT / np.where(h > 0, h, np.inf) + _ROUND_OFF)
+    assert np.any(a > 0.5)
+
+
+@pytest.mark.parametrize("name", ["best_known_on_the_regular_grid", "random"])
+def test_peaks_match_a_fine_mujoco_c_rollout(arm, random_x, name):
+  # The default rollout (134 steps) against MuJoCo C at 1e-5 s (6014 steps), where RK4 has
+  # converged: the peak net MTG torque at each joint and each joint's range of motion.
+  x = _OLD_BEST if name != "random" else random_x[1]
+  n_fine = int(round(paper.DURATION / _FINE_DT))
+  ref = reference.rollout(arm, x, n_fine, paper.DURATION / n_fine, "rk4")
+  traj = pitchjax.simulate(arm, x)
+  np.testing.assert_allclose(np.max(traj.mtg_peak, axis=0), ref.mtg_peak.max(axis=0), atol=_PEAK_TOL_NM)
+  q, q_ref = np.rad2deg(traj.q), np.rad2deg(ref.q)
+  np.testing.assert_allclose(q.max(axis=0), q_ref.max(axis=0), atol=_PEAK_TOL_DEG)
+  np.testing.assert_allclose(q.min(axis=0), q_ref.min(axis=0), atol=_PEAK_TOL_DEG)
+  if name != "random":  # the optimum of the 0.5 ms grid breaks shoulder rotation's limit (160 N m) by 29 N m
+    assert ref.mtg_peak[:, 2].max() > model.JOINT_T_MAX[2] + 20
 
 
 def test_batched_equals_unbatched(arm, random_x):
@@ -148,11 +197,11 @@ def test_no_recompilation_for_new_values(arm, paper_x, random_x):
 
 def test_trajectory_shapes_and_duration(arm, paper_x):
   traj = pitchjax.simulate(arm, paper_x, duration=0.03)
-  n = int(round(0.03 / sim.DEFAULT_DT))
+  n = int(round(0.03 / sim.DEFAULT_DT)) + 14  # a step from every switch
   assert traj.time.shape == (n + 1,) and float(traj.time[-1]) == pytest.approx(0.03)
   assert traj.q.shape == traj.qdot.shape == (n + 1, 5)
   assert traj.ball_pos.shape == traj.ball_vel.shape == (n + 1, 3)
-  assert traj.mtg_torque.shape == (n, 7) and traj.joint_torque.shape == (n, 5)
+  assert traj.mtg_torque.shape == (n, 7) and traj.joint_torque.shape == traj.mtg_peak.shape == (n, 5)
 
 
 def test_joint_torque_is_mtg_plus_passive(x64, random_x):
@@ -162,29 +211,34 @@ def test_joint_torque_is_mtg_plus_passive(x64, random_x):
   passive = jax.vmap(lambda q, v: pitchjax.mtg.passive_torque(q, v, *arm64.params.passive.T))(
     traj.q[:-1], traj.qdot[:-1]
   )
-  np.testing.assert_allclose(traj.joint_torque, traj.mtg_torque @ arm64.params.mtg_to_joint.T + passive, atol=1e-9)
+  net = traj.mtg_torque @ arm64.params.mtg_to_joint.T
+  np.testing.assert_allclose(traj.joint_torque, net + passive, atol=1e-9)
+  np.testing.assert_allclose(traj.mtg_peak, np.abs(net), atol=1e-9)  # its one evaluation is its peak
 
 
 def test_ball_velocity_is_derivative_of_position(x64, paper_x):
   arm64 = pitchjax.load_model()
   traj = pitchjax.simulate(arm64, paper_x, dt=paper.DURATION / 480)
-  # Central differences of the sampled position, second order in dt = 1.25e-4 s.
-  fd = (traj.ball_pos[2:] - traj.ball_pos[:-2]) / (2 * (traj.time[1] - traj.time[0]))
-  np.testing.assert_allclose(traj.ball_vel[1:-1], fd, atol=0.05)
+  # Differences of the sampled position, second order in the steps (at most 1.25e-4 s;
+  # the boundaries are uneven, and the zero-length steps' repeats are left out).
+  t, i = np.unique(np.asarray(traj.time), return_index=True)
+  fd = np.gradient(np.asarray(traj.ball_pos)[i], t, axis=0)
+  np.testing.assert_allclose(traj.ball_vel[i][1:-1], fd[1:-1], atol=0.05)
 
 
 @pytest.mark.parametrize("mtg_index", [0, 2, 4])
-def test_continuous_in_timings(x64, paper_x, mtg_index):
-  # Moving a t_on by fractions of a step moves the ball proportionately, not in steps of dt.
+def test_smooth_in_timings_across_grid_points(x64, paper_x, mtg_index):
+  # Moving a t_on across a point of the regular grid moves a step boundary, not the
+  # ball in a jump: equal shifts move it by nearly equal amounts on both sides.
   arm64 = pitchjax.load_model()
   dt = sim.DEFAULT_DT
-  shifts = np.array([0.0, 0.2, 0.4, 0.6]) * dt
+  shifts = np.array([-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3]) * dt
   x = np.repeat(paper_x[None], len(shifts), axis=0)
-  x[:, mtg_index] = np.floor(paper_x[mtg_index] / dt) * dt + 0.1 * dt + shifts
+  x[:, mtg_index] = np.round(paper_x[mtg_index] / dt) * dt + shifts
   vx = np.asarray(pitchjax.simulate(arm64, x).ball_vel[:, -1, 0])
   steps = np.diff(vx)
-  assert np.all(np.abs(steps) > 1e-6)  # it moves ...
-  np.testing.assert_allclose(steps, steps[0], rtol=0.05)  # ... in equal increments
+  assert np.all(np.abs(steps) > 1e-4)  # it moves ...
+  np.testing.assert_allclose(steps, steps[0], rtol=0.01)  # ... smoothly (measured: within 0.3 %)
 
 
 @pytest.mark.parametrize(
