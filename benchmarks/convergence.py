@@ -44,9 +44,10 @@ def _errors(traj, ref):
   """Max over the timing set: ball speed (relative), joint angle at release and anywhere (deg),
   each joint's extremes (deg) and peak net MTG torque (N m)."""
   t, t_ref = np.asarray(traj.time), np.asarray(ref.time)
-  # Every boundary of the coarse grid is one of the reference's: the regular points divide, the switches are shared.
+  # Every boundary of the coarse grid is one of the reference's: the regular points divide, the switches are
+  # shared (to float32's rounding of a time, 4e-9 s, for the default run in float32).
   at = np.abs(t[:, :, None] - t_ref[:, None, :]).argmin(axis=-1)
-  assert np.all(np.abs(np.take_along_axis(t_ref, at, axis=1) - t) < 1e-12)
+  assert np.all(np.abs(np.take_along_axis(t_ref, at, axis=1) - t) < 1e-8)
   q, q_ref = np.rad2deg(np.asarray(traj.q)), np.rad2deg(np.asarray(ref.q))
   dq = np.abs(q - np.take_along_axis(q_ref, at[..., None], axis=1))
   speed = np.linalg.norm(np.asarray(traj.ball_vel)[:, -1], axis=-1)

@@ -122,15 +122,6 @@ def _compiled(arm, x, n_steps, dt, patches):
     return fn, time.perf_counter() - t0
 
 
-def _best_times(fns, x, repeats):
-  """Best wall time of each function, the repeats interleaved so that the machine's drift hits all alike."""
-  best = [np.inf] * len(fns)
-  for _ in range(repeats):
-    for i, fn in enumerate(fns):
-      best[i] = min(best[i], results.best_of(lambda fn=fn: jax.block_until_ready(fn(x)), 1))
-  return best
-
-
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--batch", type=int, default=512)
@@ -158,13 +149,13 @@ def main():
   for _, patch in steps:
     patches = {**patches, **patch}
     variants.append(_compiled(arm, x, n, dt, patches))
-  times = _best_times([fn for fn, _ in variants], x, args.repeats)
+  times = results.best_interleaved([lambda fn=fn: jax.block_until_ready(fn(x)) for fn, _ in variants], args.repeats)
   full, ablated = times[0], times[-len(steps) :]
   full_compile = variants[0][1]
   saved = -np.diff([full, *ablated])
   rows = [(label, t) for (label, _), t in zip(steps, saved, strict=True)]
   rows.append(("what is left: the scan, the RK4 arithmetic", ablated[-1]))
-  us = 1e6 / (b * n)  # s per batch -> us per step per rollout
+  us = 1e6 / (b * (n + timings.SIZE))  # s per batch -> us per step (the regular ones and the switches') per rollout
   variants_note = ""
   if args.dynamics == "mjx":
     whole_forward, dense = times[1:3]
@@ -182,7 +173,8 @@ def main():
       "",
       results.header(),
       f"{args.dynamics} dynamics, "
-      f"batch {b}, {arm.params.t_max.dtype}, {problem.integrator} {n} steps, best of {args.repeats}, interleaved. "
+      f"batch {b}, {arm.params.t_max.dtype}, {problem.integrator} {n + timings.SIZE} steps, best of {args.repeats}, "
+      "interleaved. "
       "Each row: what taking that piece out of the rollout (on top of the rows above it) saved.",
       "",
       f"Whole rollout: {full * 1e3:.1f} ms a batch ({full_compile:.1f} s to compile), {full * us:.2f} us per step "

@@ -11,11 +11,13 @@ The rollout is ``objective.Problem.eval`` (what the optimizers call: the
 rollout, the constraint penalties, the batch split over the local devices),
 with each of ``--dynamics`` (``pitchjax.load_model``'s choice: ``chain``, the
 default, or ``mjx``).  Compile time is reported apart from the steady-state
-time.  Last, for each, one whole PSO generation (ask, the swarm's rollouts,
-tell) of a swarm of ``--swarm``.
+time.  Then, for each, one whole PSO generation (ask, the swarm's rollouts,
+tell) of a swarm of ``--swarm``.  Last, what the 14 steps that start at the
+switches cost: the default rollout against the same program with 14 fewer
+regular steps (as many steps as the regular grid alone), interleaved.
 
     python benchmarks/throughput.py [--batches 1,8,64,512,2048] [--mjx-batches 64,512] [--swarm 100]
-        [--out benchmarks/results/throughput.md]
+        [--switch-batch 512] [--out benchmarks/results/throughput.md]
 """
 
 import argparse
@@ -46,20 +48,37 @@ def _generation_time(problem, swarm_size, repeats=20):
   return results.best_of(generation, repeats)
 
 
+def _switch_steps_cost(arm, batch, repeats=5):
+  """((steps, s), (steps, s)): the default rollout's batch time, and that of one with 14 fewer regular steps.
+
+  The second has as many steps as the regular grid alone had before the steps
+  started at every switch: their ratio is what the 14 added steps cost.
+  """
+  default = objective.Problem(arm)
+  fewer = objective.Problem(arm, dt=default.duration / (default.n_steps - timings.SIZE))
+  x = timings.random_valid(batch, batch)
+  runs = [lambda p=problem: jax.block_until_ready(p.eval(x)) for problem in (default, fewer)]
+  for run in runs:
+    run()  # compiles
+  times = results.best_interleaved(runs, repeats)
+  return tuple((p.n_steps + timings.SIZE, t) for p, t in zip((default, fewer), times, strict=True))
+
+
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--batches", default="1,8,64,512", help="batch sizes of the default dynamics (chain)")
   parser.add_argument("--mjx-batches", default="64,512", help="batch sizes of MJX's dynamics ('' for none)")
   parser.add_argument("--out", default="benchmarks/results/throughput.md")
   parser.add_argument("--swarm", type=int, default=100, help="swarm size of the timed PSO generation")
+  parser.add_argument("--switch-batch", type=int, default=512, help="batch of the switch steps' cost")
   args = parser.parse_args()
   arm = pitchjax.load_model()
   problem = objective.Problem(arm)
-  n_steps = problem.n_steps
+  n_steps = problem.n_steps + timings.SIZE  # the regular steps and one from each switch
   evals = n_steps * _STAGES[problem.integrator]
 
   x1 = timings.random_valid(0, 1)[0]
-  c_python = results.best_of(lambda: reference.rollout(arm, x1, n_steps, problem.dt, problem.integrator), 3)
+  c_python = results.best_of(lambda: reference.rollout(arm, x1, problem.n_steps, problem.dt, problem.integrator), 3)
   m, d = arm.mj_model, mujoco.MjData(arm.mj_model)
 
   def bare():
@@ -82,6 +101,7 @@ def main():
       rows.append((dynamics, b, compile_s, run_s))
       print(rows[-1], flush=True)
     generations[dynamics] = _generation_time(problem, args.swarm)
+  switch_cost = _switch_steps_cost(arm, args.switch_batch)
 
   lines = [
     "# Throughput (benchmarks/throughput.py)",
@@ -105,6 +125,13 @@ def main():
   lines += [""] + [
     f"One PSO generation of a swarm of {args.swarm} (ask, rollouts, tell), {dynamics}: {g * 1e3:.2f} ms."
     for dynamics, g in generations.items()
+  ]
+  (n, with_switches), (n_plain, without) = switch_cost
+  lines += [
+    "",
+    f"The steps from every switch (chain, batch {args.switch_batch}, best of 5 each, interleaved): the default's "
+    f"{n} steps take {with_switches * 1e3:.2f} ms, the same program with {n_plain} ({n_plain - timings.SIZE} "
+    f"regular) {without * 1e3:.2f} ms: {with_switches / without:.3f}x, for {n / n_plain:.3f}x the steps.",
   ]
   results.write_table(args.out, lines)
 

@@ -7,7 +7,7 @@ rotation a tuple of three rows, and the model's constants are Python floats, so
 that a product with a zero of the MJCF (most of a joint axis, most of a body's
 offset) is left out when the function is traced.  Under ``vmap`` every scalar
 becomes a batch-long array and the whole evaluation is elementwise, which XLA
-fuses into loops over the batch (docs/model.md, speed, says how many): MJX's
+fuses into loops over the batch (docs/speed.md says how many): MJX's
 generic tree code is tens of small kernels per evaluation, and on a GPU their
 launches, one after another, are what a small batch's rollout costs
 (``benchmarks/results/step_profile_gpu_b100.md``).

@@ -46,7 +46,7 @@ QDOT0 = np.deg2rad(paper.QDOT0_DEG)
 BALL_SITE = "ball"
 
 # How a rollout computes the forward dynamics: "chain", the tree's dynamics written
-# out for XLA to fuse (pitchjax.chain), or "mjx", MJX's stages (docs/model.md, speed).
+# out for XLA to fuse (pitchjax.chain), or "mjx", MJX's stages (docs/speed.md).
 DYNAMICS = ("chain", "mjx")
 
 _ASSET = "pitcher.xml"

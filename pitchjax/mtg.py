@@ -11,9 +11,8 @@ The laws of the paper's section II.B (after McNally & McPhee's golf swing):
 * passive: Table III's double exponential with linear damping.
 
 The simulator's steps start at every switch (``pitchjax.sim.time_grid``), and
-each MTG acts with the exact activation averaged over the step
-(``step_activation``): constant within a step, the box of the paper's law
-(its nanosecond time constants apart).  A smoothed activation (logistic
+each MTG acts with the exact activation at the step's midpoint
+(``step_activation``): constant within a step, the box of the paper's law.  A smoothed activation (logistic
 edges of a given width, ``smooth_activation``), evaluated wherever the
 integrator evaluates the torques, can replace it; its edges are then the one
 thing not exact.
@@ -38,7 +37,7 @@ _MAX_EXPONENT = 50.0
 # The edge width (s) of the smoothed law where gradients are wanted: the widest
 # that leaves the ball speed within the simulator's 0.1 % accuracy (it moves it
 # by 0.02 % at Table IV's timings; 0.5 ms moves it 0.23 %), while the gradient
-# is that of a smooth function (docs/model.md, gradients).
+# is that of a smooth function (docs/optimizers.md, gradients).
 DEFAULT_WIDTH = 1e-4
 
 
@@ -84,16 +83,18 @@ def smooth_activation(t, t_on, t_off, width):
 
 
 def step_activation(t0, dt, t_on, t_off, t_act=paper.T_ACT, t_deact=paper.T_DEACT):
-  """Mean of the exact activation (``activation``, n = 1, the paper's) over the step ``[t0, t0 + dt]``.
+  """The exact activation (``activation``, n = 1, the paper's) of the step ``[t0, t0 + dt]``: its value at the midpoint.
 
   The rollout's steps start at every switch (``pitchjax.sim.time_grid``), so
-  that within a step each edge is either wholly behind or wholly ahead: the
-  mean is then the box's value, up to the nanosecond time constants (1 - t_act
-  / dt just after an onset).  A switch inside a step (any other grid) gives
-  that step the switch's share of its impulse.  A step of length 0 gets the
-  law's value at ``t0``, the limit of the mean.  The closed form is written so
-  that a step of a few nanoseconds, or one long after an edge, loses no digits
-  to cancellation.
+  that within a step each edge is wholly behind or wholly ahead, and the
+  midpoint's value is the box's: an onset's nanosecond rise is over by the
+  middle of any step the integrator takes (e^-25000 is left of it half-way
+  through a 0.5 ms step).  Unlike the step's mean (1 - t_act / dt after an
+  onset), it does not depend on the step's length, so a finer grid reads the
+  same torque just after an onset; and for a step as short as the time
+  constants (or time constants as long as a step) it is the midpoint rule.  It
+  is continuous in the timings, a step of length 0 getting the law's value at
+  ``t0``.
 
   Args:
     t0: step start (s).
@@ -104,21 +105,9 @@ def step_activation(t0, dt, t_on, t_off, t_act=paper.T_ACT, t_deact=paper.T_DEAC
     t_deact: deactivation time constant (s).
 
   Returns:
-    The mean activation over the step, broadcast over the inputs.
+    The activation of the step, broadcast over the inputs.
   """
-  return _mean_rise(t0 - t_on, dt, t_act) - _mean_rise(t0 - t_off, dt, t_deact)
-
-
-def _mean_rise(x0, h, tau):
-  """Mean over ``[x0, x0 + h]`` of one edge, ``1 - exp(-x / tau)`` for x > 0, else 0; at h = 0 its value."""
-  safe_h = jnp.where(h > 0, h, 1.0)
-  # Past the edge: 1 - (tau / h) e^(-x0 / tau) (1 - e^(-h / tau)), whose limit at h = 0 is the value at x0.
-  decay = jnp.exp(-jnp.maximum(x0, 0.0) / tau)
-  past = 1.0 - jnp.where(h > 0, tau * -jnp.expm1(-h / tau) / safe_h, 1.0) * decay
-  # Straddling it (x0 < 0 < x0 + h): the integral from the edge to x0 + h, over h.
-  x1 = jnp.maximum(x0 + h, 0.0)
-  straddle = jnp.where(h > 0, (x1 + tau * jnp.expm1(-x1 / tau)) / safe_h, 0.0)
-  return jnp.where(x0 >= 0, past, straddle)
+  return activation(t0 + 0.5 * dt, t_on, t_off, t_act, t_deact)
 
 
 def torque_velocity(omega, omega_max, r=paper.SHAPE_R, tr=paper.ECCENTRIC_TR, s=paper.SLOPE_S):
@@ -216,7 +205,7 @@ def joint_torques(params: Params, activation, q, qdot):
   ``vmap`` each is then one batch-long vector, and XLA compiles a rollout's step
   into loops over the batch.  With (7,) and (5,) arrays it interleaves the MTGs
   and joints of each rollout: the rollout ran at 0.7x the rollouts/s on the
-  2-core CPU (docs/model.md, speed).
+  2-core CPU (docs/speed.md).
 
   Args:
     params: the MTG set.

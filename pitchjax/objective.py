@@ -99,7 +99,7 @@ def penalized_cost(ev: Evaluation, cost: str = "neg_vx", weight: float = PENALTY
 # An optimum sits on its active constraints in the arithmetic that found it;
 # other arithmetic moves it a little past them.  Optima found in float32 on an
 # H200, re-evaluated in float32 or float64 on a CPU, exceeded their limits by up
-# to 1.9e-3 deg and 1.3e-2 N m (docs/model.md, "Decision: the report tolerance").
+# to 1.9e-3 deg and 1.3e-2 N m (docs/optimizers.md, "Decision: the report tolerance").
 # A point counts as feasible when reported if no violation exceeds these (deg,
 # N m, ms): at least five times that, and a tenth of the rollout's accuracy (0.1 deg).
 # The cost itself uses no tolerance.

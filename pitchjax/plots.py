@@ -1,5 +1,6 @@
 """Figures of a pitch (matplotlib): joint angles, the paper's normalized angles, the activation chart,
-ball velocity, optimizer convergence and the sensitivity of the ball to each timing.
+the net MTG torque at each joint against its limit, ball velocity, optimizer convergence and the
+sensitivity of the ball to each timing.
 
 Every function takes one unbatched result (a ``Trajectory``, ``Timings``, an
 optimization history or a ``Sensitivity``) and returns a ``matplotlib`` Figure;
@@ -17,7 +18,15 @@ from pitchjax import objective, paper, sim
 from pitchjax import timings as timings_lib
 
 # What ``save_all`` writes, by file name (without .png).
-FIGURES = ("joint_angles", "normalized_angles", "activation", "ball_velocity", "convergence", "sensitivity")
+FIGURES = (
+  "joint_angles",
+  "normalized_angles",
+  "activation",
+  "net_torques",
+  "ball_velocity",
+  "convergence",
+  "sensitivity",
+)
 # Each joint's positive direction, as the paper names it (Table V).
 _POSITIVE = ("MAR", "H.FLX", "ER", "E.FLX", "W.EXT")
 # MTGs top to bottom, proximal first: the kinetic chain reads downward.
@@ -96,6 +105,28 @@ def activation_chart(
   ax.grid(axis="x", alpha=0.3)
   if reference is not None:
     ax.legend(loc="lower right")
+  return fig
+
+
+def net_torques(traj: sim.Trajectory, title="Net MTG torque at each joint"):
+  """A panel per joint: each step's peak |net MTG torque| (the torque limits' reading) under the joint's T_max.
+
+  The peak is over every point the integrator evaluates the torque
+  (``Trajectory.mtg_peak``), drawn as a step over each step's span, so that
+  the spike of an onset against the joint's motion shows at full height.
+  """
+  t, peak = _ms(traj.time), np.asarray(traj.mtg_peak, dtype=float)
+  fig, axes = plt.subplots(len(model_lib.JOINTS), 1, figsize=(7, 9), sharex=True, constrained_layout=True)
+  for j, ax in enumerate(axes):
+    limit = model_lib.JOINT_T_MAX[j]
+    ax.stairs(peak[:, j], t, color="k", baseline=None, label="peak in each step")
+    ax.axhline(limit, color="tab:red", ls="--", label="T_max (paper III.A)")
+    ax.set_ylim(0, 1.1 * max(limit, peak[:, j].max()))
+    ax.set_ylabel(f"{model_lib.JOINTS[j].replace('_', ' ')}\n(N m)")
+    ax.grid(alpha=0.3)
+  axes[0].legend(loc="upper right", fontsize="small")
+  axes[-1].set_xlabel("time since maximum external rotation (ms)")
+  fig.suptitle(title)
   return fig
 
 
@@ -183,6 +214,7 @@ def save_all(folder, traj: sim.Trajectory, timings: timings_lib.Timings, history
     "activation": activation_chart(
       timings, float(traj.time[-1]), reference=timings_lib.paper_timings(), reference_label="paper, Table IV"
     ),
+    "net_torques": net_torques(traj),
     "ball_velocity": ball_velocity(traj),
   }
   if history:

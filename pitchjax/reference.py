@@ -23,22 +23,14 @@ _OMEGA_MAX = np.take(JOINT_OMEGA_MAX, _JOINT)
 _PASSIVE = np.array(paper.PASSIVE)
 
 
-def _mean_rise(x0, h, tau):
-  """Mean over [x0, x0 + h] of (1 - exp(-x / tau)) for x > 0, else 0; its value at x0 for h = 0.
+def _activation(t0, h, t_on, t_off):
+  """The exact activation (n = 1) of the step [t0, t0 + h]: the law at the step's midpoint."""
 
-  Written so that a step of a few nanoseconds, or one long after the edge,
-  loses no digits (a switch one rounding away from a grid point makes one).
-  """
-  if h == 0:
-    return np.where(x0 > 0, -np.expm1(-np.maximum(x0, 0.0) / tau), 0.0)
-  past = 1.0 + tau / h * np.exp(-np.maximum(x0, 0.0) / tau) * np.expm1(-h / tau)
-  x1 = np.maximum(x0 + h, 0.0)
-  return np.where(x0 >= 0, past, (x1 + tau * np.expm1(-x1 / tau)) / h)
+  def rise(x, tau):  # (1 - exp(-x / tau)) for x > 0, else 0
+    return np.where(x > 0, -np.expm1(-np.maximum(x, 0.0) / tau), 0.0)
 
-
-def _mean_activation(t0, h, t_on, t_off):
-  """Mean over [t0, t0 + h] of the exact activation (n = 1)."""
-  return _mean_rise(t0 - t_on, h, paper.T_ACT) - _mean_rise(t0 - t_off, h, paper.T_DEACT)
+  t = t0 + 0.5 * h
+  return rise(t - t_on, paper.T_ACT) - rise(t - t_off, paper.T_DEACT)
 
 
 def _force_velocity(w, w_max):
@@ -56,7 +48,7 @@ def torques(t0, dt, q, qdot, x):
   """Generalized torque (5,) over the step [t0, t0 + dt] for timing vector x (14,), and the net MTG torque (5,)."""
   t_on, t_off = x[:7], x[7:]
   fv = _force_velocity(_SIGN * qdot[_JOINT], _OMEGA_MAX)
-  active = _SIGN * _T_MAX * _mean_activation(t0, dt, t_on, t_off) * fv
+  active = _SIGN * _T_MAX * _activation(t0, dt, t_on, t_off) * fv
   net = np.zeros(len(JOINTS))
   np.add.at(net, _JOINT, active)
   k1, k2, k3, k4, th1, th2 = _PASSIVE.T

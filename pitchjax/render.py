@@ -79,8 +79,10 @@ def render(
   m = model.mj_model
   if not (0 < width <= m.vis.global_.offwidth and 0 < height <= m.vis.global_.offheight):
     raise ValueError(f"image size must be within {m.vis.global_.offwidth} x {m.vis.global_.offheight}")
-  index = np.unique(np.linspace(0, len(q) - 1, frames).round().astype(int))
   traj_time = np.asarray(traj.time, dtype=float)
+  # Frames evenly spaced in time: the samples are not (the steps start at every switch).
+  index = np.searchsorted(traj_time, np.linspace(traj_time[0], traj_time[-1], frames))
+  index = np.unique(np.minimum(index, len(q) - 1))
   time = traj_time[index]
   ball = np.asarray(traj.ball_pos, dtype=float)
   if backend == "matplotlib":

@@ -52,11 +52,18 @@ def write_table(path, lines: list[str]):
 
 def best_of(fn, repeats: int) -> float:
   """The shortest wall time (s) of ``repeats`` calls of ``fn()``: a timing with the machine's noise least in it."""
-  best = np.inf
+  return best_interleaved([fn], repeats)[0]
+
+
+def best_interleaved(fns, repeats: int) -> list[float]:
+  """The shortest wall time (s) of each of ``fns``, called in turn ``repeats`` times, so that the machine's drift
+  hits all alike: what a ratio between them should be measured by."""
+  best = [np.inf] * len(fns)
   for _ in range(repeats):
-    t0 = time.perf_counter()
-    fn()
-    best = min(best, time.perf_counter() - t0)
+    for i, fn in enumerate(fns):
+      t0 = time.perf_counter()
+      fn()
+      best[i] = min(best[i], time.perf_counter() - t0)
   return best
 
 

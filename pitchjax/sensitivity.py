@@ -61,7 +61,7 @@ def sensitivity(
     width: activation edge width (s) of the smoothed law, or 0, the default,
       for the paper's exact law (the derivative of the model itself; the
       smoothed law's differs from it by 3 to 50 % at the timings in
-      docs/model.md, gradients).
+      docs/optimizers.md, gradients).
     duration, dt, integrator: the simulation, as for ``pitchjax.simulate``.
     validate: check the timings' values (finite, >= 0, t_on <= t_off); an
       optimizer's result may break t_on <= t_off (it is then infeasible), so

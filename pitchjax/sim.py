@@ -162,7 +162,7 @@ def rollout(
     return tau, act, tuple(jnp.abs(n) for n in mtg.on_joints(params, act))
 
   def activation(a, t):
-    """The 7 activations at time t of a step whose exact mean is ``a``: that mean, or the smoothed law at t."""
+    """The 7 activations at time t of a step whose exact law's activation is ``a``: that, or the smoothed law at t."""
     smooth = mtg.smooth_activation(t, t_on, t_off, jnp.where(width > 0, width, 1.0))
     return tuple(jnp.where(width > 0, smooth[k], a[k]) for k in range(N_MTG))
 

@@ -134,13 +134,15 @@ def preset(name: str, **overrides) -> Config:
   raise ValueError(f"preset must be one of {PRESETS}, got {name!r}")
 
 
-# The project's default, chosen by measurement (benchmarks/results/robustness.md,
-# docs/model.md): 64 swarms of 100, each started as the best of 5000 random
-# timings and stopped once its best moved less than 0.1 % in 20 iterations,
-# then pattern search from the best of them.  About 1.2M rollouts, 34 times
-# MATLAB's: the best basin known is found by about one swarm in 14, so a run
-# needs many swarms to find it reliably.  On a GPU they run side by side.
-DEFAULT = {"initial_sample": 5000, "restarts": 64, "function_tolerance": 1e-3}
+# The project's default, chosen by measurement (benchmarks/results/robustness_gpu.md,
+# docs/optimizers.md): 256 swarms of 100, each started as the best of 5000
+# random timings and stopped once its best moved less than 0.01 % in 20
+# iterations, then pattern search from the best of them.  About 10.6M
+# rollouts: since the torque limits are read at every evaluation (issue 18),
+# the best basin known is found by about one swarm in 90, so a run needs many
+# swarms to find it reliably; 64 of them, or a looser stall test, hit in 5 to 8
+# runs of 10.  On a GPU they run side by side.
+DEFAULT = {"initial_sample": 5000, "restarts": 256, "function_tolerance": 1e-4}
 
 
 @dataclasses.dataclass

@@ -53,33 +53,21 @@ def test_smooth_activation_converges(width):
     assert float(l1) == pytest.approx(4 * math.log(2) * width, rel=_L1_TOL)  # 2 ln 2 width per edge
 
 
-@pytest.mark.parametrize("dt", [5e-4, 3e-8])
-@pytest.mark.parametrize("t0", [0.0, 0.0098, 0.0099, 0.0299, 0.02, T_ON, T_OFF, T_ON - 1e-8])
-def test_step_activation_is_mean_over_step(t0, dt):
-  # Long steps and steps of a few time constants (t_act = 10 ns), straddling an edge or starting at one.
-  with jax.enable_x64(True):
-    t = t0 + (jnp.arange(200000) + 0.5) * dt / 200000  # midpoint rule
-    expected = float(jnp.mean(mtg.activation(t, T_ON, T_OFF)))
-    assert float(mtg.step_activation(t0, dt, T_ON, T_OFF)) == pytest.approx(expected, abs=1e-6)
+@pytest.mark.parametrize("dt", [5e-4, 3e-8, 0.0])
+@pytest.mark.parametrize("t0", [0.0, 0.0098, 0.02, T_ON, T_OFF, T_ON - 1e-8, T_ON + 1e-8])
+def test_step_activation_is_the_law_at_the_midpoint(t0, dt):
+  # Long steps, steps of a few time constants (t_act = 10 ns) and empty ones, from an edge or across one.
+  expected = float(mtg.activation(t0 + dt / 2, T_ON, T_OFF))
+  assert float(mtg.step_activation(t0, dt, T_ON, T_OFF)) == pytest.approx(expected, abs=1e-7)
 
 
-def test_step_activation_of_an_empty_step_is_the_law_there():
-  for t0 in (0.0, T_ON, T_ON + 1e-8, T_OFF, 0.02):
-    assert float(mtg.step_activation(t0, 0.0, T_ON, T_OFF)) == pytest.approx(float(mtg.activation(t0, T_ON, T_OFF)))
-
-
-def test_step_activation_keeps_its_digits_in_float32():
-  # A step one rounding long, long after the onset (what a switch next to a grid point makes): still 1, not 0 or 2.
-  t0 = jnp.float32(0.0145)
-  dt = jnp.nextafter(t0, jnp.float32(1)) - t0
-  assert float(mtg.step_activation(t0, dt, jnp.float32(0.001), jnp.float32(0.05))) == pytest.approx(1.0, abs=1e-6)
-
-
-def test_step_activation_linear_in_onset():
-  # An MTG switched on a quarter of the way through a step acts for three quarters of it.
-  dt = 1e-3
-  assert float(mtg.step_activation(0.010, dt, 0.010 + 0.25 * dt, 0.05)) == pytest.approx(0.75, abs=1e-4)
-  assert float(mtg.step_activation(0.010, dt, 0.0, 0.010 + 0.4 * dt)) == pytest.approx(0.4, abs=1e-4)
+def test_a_step_from_an_onset_reads_the_box_whatever_its_length():
+  # The nanosecond edges are over by the middle of any step of a few microseconds: the full torque,
+  # or none, within e^(-dt / 2 tau) (4e-6 for dt = 1 us, tau = t_deact = 40 ns; e^-39 at 3.125 us).
+  for dt in (1e-6, 3.125e-6, 5e-4):
+    within = np.exp(-dt / (2 * paper.T_DEACT)) + 1e-7
+    assert float(mtg.step_activation(T_ON, dt, T_ON, T_OFF)) == pytest.approx(1.0, abs=within)
+    assert float(mtg.step_activation(T_OFF, dt, T_ON, T_OFF)) == pytest.approx(0.0, abs=within)
 
 
 @pytest.mark.parametrize(

@@ -114,6 +114,18 @@ def test_the_optima_of_the_old_grid_break_the_torque_limits(arm):
   np.testing.assert_array_less(10.0, ev.torque.max(axis=-1))  # by more than 10 N m each
 
 
+def test_the_defaults_optima_found_on_a_gpu_are_feasible_here(arm):
+  # The report tolerance against another device's arithmetic: the default configuration's
+  # optima from an H100 and an H200 (float32 in another order), re-evaluated on this machine.
+  results = pathlib.Path(__file__).parents[1] / "benchmarks/results"
+  rows = [json.loads(line) for log in ("robustness_gpu.jsonl", "robustness_gpu_final.jsonl")
+          for line in (results / log).read_text().splitlines()]  # fmt: skip
+  runs = [r for r in rows if r["config"] == "i5kr256t4"]
+  ev = objective.Problem(arm).eval(np.array([r["timings"] for r in runs]))
+  assert len(runs) == 13 and objective.feasible_within_tolerance(ev).all()
+  np.testing.assert_allclose(ev.ball_velocity[:, 0], [r["vx"] for r in runs], rtol=1e-4)
+
+
 def test_problem_rejects_bad_options(arm):
   with pytest.raises(ValueError, match="cost"):
     objective.Problem(arm, cost="speed")

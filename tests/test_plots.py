@@ -39,6 +39,19 @@ def test_normalized_angles_are_percentages(paper_traj):
   plt.close(fig)
 
 
+def test_net_torques_show_each_steps_peak_under_the_limit(paper_traj):
+  fig = plots.net_torques(paper_traj)
+  assert len(fig.axes) == len(model_lib.JOINTS)
+  for j, ax in enumerate(fig.axes):
+    (stairs,) = [p for p in ax.patches if hasattr(p, "get_data")]
+    np.testing.assert_allclose(stairs.get_data().values, np.asarray(paper_traj.mtg_peak[:, j]), rtol=1e-6)
+    np.testing.assert_allclose(stairs.get_data().edges, 1e3 * np.asarray(paper_traj.time), rtol=1e-6)
+    (limit,) = ax.get_lines()
+    assert limit.get_ydata()[0] == model_lib.JOINT_T_MAX[j]
+    assert ax.get_ylim()[1] > max(model_lib.JOINT_T_MAX[j], float(paper_traj.mtg_peak[:, j].max()))
+  plt.close(fig)
+
+
 def test_activation_chart_bars_span_t_on_to_t_off():
   t = pitchjax.paper_timings()
   fig = plots.activation_chart(t)

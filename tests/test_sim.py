@@ -146,13 +146,13 @@ def test_steps_start_at_every_switch(paper_x, random_x):
     assert grid.shape == (n + 15,) and grid[0] == 0 and grid[-1] == pytest.approx(paper.DURATION)
     assert np.all(np.diff(grid) >= 0)
     assert np.all(np.isin(np.clip(x, 0, paper.DURATION), grid))
-    # So each step sees every MTG wholly on or wholly off: the box, up to its nanosecond time constants.
-    # A step of length h that starts at a switch averages the edge (1 - exp(-t / tau)) over h: 1 - tau / h.
+    # So each step sees every MTG wholly on or wholly off: the box. A step of length h that
+    # starts at a switch reads the edge (1 - exp(-t / tau)) at its midpoint: e^(-h / 2 tau) from 0 or 1.
     h = np.diff(grid)[:, None]
     a = np.asarray(pitchjax.mtg.step_activation(grid[:-1, None], h, x[:7], x[7:]))
     off_box = np.minimum(a, 1 - a)
-    assert np.all(off_box <= paper.T_DEACT / np.where(h > 0, h, np.inf) + _ROUND_OFF)
-    assert np.any(a > 0.5)
+    assert np.all(off_box <= np.exp(-0.5 * h / paper.T_DEACT) + _ROUND_OFF)
+    assert np.any(a > 0.5) and np.mean(off_box < _ROUND_OFF) > 0.99
 
 
 @pytest.mark.parametrize("name", ["best_known_on_the_regular_grid", "random"])

@@ -1,0 +1,104 @@
+"""The constraints of an optimum checked finer than the search sees them: MuJoCo C at 1e-5 s.
+
+For each timing file (by default the best known optimum, the default's seed 0
+on a GPU and the best known while the torque limits were read on the regular
+0.5 ms grid), the default rollout's reading of each joint's peak net MTG torque
+and range-of-motion excursion, beside MuJoCo C stepping the same MJCF with RK4
+at 1e-5 s (``pitchjax.reference``, on the same switch-split grid): the peak,
+how long the torque is over its limit, and when.  Also, per optimum, when
+shoulder external rotation peaks (the end of cocking) against IR's onset.
+
+    python benchmarks/constraints_check.py [--timings A.json,B.json] [--out benchmarks/results/constraints_check.md]
+"""
+
+import argparse
+import json
+import pathlib
+
+import numpy as np
+
+import pitchjax
+from pitchjax import model, paper, reference, results, timings
+
+_RESULTS = pathlib.Path(__file__).parent / "results"
+_FINE_DT = 1e-5
+
+
+def _default_runs():
+  """The best known, the default configuration's seed 0 (from the GPU study's log) and the old grid's best known."""
+  rows = [json.loads(line) for line in (_RESULTS / "robustness_gpu.jsonl").read_text().splitlines()]
+  (seed0,) = [r for r in rows if r["config"] == "i5kr256t4" and r["seed"] == 0]
+  return {
+    "best known (best_known.json)": timings.as_array(timings.load(_RESULTS / "best_known.json")),
+    "the default's seed 0 (robustness_gpu.jsonl)": np.array(seed0["timings"]),
+    "best known on the regular grid (best_known_regular_grid.json)": timings.as_array(
+      timings.load(_RESULTS / "best_known_regular_grid.json")
+    ),
+  }
+
+
+def _over(time, peak, limit):
+  """Total time (ms) the fine rollout's |net MTG torque| is over ``limit``, and the first such time (ms)."""
+  over = peak > limit
+  if not over.any():
+    return 0.0, None
+  return 1e3 * float(np.sum(np.diff(time)[over])), 1e3 * float(time[:-1][over][0])
+
+
+def main():
+  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--timings", help="comma-separated timing or result files (default: see the docstring)")
+  parser.add_argument("--out", default="benchmarks/results/constraints_check.md")
+  args = parser.parse_args()
+  cases = {p: timings.as_array(timings.load(p)) for p in args.timings.split(",")} if args.timings else _default_runs()
+  arm = pitchjax.load_model()
+  n_fine = int(round(paper.DURATION / _FINE_DT))
+  lines = [
+    "# Constraints checked at 1e-5 s (benchmarks/constraints_check.py)",
+    "",
+    results.header(),
+    f"Rollout: the default ({pitchjax.sim.DEFAULT_INTEGRATOR}, {pitchjax.sim.DEFAULT_DT * 1e3:g} ms steps split at "
+    f"the switches), float32. Reference: MuJoCo C, RK4 with the torques at every stage, {n_fine} steps of "
+    f"{_FINE_DT:g} s split at the switches, float64. Peak: the largest |net MTG torque| at any evaluation; "
+    "over: the time the reference's is above T_max.",
+  ]
+  for name, x in cases.items():
+    x = np.asarray(x, dtype=float)
+    traj = pitchjax.simulate(arm, x, validate=False)
+    ref = reference.rollout(arm, x, n_fine, paper.DURATION / n_fine, "rk4")
+    peak, ref_peak = np.asarray(traj.mtg_peak).max(axis=0), ref.mtg_peak.max(axis=0)
+    q, q_ref = np.rad2deg(np.asarray(traj.q)), np.rad2deg(ref.q)
+    lines += [
+      "",
+      f"## {name}: v_x {float(traj.ball_vel[-1, 0]):.3f} m/s (reference {ref.ball_vel[0]:.3f})",
+      "",
+      "| joint | T_max (N m) | peak (N m) | reference peak (N m) | over for (ms) | from (ms) "
+      "| ROM (deg) | min / max (deg) | reference min / max (deg) |",
+      "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for j, joint in enumerate(model.JOINTS):
+      limit = model.JOINT_T_MAX[j]
+      over, start = _over(ref.time, ref.mtg_peak[:, j], limit)
+      lo, hi = paper.ROM_DEG[j]
+      lines.append(
+        f"| {joint} | {limit:g} | {peak[j]:.2f} | {ref_peak[j]:.2f} | {over:.2f} | "
+        f"{'' if start is None else f'{start:.2f}'} | {lo:g} .. {hi:g} | {q[:, j].min():.2f} / {q[:, j].max():.2f} | "
+        f"{q_ref[:, j].min():.2f} / {q_ref[:, j].max():.2f} |"
+      )
+    rotation = model.JOINTS.index("shoulder_rotation")
+    peak_er = np.argmax(ref.q[:, rotation])
+    t = timings.split(x)
+    used = {m: 1e3 * (b - a) for m, a, b in zip(model.MTGS, t.t_on, t.t_off, strict=True)}
+    lines += [
+      "",
+      f"The shoulder's external rotation peaks ({q_ref[peak_er, rotation]:.1f} deg) at {1e3 * ref.time[peak_er]:.2f} "
+      f"ms; IR is on from "
+      f"{1e3 * t.t_on[model.MTGS.index('IR')]:.2f} ms. MTGs on for (ms): "
+      + ", ".join(f"{m} {d:.1f}" for m, d in used.items())
+      + ".",
+    ]
+  results.write_table(args.out, lines)
+
+
+if __name__ == "__main__":
+  main()
