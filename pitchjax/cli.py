@@ -55,6 +55,12 @@ def _parser():
   o.add_argument("--max-iterations", type=int, default=None, help="PSO iteration limit (default: the preset's)")
   o.add_argument("--restarts", type=int, default=None, help="independent swarms (default: the preset's)")
   o.add_argument(
+    "--function-tolerance",
+    type=float,
+    default=None,
+    help="PSO stall test: stop a swarm once its best moved by at most this (relative) in 20 iterations",
+  )
+  o.add_argument(
     "--parallel-swarms",
     type=int,
     default=None,
@@ -130,6 +136,7 @@ def _optimize(args):
       "swarm_size": args.swarm_size,
       "max_iterations": args.max_iterations,
       "restarts": args.restarts,
+      "function_tolerance": args.function_tolerance,
       "parallel_swarms": args.parallel_swarms,
       "initial_sample": args.initial_sample,
       "optimizer": args.optimizer,

@@ -156,6 +156,7 @@ def test_optimize_same_seed_same_result(tmp_path, capsys):
     (["--restarts", "0"], "restarts"),
     (["--initial-sample", "-5"], "initial_sample"),
     (["--parallel-swarms", "0"], "parallel_swarms"),
+    (["--function-tolerance", "0"], "function_tolerance"),
   ],
 )
 def test_optimize_bad_options(tmp_path, capsys, args, message):
