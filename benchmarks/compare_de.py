@@ -4,8 +4,8 @@ For each seed, runs ``pitchjax.optimize`` with a preset (the paper's, ``matlab``
 unless ``--preset default``), then scipy's
 ``differential_evolution`` (vectorized: each generation is one batch through
 ``objective.Problem.eval``, as our swarm is) with a population of ``--popsize`` x
-14 variables (7: 98, near MATLAB's swarm of 100; for the default's 64 swarms side
-by side on a GPU, 457: 6398, about their batch) and as many generations as our
+14 variables (7: 98, near MATLAB's swarm of 100; for 64 swarms side by side on a
+GPU, 457: 6398, about their batch) and as many generations as our
 run's rollouts allow, no polish.  Needs scipy (``pip install -e ".[bench]"``).
 
     python benchmarks/compare_de.py [--seeds 3] [--preset matlab|default] [--popsize 7]

@@ -12,10 +12,10 @@ The laws of the paper's section II.B (after McNally & McPhee's golf swing):
 
 The simulator's steps start at every switch (``pitchjax.sim.time_grid``), and
 each MTG acts with the exact activation at the step's midpoint
-(``step_activation``): constant within a step, the box of the paper's law.  A smoothed activation (logistic
-edges of a given width, ``smooth_activation``), evaluated wherever the
-integrator evaluates the torques, can replace it; its edges are then the one
-thing not exact.
+(``step_activation``): constant within a step, the box of the paper's law.  A
+smoothed activation (logistic edges of a given width, ``smooth_activation``),
+evaluated wherever the integrator evaluates the torques, can replace it; its
+edges are then the one thing not exact.
 
 Every law takes arrays of any broadcastable shape; ``joint_torques`` and
 ``on_joints``, which combine the seven MTGs and five joints, take and give

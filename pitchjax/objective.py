@@ -122,16 +122,19 @@ def forward_velocity(cost, kind: str = "neg_vx"):
 
 
 @functools.cache
-def _evaluator(model, n_steps, dt, integrator, cost):
-  """The jitted batch of (Evaluation, Trajectory), closing over the model; one per configuration, so it compiles once.
+def _evaluator(model, n_steps, dt, integrator, cost, with_trajectory: bool):
+  """The jitted batch of Evaluations (and Trajectories), closing over the model; one per configuration.
 
-  The trajectory is returned because it costs nothing extra: the constraints
-  read the whole of it, so the program holds it anyway.
+  Two programs, since returning the trajectory is not free: its per-step
+  records, stacked into (B, N, 5) arrays, cost 1.2 to 1.6x the evaluation
+  alone at a batch of 28 to 100 on the 2-core CPU (docs/speed.md), where the
+  evaluation's reductions over the steps fuse without them.
   """
 
   def one(x):
     traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=model.dynamics == "chain")
-    return evaluate_trajectory(model, x, traj, cost), traj
+    ev = evaluate_trajectory(model, x, traj, cost)
+    return (ev, traj) if with_trajectory else ev
 
   return jax.jit(jax.vmap(one))
 
@@ -175,18 +178,19 @@ class Problem:
     self.duration = duration
     self.lower = np.zeros(2 * N_MTG)
     self.upper = np.full(2 * N_MTG, duration)
-    self._eval = _evaluator(model, self.n_steps, self.dt, integrator, cost)
+    self._eval = _evaluator(model, self.n_steps, self.dt, integrator, cost, with_trajectory=False)
+    self._rollout = _evaluator(model, self.n_steps, self.dt, integrator, cost, with_trajectory=True)
     self._value_and_grad = _gradient_evaluator(model, self.n_steps, self.dt, integrator, cost)
 
   def eval(self, x) -> Evaluation:
     """Evaluates a batch (B, 14) of timing vectors (s)."""
     flat, b = devices.shard(jnp.asarray(x, self.model.params.t_max.dtype))
-    return devices.unpad(self._eval(flat)[0], b)
+    return devices.unpad(self._eval(flat), b)
 
   def rollout(self, x) -> tuple[Evaluation, sim.Trajectory]:
-    """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (the same program)."""
+    """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (a program of its own)."""
     flat, b = devices.shard(jnp.asarray(x, self.model.params.t_max.dtype))
-    return devices.unpad(self._eval(flat), b)
+    return devices.unpad(self._rollout(flat), b)
 
   def value_and_grad(self, x, width: float = mtg.DEFAULT_WIDTH) -> tuple[jax.Array, Evaluation, jax.Array]:
     """The penalized cost, its gradient (per s) and the Evaluation, all of the smoothed model, at a batch (B, 14).

@@ -163,6 +163,8 @@ def rollout(
 
   def activation(a, t):
     """The 7 activations at time t of a step whose exact law's activation is ``a``: that, or the smoothed law at t."""
+    if isinstance(width, (int, float)) and width == 0:  # Problem.eval's: the smoothed law is not traced at all
+      return a
     smooth = mtg.smooth_activation(t, t_on, t_off, jnp.where(width > 0, width, 1.0))
     return tuple(jnp.where(width > 0, smooth[k], a[k]) for k in range(N_MTG))
 

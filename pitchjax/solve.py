@@ -214,10 +214,9 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
     x, f = _better(run.gradient(x[None]), (x, f))
   elif config.method.endswith("patternsearch"):
     x, f = _better(run.pattern_search(x, f), (x, f))
-  # The optimum, rolled out in a batch of the last stage's size: a program
-  # already compiled, where a batch of one would compile another.
-  batch = problem.rollout(np.repeat(np.asarray(x)[None], run.batch, axis=0))
-  evaluation, trajectory = jax.tree.map(lambda a: np.asarray(a)[0], batch)
+  # The optimum with its trajectory: a program of its own (the search's leaves
+  # the trajectory out, objective._evaluator says why), compiled for a batch of one.
+  evaluation, trajectory = jax.tree.map(lambda a: np.asarray(a)[0], problem.rollout(np.asarray(x)[None]))
   return Result(
     timings=timings_lib.split(np.asarray(x)),
     evaluation=evaluation,
@@ -267,12 +266,10 @@ class _Run:
   def __init__(self, problem, config, progress):
     self.problem, self.config, self.progress = problem, config, progress
     self.rollouts, self.gradients, self.history, self.stages = 0, 0, [], []
-    self.batch = None  # the size of the last batch evaluated
     self.start = time.perf_counter()
 
   def eval(self, x):
     self.rollouts += x.shape[0]
-    self.batch = x.shape[0]
     return self.problem.eval(x)
 
   def _record(self, stage, iteration, best, label=None):
