@@ -33,11 +33,23 @@ _POSITIVE = ("MAR", "H.FLX", "ER", "E.FLX", "W.EXT")
 _PROXIMAL_FIRST = model_lib.MTGS
 
 
+def _per_joint(title, draw):
+  """A figure of a panel per joint over the pitch's time, ``draw(ax, j)`` filling panel j."""
+  fig, axes = plt.subplots(len(model_lib.JOINTS), 1, figsize=(7, 9), sharex=True, constrained_layout=True)
+  for j, ax in enumerate(axes):
+    draw(ax, j)
+    ax.grid(alpha=0.3)
+  axes[0].legend(loc="upper right", fontsize="small")
+  axes[-1].set_xlabel("time since maximum external rotation (ms)")
+  fig.suptitle(title)
+  return fig
+
+
 def joint_angles(traj: sim.Trajectory, title="Joint angles"):
   """A panel per degree of freedom: the angle over time, the range of motion (paper III.A) shaded outside."""
   t, q = _ms(traj.time), np.rad2deg(np.asarray(traj.q, dtype=float))
-  fig, axes = plt.subplots(len(model_lib.JOINTS), 1, figsize=(7, 9), sharex=True, constrained_layout=True)
-  for j, ax in enumerate(axes):
+
+  def draw(ax, j):
     lo, hi = paper.ROM_DEG[j]
     span = max(hi - lo, np.ptp(q[:, j]))
     ax.axhspan(lo - span, lo, color="tab:red", alpha=0.12, lw=0)
@@ -46,11 +58,8 @@ def joint_angles(traj: sim.Trajectory, title="Joint angles"):
     pad = 0.1 * (max(hi, q[:, j].max()) - min(lo, q[:, j].min()))
     ax.set_ylim(min(lo, q[:, j].min()) - pad, max(hi, q[:, j].max()) + pad)
     ax.set_ylabel(f"{model_lib.JOINTS[j].replace('_', ' ')}\n(deg, + {_POSITIVE[j]})")
-    ax.grid(alpha=0.3)
-  axes[0].legend(loc="upper right", fontsize="small")
-  axes[-1].set_xlabel("time since maximum external rotation (ms)")
-  fig.suptitle(title)
-  return fig
+
+  return _per_joint(title, draw)
 
 
 def normalized_angles(traj: sim.Trajectory):
@@ -116,18 +125,15 @@ def net_torques(traj: sim.Trajectory, title="Net MTG torque at each joint"):
   the spike of an onset against the joint's motion shows at full height.
   """
   t, peak = _ms(traj.time), np.asarray(traj.mtg_peak, dtype=float)
-  fig, axes = plt.subplots(len(model_lib.JOINTS), 1, figsize=(7, 9), sharex=True, constrained_layout=True)
-  for j, ax in enumerate(axes):
+
+  def draw(ax, j):
     limit = model_lib.JOINT_T_MAX[j]
     ax.stairs(peak[:, j], t, color="k", baseline=None, label="peak in each step")
     ax.axhline(limit, color="tab:red", ls="--", label="T_max (paper III.A)")
     ax.set_ylim(0, 1.1 * max(limit, peak[:, j].max()))
     ax.set_ylabel(f"{model_lib.JOINTS[j].replace('_', ' ')}\n(N m)")
-    ax.grid(alpha=0.3)
-  axes[0].legend(loc="upper right", fontsize="small")
-  axes[-1].set_xlabel("time since maximum external rotation (ms)")
-  fig.suptitle(title)
-  return fig
+
+  return _per_joint(title, draw)
 
 
 def ball_velocity(traj: sim.Trajectory):
