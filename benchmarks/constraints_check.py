@@ -1,8 +1,8 @@
 """The constraints of an optimum checked finer than the search sees them: MuJoCo C at 1e-5 s.
 
-For each timing file (by default the best known optimum, the default's seed 0
-on a GPU and the best known while the torque limits were read on the regular
-0.5 ms grid), the default rollout's reading of each joint's peak net MTG torque
+For each timing file (by default the best known optimum, issue 18's, the
+default's seed 0 and the best known while the torque limits were read on the
+regular 0.5 ms grid), the default rollout's reading of each joint's peak net MTG torque
 and range-of-motion excursion, beside MuJoCo C stepping the same MJCF with RK4
 at 1e-5 s (``pitchjax.reference``, on the same switch-split grid): the peak,
 how long the torque is over its limit, and when.  Also, per optimum, when
@@ -25,15 +25,18 @@ _FINE_DT = 1e-5
 
 
 def _default_runs():
-  """The best known, the default configuration's seed 0 (from the GPU study's log) and the old grid's best known."""
-  rows = [json.loads(line) for line in (_RESULTS / "robustness_gpu.jsonl").read_text().splitlines()]
-  (seed0,) = [r for r in rows if r["config"] == "i5kr256t4" and r["seed"] == 0]
+  """The best known, issue 18's, the default's seed 0 (from the robustness log) and the old grid's best known."""
+  rows = [json.loads(line) for line in (_RESULTS / "robustness.jsonl").read_text().splitlines()]
+  (seed0,) = [r for r in rows if r["config"] == "p03i2kr10t3k3" and r["seed"] == 0]
+
+  def load(name):
+    return timings.as_array(timings.load(_RESULTS / name))
+
   return {
-    "best known (best_known.json)": timings.as_array(timings.load(_RESULTS / "best_known.json")),
-    "the default's seed 0 (robustness_gpu.jsonl)": np.array(seed0["timings"]),
-    "best known on the regular grid (best_known_regular_grid.json)": timings.as_array(
-      timings.load(_RESULTS / "best_known_regular_grid.json")
-    ),
+    "best known (best_known.json)": load("best_known.json"),
+    "best known in issue 18, walled swarms (best_known_issue18.json)": load("best_known_issue18.json"),
+    "the default's seed 0 (robustness.jsonl)": np.array(seed0["timings"]),
+    "best known on the regular grid (best_known_regular_grid.json)": load("best_known_regular_grid.json"),
   }
 
 

@@ -41,6 +41,10 @@ CONFIGS = {
   "i5kr256t3": {"initial_sample": 5000, "restarts": 256, "function_tolerance": 1e-3, "parallel_swarms": 64},
   "i5kr64t4": {"initial_sample": 5000, "restarts": 64, "function_tolerance": 1e-4},
   "i5kr256t4": {"initial_sample": 5000, "restarts": 256, "function_tolerance": 1e-4, "parallel_swarms": 64},
+  # Issue 21: swarms that cross infeasible ground (an exact penalty of p m/s per unit of violation), smaller
+  # samples, a looser stall test, and pattern search from the best k swarms' ends (one per basin).
+  "p1i2kr10t3": {"penalty": 1.0, "initial_sample": 2000, "restarts": 10, "function_tolerance": 1e-3},
+  "p03i2kr10t3k3": {"penalty": 0.3, "initial_sample": 2000, "restarts": 10, "function_tolerance": 1e-3, "polish": 3},
 }
 
 
@@ -57,6 +61,7 @@ def main():
   parser.add_argument("--log", default="benchmarks/results/robustness.jsonl")
   parser.add_argument("--out", default="benchmarks/results/robustness.md")
   parser.add_argument("--best-known", default="benchmarks/results/best_known.json")
+  parser.add_argument("--previous-best", default=None, help="a result file: also count the hits within 1 %% of it")
   args = parser.parse_args()
   log = pathlib.Path(args.log)
   done = {(r["config"], r["seed"]) for r in map(json.loads, log.read_text().splitlines())} if log.exists() else set()
@@ -103,31 +108,38 @@ def main():
     }
     results.write_json(known_path, known)
   best = max(top["vx"], known_vx)
+  previous = None
+  if args.previous_best:
+    previous = float(
+      objective.Problem(arm).eval(timings.as_array(timings.load(args.previous_best))[None]).ball_velocity[0, 0]
+    )
   run_devices = sorted({r["device"] for r in rows})
   lines = [
     "# Robustness over seeds (benchmarks/robustness.py)",
     "",
     f"Runs on: {', '.join(run_devices)}. Re-evaluated (feasibility, the best known) on: {device}, "
     f"mujoco-mjx {env['versions']['mujoco-mjx']}. "
-    "Each run: PSO (MATLAB rules, the configuration's swarm size and "
-    "restarts), then pattern search from the best. Best v_x found by any run: "
+    "Each run: PSO (MATLAB rules, the configuration's swarm size, restarts and search cost), then pattern search "
+    "from the best swarm's end (or the best k, one per basin), by the paper's cost. Best v_x found by any run: "
     f"{best:.3f} m/s ({known['source']}; its timings in {known_path.name}); a hit is a run within 1 % of it, "
     f"feasible within {objective.REPORT_TOLERANCE} (deg, N m, ms).",
     "",
     "| configuration | runs | feasible | v_x min / median / max (m/s) | hits | swarms within 1 % | rollouts (median) "
-    "| wall s (median) |",
-    "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    "| wall s (median) |"
+    + (f" hits within 1 % of {pathlib.Path(args.previous_best).name} ({previous:.3f}) |" if previous else ""),
+    "| --- | --- | --- | --- | --- | --- | --- | --- |" + (" --- |" if previous else ""),
   ]
   runs = {name: rs for name in CONFIGS if (rs := [r for r in rows if r["config"] == name])}
   for name, rs in runs.items():
     vx = np.array([r["vx"] for r in rs])
     hits = sum(r["feasible"] and r["vx"] >= 0.99 * best for r in rs)
-    swarms = [v for r in rs for v in r["pso_vx"]]  # each swarm's best, before pattern search
+    swarms = [v for r in rs for v in r["pso_vx"]]  # each swarm's best feasible, before pattern search
     swarm_hits = sum(v >= 0.99 * best for v in swarms)
     lines.append(
       f"| {name} {CONFIGS[name] or '(MATLAB defaults)'} | {len(rs)} | {sum(r['feasible'] for r in rs)} | "
       f"{vx.min():.2f} / {np.median(vx):.2f} / {vx.max():.2f} | {hits}/{len(rs)} | {swarm_hits}/{len(swarms)} | "
       f"{np.median([r['rollouts'] for r in rs]):.0f} | {np.median([r['wall_time'] for r in rs]):.1f} |"
+      + (f" {sum(r['feasible'] and r['vx'] >= 0.99 * previous for r in rs)}/{len(rs)} |" if previous else "")
     )
   lines += [
     "",

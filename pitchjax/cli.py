@@ -11,8 +11,15 @@ already chosen (``JAX_COMPILATION_CACHE_DIR``).
 """
 
 import argparse
+import contextlib
+import fcntl
+import functools
+import json
 import os
+import signal
 import sys
+import tempfile
+import time
 
 import jax
 import numpy as np
@@ -50,7 +57,7 @@ def _parser():
   o = sub.add_parser("optimize", help="optimize the 14 MTG timings for the ball's velocity toward the batter")
   o.add_argument("--method", choices=solve.METHODS, default=None, help="default: the preset's")
   o.add_argument("--preset", choices=solve.PRESETS, default="default", help="matlab: the paper's procedure")
-  o.add_argument("--seed", type=int, default=0)
+  o.add_argument("--seed", type=int, default=None, help="PRNG seed (default 0)")
   o.add_argument("--swarm-size", type=int, default=None, help="particles (default: the preset's)")
   o.add_argument("--max-iterations", type=int, default=None, help="PSO iteration limit (default: the preset's)")
   o.add_argument("--restarts", type=int, default=None, help="independent swarms (default: the preset's)")
@@ -75,7 +82,23 @@ def _parser():
   o.add_argument("--optimizer", choices=gradient.OPTIMIZERS, default=None, help="gradient methods' optimizer")
   o.add_argument("--starts", type=int, default=None, help="random starts of --method gradient")
   o.add_argument("--gradient-iterations", type=int, default=None, help="steps of the gradient methods")
-  o.add_argument("--out", metavar="DIR", default=None, help="write DIR/result.json and DIR/trajectory.npz")
+  o.add_argument(
+    "--penalty",
+    type=float,
+    default=None,
+    help="the swarms' cost: -v_x plus this many m/s per deg, N m or ms of violation (default: the preset's)",
+  )
+  o.add_argument(
+    "--polish", type=int, default=None, help="pattern search from the best N swarms' ends (default: the preset's)"
+  )
+  o.add_argument("--budget", type=int, default=None, help="the most rollouts of the whole run (default: the preset's)")
+  o.add_argument(
+    "--out",
+    metavar="DIR",
+    default=None,
+    help="write DIR/result.json and DIR/trajectory.npz, and DIR/checkpoint.json as the run goes",
+  )
+  o.add_argument("--resume", metavar="DIR", default=None, help="continue the interrupted run of --out DIR")
   o.add_argument("--plots", action="store_true", help="also write the figures (PNG) to DIR (needs --out)")
   r = sub.add_parser("render", help="render a saved result (or timings) as a GIF, or its last frame as a PNG")
   r.add_argument("result", metavar="RESULT.json", help="a result.json of optimize, or timings as for simulate")
@@ -87,13 +110,21 @@ def _parser():
   return parser
 
 
+def _check_file_folder(path, option):
+  """That ``path``'s folder exists and takes a new file: before any work, one line if not."""
+  folder = os.path.dirname(os.path.abspath(path))
+  if not os.path.isdir(folder):
+    raise ValueError(f"no folder for {option} {path}")
+  results.check_writable(folder, f"{option} {os.path.basename(path)}")
+
+
 def _simulate(args):
   if args.timings == "paper":
     timings = timings_lib.paper_timings()
   else:
     timings = timings_lib.load(args.timings)
-  if args.json is not None and not os.path.isdir(os.path.dirname(os.path.abspath(args.json))):
-    raise ValueError(f"no folder for --json {args.json}")
+  if args.json is not None:
+    _check_file_folder(args.json, "--json")
   model = model_lib.load_model()
   traj = sim.simulate(model, timings, duration=args.duration, dt=args.dt, integrator=args.integrator)
   report = results.release_report(traj, timings)
@@ -142,21 +173,131 @@ def _optimize(args):
       "optimizer": args.optimizer,
       "starts": args.starts,
       "gradient_iterations": args.gradient_iterations,
+      "penalty": args.penalty,
+      "polish": args.polish,
+      "budget": args.budget,
     }.items()
     if v is not None
   }
-  config = solve.preset(args.preset, **overrides)  # validates before anything compiles
+  state = None
+  if args.resume is not None:
+    if overrides or args.preset != "default" or args.out not in (None, args.resume):
+      raise ValueError("--resume DIR goes on with the run's own options: give it alone (with --plots if wanted)")
+    args.out = args.resume
+    state = _read_checkpoint(args.resume)
+    config = solve.checkpoint_config(state)
+  else:
+    config = solve.preset(args.preset, **overrides)  # validates before anything compiles
   if args.plots and args.out is None:
     raise ValueError("--plots writes next to result.json: give --out DIR")
-  if args.out is not None:
-    os.makedirs(args.out, exist_ok=True)
-  model = model_lib.load_model()
-  bar = _ProgressBar(config.cost)
+  with contextlib.ExitStack() as stack:
+    if args.out is not None:
+      results.check_writable(args.out, "--out")
+      stack.enter_context(_lock(args.out))
+    model = model_lib.load_model()
+    print(_plan(model, config))
+    bar = _ProgressBar(config.cost)
+    save = None if args.out is None else functools.partial(results.write_json, os.path.join(args.out, _CHECKPOINT))
+    signals = stack.enter_context(_interrupts())
+    try:
+      result = solve.optimize(
+        model, progress=bar, checkpoint=save, resume=state, **({} if state else {"config": config})
+      )
+    except KeyboardInterrupt:
+      raise _Interrupted(signals[-1], "interrupted before the first rollout ended; nothing was written") from None
+    finally:
+      bar.close()
+    _report(result)
+    written = _save(args.out, result) if args.out is not None else None
+    if result.interrupted:
+      where = f"wrote the best point so far to {written}; go on with: pitchjax optimize --resume {args.out}"
+      raise _Interrupted(signals[-1], where if written else "no --out given: nothing was written")
+    if args.out is not None:
+      os.remove(os.path.join(args.out, _CHECKPOINT))
+    if args.plots:
+      sens = sensitivity.sensitivity(
+        model, result.timings, duration=config.duration, dt=config.dt, integrator=config.integrator, validate=False
+      )
+      paths = plots.save_all(args.out, result.trajectory, result.timings, result.history, sens, config.cost)
+      print(f"wrote {', '.join(p.name for p in paths)}")
+
+
+_CHECKPOINT = "checkpoint.json"
+
+
+class _Interrupted(Exception):
+  """A run stopped by a signal: the exit code is 128 + its number."""
+
+  def __init__(self, signum, message):
+    super().__init__(message)
+    self.code = 128 + signum
+
+
+@contextlib.contextmanager
+def _interrupts():
+  """SIGTERM raises KeyboardInterrupt, as SIGINT does; yields the signals received (SIGINT if none was seen)."""
+  received = [signal.SIGINT]
+
+  def handler(signum, frame):
+    received.append(signum)
+    raise KeyboardInterrupt
+
+  previous = {n: signal.signal(n, handler) for n in (signal.SIGINT, signal.SIGTERM)}
   try:
-    result = solve.optimize(model, config, progress=bar)
+    yield received
   finally:
-    bar.close()
-  traj = result.trajectory
+    for n, h in previous.items():
+      signal.signal(n, h)
+
+
+@contextlib.contextmanager
+def _lock(folder):
+  """Holds ``folder/.lock`` for the run: a second run pointed at the same folder is refused."""
+  with open(os.path.join(folder, ".lock"), "a+") as f:
+    try:
+      fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+      raise ValueError(f"{folder} is being written by another run") from None
+    yield
+
+
+def _read_checkpoint(folder):
+  path = os.path.join(folder, _CHECKPOINT)
+  try:
+    with open(path) as f:
+      return json.load(f)
+  except FileNotFoundError:
+    raise ValueError(f"no {_CHECKPOINT} in {folder}: nothing to resume (a finished run leaves none)") from None
+  except (OSError, json.JSONDecodeError) as e:
+    raise ValueError(f"cannot read {path}: {e}") from None
+
+
+def _plan(model, config):
+  """One line: the stages, the most rollouts they can take, and the time that means at the rate measured here."""
+  stages = solve.plan(config)
+  most = sum(n for _, n in stages)
+  capped = config.budget is not None and config.budget < most
+  most = config.budget if capped else most
+  batch = config.swarm_size * min(config.restarts, solve._parallel_swarms(config))
+  problem = objective.Problem(
+    model,
+    duration=config.duration,
+    dt=config.dt,
+    integrator=config.integrator,
+    cost=config.cost,
+    penalty=config.penalty,
+  )
+  x = np.broadcast_to(0.5 * (problem.lower + problem.upper), (batch, problem.lower.size))
+  jax.block_until_ready(problem.eval(x))  # compiles the program the search runs
+  t0 = time.perf_counter()
+  jax.block_until_ready(problem.eval(x))
+  rate = batch / (time.perf_counter() - t0)
+  parts = ", then ".join(f"{name} (at most {n})" for name, n in stages)
+  bound = f"{most} rollouts ({'the budget' if capped else 'no stage stopped early'})"
+  return f"plan: {parts}: at most {bound}, {most / rate:.0f} s at the {rate:.0f} rollouts/s measured here"
+
+
+def _report(result):
   doc = results.result_document(result)
   for stage in result.stages:
     print(
@@ -173,23 +314,32 @@ def _optimize(args):
   print()
   print(results.table_iv(result.timings))
   print()
-  print(results.release_table(doc, f"optimized ({config.method}, seed {config.seed})"))
-  if args.out is not None:
-    results.write_json(os.path.join(args.out, "result.json"), doc)
-    results.write_atomic(os.path.join(args.out, "trajectory.npz"), results.trajectory_npz(traj))
-    print(f"\nwrote {os.path.join(args.out, 'result.json')} and trajectory.npz")
-  if args.plots:
-    sens = sensitivity.sensitivity(
-      model, result.timings, duration=config.duration, dt=config.dt, integrator=config.integrator, validate=False
-    )
-    paths = plots.save_all(args.out, traj, result.timings, result.history, sens, config.cost)
-    print(f"wrote {', '.join(p.name for p in paths)}")
+  c = result.config
+  print(results.release_table(doc, f"optimized ({c.method}, seed {c.seed})"))
+
+
+def _save(folder, result):
+  """Writes result.json and trajectory.npz to ``folder``; if that fails, to a fallback folder the error names."""
+  doc = results.result_document(result)
+  try:
+    return _write_result(folder, doc, result.trajectory)
+  except OSError as e:
+    fallback = tempfile.mkdtemp(prefix="pitchjax-result-")
+    _write_result(fallback, doc, result.trajectory)
+    raise ValueError(f"cannot write to {folder} ({e.strerror or e}); the result is in {fallback}") from None
+
+
+def _write_result(folder, doc, traj):
+  path = os.path.join(folder, "result.json")
+  results.write_atomic(os.path.join(folder, "trajectory.npz"), results.trajectory_npz(traj))
+  results.write_json(path, doc)
+  print(f"\nwrote {path} and trajectory.npz")
+  return path
 
 
 def _render(args):
   render.output_format(args.out)  # a bad name fails before anything is simulated
-  if not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
-    raise ValueError(f"no folder for --out {args.out}")
+  _check_file_folder(args.out, "--out")
   timings = timings_lib.load(args.result)
   sim_config = results.simulation_config(args.result)
   model = model_lib.load_model()
@@ -220,6 +370,9 @@ def main(argv=None) -> int:
   except (_UsageError, ValueError) as e:
     print(f"pitchjax: error: {e}", file=sys.stderr)
     return 2
+  except _Interrupted as e:
+    print(f"pitchjax: interrupted: {e}", file=sys.stderr)
+    return e.code
   return 0
 
 

@@ -62,8 +62,15 @@ class Evaluation(NamedTuple):
   feasible: jax.Array
 
 
-def evaluate_trajectory(model: model_lib.Model, x, traj: sim.Trajectory, cost: str = "neg_vx") -> Evaluation:
-  """The objective for one timing vector (14,) and its (unbatched) trajectory."""
+def evaluate_trajectory(
+  model: model_lib.Model, x, traj: sim.Trajectory, cost: str = "neg_vx", penalty: float | None = None
+) -> Evaluation:
+  """The objective for one timing vector (14,) and its (unbatched) trajectory.
+
+  ``penalty``: None for the paper's wall (an infeasible point costs more than
+  any feasible one); a weight for an exact penalty, the raw cost plus this many
+  cost units per unit of violation, which lets a search cross infeasible ground.
+  """
   q_deg = jnp.rad2deg(traj.q)
   rom_deg = jnp.asarray(paper.ROM_DEG, q_deg.dtype)
   rom_violation = jnp.max(jnp.maximum(q_deg - rom_deg[:, 1], 0) + jnp.maximum(rom_deg[:, 0] - q_deg, 0), axis=0)
@@ -72,14 +79,33 @@ def evaluate_trajectory(model: model_lib.Model, x, traj: sim.Trajectory, cost: s
   timing_violation = 1e3 * jnp.maximum(x[:N_MTG] - x[N_MTG:], 0)
   violation = rom_violation.sum() + torque_violation.sum() + timing_violation.sum()
   feasible = violation == 0
-  value = jnp.where(feasible, _raw_cost(traj.ball_vel[-1, 0], cost), _INFEASIBLE + violation)
+  raw = _raw_cost(traj.ball_vel[-1, 0], cost)
+  value = _walled(raw, violation, feasible) if penalty is None else raw + penalty * violation
   finite = jnp.all(jnp.isfinite(traj.q)) & jnp.all(jnp.isfinite(traj.qdot)) & jnp.isfinite(value)
   value = jnp.where(finite, value, jnp.inf)
   return Evaluation(value, traj.ball_vel[-1], rom_violation, torque_violation, timing_violation, feasible & finite)
 
 
-def _raw_cost(vx, cost):
-  return -vx if cost == "neg_vx" else 1.0 / jnp.maximum(vx, _MIN_VX)
+def _walled(raw, violation, feasible, xp=jnp):
+  return xp.where(feasible, raw, _INFEASIBLE + violation)
+
+
+def _violation(ev: Evaluation):
+  return ev.rom.sum(axis=-1) + ev.torque.sum(axis=-1) + ev.timing.sum(axis=-1)
+
+
+def walled_cost(ev: Evaluation, cost: str = "neg_vx") -> np.ndarray:
+  """The paper's cost of evaluated points, whatever cost they were searched by: what a result is ranked by.
+
+  On the host, in NumPy: the search calls it on every batch.
+  """
+  ev = Evaluation(*map(np.asarray, ev))
+  value = _walled(_raw_cost(ev.ball_velocity[..., 0], cost, np), _violation(ev), ev.feasible, np)
+  return np.where(np.isfinite(ev.cost), value, np.inf)
+
+
+def _raw_cost(vx, cost, xp=jnp):
+  return -vx if cost == "neg_vx" else 1.0 / xp.maximum(vx, _MIN_VX)
 
 
 # The gradient methods' cost: an exact (L1) penalty, the raw cost plus this
@@ -92,8 +118,7 @@ PENALTY_WEIGHT = 10.0
 
 def penalized_cost(ev: Evaluation, cost: str = "neg_vx", weight: float = PENALTY_WEIGHT):
   """Raw cost plus ``weight`` times the total violation: continuous, for gradients (``Evaluation`` from one point)."""
-  violation = ev.rom.sum(axis=-1) + ev.torque.sum(axis=-1) + ev.timing.sum(axis=-1)
-  return _raw_cost(ev.ball_velocity[..., 0], cost) + weight * violation
+  return _raw_cost(ev.ball_velocity[..., 0], cost) + weight * _violation(ev)
 
 
 # An optimum sits on its active constraints in the arithmetic that found it;
@@ -122,7 +147,7 @@ def forward_velocity(cost, kind: str = "neg_vx"):
 
 
 @functools.cache
-def _evaluator(model, n_steps, dt, integrator, cost, with_trajectory: bool):
+def _evaluator(model, n_steps, dt, integrator, cost, penalty, with_trajectory: bool):
   """The jitted batch of Evaluations (and Trajectories), closing over the model; one per configuration.
 
   Two programs, since returning the trajectory is not free: its per-step
@@ -133,7 +158,7 @@ def _evaluator(model, n_steps, dt, integrator, cost, with_trajectory: bool):
 
   def one(x):
     traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=model.dynamics == "chain")
-    ev = evaluate_trajectory(model, x, traj, cost)
+    ev = evaluate_trajectory(model, x, traj, cost, penalty)
     return (ev, traj) if with_trajectory else ev
 
   return jax.jit(jax.vmap(one))
@@ -150,6 +175,12 @@ def _gradient_evaluator(model, n_steps, dt, integrator, cost):
   return jax.jit(jax.vmap(jax.value_and_grad(one, has_aux=True), in_axes=(0, None)))
 
 
+def check_penalty(penalty):
+  """Raises ``ValueError`` unless ``penalty`` is None (the wall) or a positive number (an exact penalty's weight)."""
+  if penalty is not None and not (isinstance(penalty, (int, float)) and np.isfinite(penalty) and penalty > 0):
+    raise ValueError(f"penalty must be None or a positive number, got {penalty!r}")
+
+
 class Problem:
   """The pitch as a batch objective over timing vectors in ``[0, duration]^14``.
 
@@ -163,23 +194,27 @@ class Problem:
     dt: step (s).
     integrator: ``"euler"`` or ``"rk4"``.
     cost: ``"neg_vx"`` or ``"inverse"``.
+    penalty: None for the paper's wall, else the exact penalty's weight (``evaluate_trajectory``).
     lower: (14,) lower bounds (s).
     upper: (14,) upper bounds (s).
   """
 
-  def __init__(self, model, *, duration=None, dt=sim.DEFAULT_DT, integrator=sim.DEFAULT_INTEGRATOR, cost="neg_vx"):
+  def __init__(
+    self, model, *, duration=None, dt=sim.DEFAULT_DT, integrator=sim.DEFAULT_INTEGRATOR, cost="neg_vx", penalty=None
+  ):
     if cost not in COSTS:
       raise ValueError(f"cost must be one of {COSTS}, got {cost!r}")
+    check_penalty(penalty)
     if integrator not in sim.INTEGRATORS:
       raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
     duration = paper.DURATION if duration is None else duration
-    self.model, self.integrator, self.cost = model, integrator, cost
+    self.model, self.integrator, self.cost, self.penalty = model, integrator, cost, penalty
     self.n_steps, self.dt = sim.steps(duration, dt)
     self.duration = duration
     self.lower = np.zeros(2 * N_MTG)
     self.upper = np.full(2 * N_MTG, duration)
-    self._eval = _evaluator(model, self.n_steps, self.dt, integrator, cost, with_trajectory=False)
-    self._rollout = _evaluator(model, self.n_steps, self.dt, integrator, cost, with_trajectory=True)
+    self._eval = _evaluator(model, self.n_steps, self.dt, integrator, cost, penalty, with_trajectory=False)
+    self._rollout = _evaluator(model, self.n_steps, self.dt, integrator, cost, penalty, with_trajectory=True)
     self._value_and_grad = _gradient_evaluator(model, self.n_steps, self.dt, integrator, cost)
 
   def eval(self, x) -> Evaluation:

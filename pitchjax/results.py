@@ -37,6 +37,20 @@ def write_atomic(path, data: bytes | str):
     raise
 
 
+def check_writable(folder, what: str):
+  """Raises ``ValueError`` naming ``what`` unless a file can be created in ``folder`` (made if missing).
+
+  Called before any work starts, so that a long run cannot end unable to save.
+  """
+  try:
+    os.makedirs(folder, exist_ok=True)
+    fd, probe = tempfile.mkstemp(dir=folder, prefix=".pitchjax-probe-")
+    os.close(fd)
+    os.unlink(probe)
+  except OSError as e:
+    raise ValueError(f"cannot write {what} in {folder}: {e.strerror or e}") from None
+
+
 def write_json(path, doc: dict):
   write_atomic(path, json.dumps(doc, indent=2) + "\n")
 
@@ -125,6 +139,8 @@ def result_document(result: solve.Result) -> dict:
       "timing_violation_ms": np.asarray(ev.timing, dtype=float).tolist(),
       "active": active_constraints(result),
     },
+    "interrupted": result.interrupted,
+    "budget_spent": result.budget_spent,
     "n_rollouts": result.n_rollouts,
     "n_gradients": result.n_gradients,
     "wall_time": result.wall_time,

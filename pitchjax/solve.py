@@ -58,12 +58,22 @@ class Config:
       t_on <= t_off (rounded up to whole swarms, so at least one; counted in
       the rollouts), MATLAB's ``InitialSwarmMatrix``.
     complete_poll: poll all 2N points and take the best, instead of the first improving one.
+    polish: how many swarms' ends pattern search polishes, one after another,
+      the best first and one per basin (``_Run._polish_starts``); MATLAB's
+      hybrid function polishes one, the best.
     optimizer: the gradient methods' optax optimizer, ``"adam"`` or ``"lbfgs"``.
     starts: random starts of ``"gradient"`` (``"pso+gradient"`` starts from the swarm's best).
     gradient_iterations: steps of the gradient methods.
     learning_rate: their step, as a fraction of each timing's range.
     width: their activation edge width (s).
     cost: ``"neg_vx"`` or ``"inverse"``.
+    penalty: the search's cost: None for the paper's wall, an infeasible point
+      costing more than any feasible one; a weight for an exact penalty, the
+      raw cost plus this many units per deg, N m or ms of violation, which the
+      swarms can cross (``objective.evaluate_trajectory``).  Either way the
+      result is the best point evaluated by the paper's cost.
+    budget: the most rollouts of the whole run (None: no cap); a stage that
+      would pass it ends, and so does the run (``Result.budget_spent``).
     integrator, dt, duration: the simulation.
   """
 
@@ -77,12 +87,15 @@ class Config:
   parallel_swarms: int | None = None
   initial_sample: int = 0
   complete_poll: bool = False
+  polish: int = 1
   optimizer: str = "adam"
   starts: int = 8
   gradient_iterations: int = 100
   learning_rate: float = gradient.DEFAULTS.learning_rate
   width: float = mtg.DEFAULT_WIDTH
   cost: str = "neg_vx"
+  penalty: float | None = None
+  budget: int | None = None
   integrator: str = sim.DEFAULT_INTEGRATOR
   dt: float = sim.DEFAULT_DT
   duration: float = paper.DURATION
@@ -106,12 +119,16 @@ class Config:
       "initial_sample",
       "starts",
       "gradient_iterations",
+      "polish",
     ):
       v, lo = getattr(self, name), minimum.get(name, 1)
       if not _is_int_at_least(v, lo):
         raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
-    if self.parallel_swarms is not None and not _is_int_at_least(self.parallel_swarms, 1):
-      raise ValueError(f"parallel_swarms must be None or an integer >= 1, got {self.parallel_swarms!r}")
+    for name in ("parallel_swarms", "budget"):
+      v = getattr(self, name)
+      if v is not None and not _is_int_at_least(v, 1):
+        raise ValueError(f"{name} must be None or an integer >= 1, got {v!r}")
+    objective.check_penalty(self.penalty)
     sim.steps(self.duration, self.dt)
 
 
@@ -134,15 +151,15 @@ def preset(name: str, **overrides) -> Config:
   raise ValueError(f"preset must be one of {PRESETS}, got {name!r}")
 
 
-# The project's default, chosen by measurement (benchmarks/results/robustness_gpu.md,
-# docs/optimizers.md): 256 swarms of 100, each started as the best of 5000
-# random timings and stopped once its best moved less than 0.01 % in 20
-# iterations, then pattern search from the best of them.  About 10.6M
-# rollouts: since the torque limits are read at every evaluation (issue 18),
-# the best basin known is found by about one swarm in 90, so a run needs many
-# swarms to find it reliably; 64 of them, or a looser stall test, hit in 5 to 8
-# runs of 10.  On a GPU they run side by side.
-DEFAULT = {"initial_sample": 5000, "restarts": 256, "function_tolerance": 1e-4}
+# The project's default, chosen by measurement (benchmarks/results/robustness.md,
+# docs/optimizers.md): 10 swarms of 100, each started as the best of 2000
+# random timings, searching -v_x plus 0.3 m/s per deg, N m or ms of violation
+# (an exact penalty, which lets them cross the infeasible ground between
+# basins that the paper's wall closes) and stopped once their best moved less
+# than 0.1 % in 20 iterations; then pattern search, by the paper's cost, from
+# the best feasible points of the 3 best swarms, one per basin.  About 125 000
+# rollouts, against the 10.6 M of 256 walled swarms before (issue 21).
+DEFAULT = {"penalty": 0.3, "initial_sample": 2000, "restarts": 10, "function_tolerance": 1e-3, "polish": 3}
 
 
 @dataclasses.dataclass
@@ -161,6 +178,8 @@ class Result:
     wall_time: seconds in all, compilation included.
     config: the configuration.
     dynamics: the model's forward dynamics (``pitchjax.load_model``'s ``dynamics``).
+    interrupted: the run was stopped before its end; ``timings`` is the best point reached.
+    budget_spent: ``Config.budget`` ended the run.
   """
 
   timings: timings_lib.Timings
@@ -173,13 +192,29 @@ class Result:
   wall_time: float
   config: Config
   dynamics: str
+  interrupted: bool = False
+  budget_spent: bool = False
 
 
 Progress = Callable[[str, int, float, int, float], None]
+Checkpoint = Callable[[dict], None]
 
 
-def optimize(model: Model, config: Config | None = None, progress: Progress | None = None, **overrides) -> Result:
+def optimize(
+  model: Model,
+  config: Config | None = None,
+  progress: Progress | None = None,
+  checkpoint: Checkpoint | None = None,
+  resume: dict | None = None,
+  **overrides,
+) -> Result:
   """Optimizes the 14 MTG timings for the ball's velocity toward the batter.
+
+  The result is the best point evaluated, by the paper's cost (its wall
+  between feasible and infeasible points), whatever cost the search used
+  (``Config.penalty``).  Interrupted (``KeyboardInterrupt``; the command line
+  turns SIGTERM into one), it returns the best point so far, marked
+  ``interrupted``.
 
   Args:
     model: the arm.
@@ -188,47 +223,91 @@ def optimize(model: Model, config: Config | None = None, progress: Progress | No
     progress: called after every iteration with (stage, iteration, best cost,
       rollouts so far, seconds so far); with restarts, the PSO's stage reads
       ``"pso, 3/64 swarms done"``.
+    checkpoint: called with the run's state, a JSON-able dict, each time a
+      unit of work (a swarm, a stage) ends; ``resume`` takes it back.
+    resume: a state from ``checkpoint``: the run goes on from there, with the
+      configuration it was started with (``config`` and overrides must be None),
+      and ends as the uninterrupted run would have.
 
   Returns:
     The result.
 
   Raises:
-    ValueError: a bad configuration.
+    ValueError: a bad configuration or state.
   """
+  if resume is not None:
+    if config is not None or overrides:
+      raise ValueError("a resumed run keeps its own configuration: give no config or overrides")
+    config = checkpoint_config(resume)
   config = dataclasses.replace(config or preset("default"), **overrides)
   problem = objective.Problem(
-    model, duration=config.duration, dt=config.dt, integrator=config.integrator, cost=config.cost
+    model,
+    duration=config.duration,
+    dt=config.dt,
+    integrator=config.integrator,
+    cost=config.cost,
+    penalty=config.penalty,
   )
-  run = _Run(problem, config, progress)
-  key = jax.random.key(config.seed)
-  x = f = None
-  if config.method.startswith("pso"):
-    x, f = run.pso(key)
-  if config.method == "patternsearch":  # MATLAB's patternsearch needs an x0: the middle of the box
-    x = 0.5 * (problem.lower + problem.upper)
-    f = float(run.eval(x[None]).cost[0])
-  if config.method == "gradient":
-    u = jax.random.uniform(key, (config.starts, problem.lower.size))
-    x, f = run.gradient(problem.lower + u * (problem.upper - problem.lower))
-  elif config.method.endswith("gradient"):
-    x, f = _better(run.gradient(x[None]), (x, f))
-  elif config.method.endswith("patternsearch"):
-    x, f = _better(run.pattern_search(x, f), (x, f))
+  run = _Run(problem, config, progress, checkpoint, resume)
+  try:
+    run.stages_of(jax.random.key(config.seed))
+  except KeyboardInterrupt:
+    if run.best_x is None:
+      raise
+    run.stop("interrupted")
   # The optimum with its trajectory: a program of its own (the search's leaves
   # the trajectory out, objective._evaluator says why), compiled for a batch of one.
-  evaluation, trajectory = jax.tree.map(lambda a: np.asarray(a)[0], problem.rollout(np.asarray(x)[None]))
+  evaluation, trajectory = jax.tree.map(lambda a: np.asarray(a)[0], problem.rollout(run.best_x[None]))
   return Result(
-    timings=timings_lib.split(np.asarray(x)),
-    evaluation=evaluation,
+    timings=timings_lib.split(run.best_x),
+    evaluation=evaluation._replace(cost=np.asarray(run.best_f, evaluation.cost.dtype)),
     trajectory=trajectory,
     history=run.history,
     stages=run.stages,
     n_rollouts=run.rollouts,
     n_gradients=run.gradients,
-    wall_time=time.perf_counter() - run.start,
+    wall_time=run.elapsed(),
     config=config,
     dynamics=model.dynamics,
+    interrupted=run.stopped == "interrupted",
+    budget_spent=run.stopped == "budget",
   )
+
+
+def checkpoint_config(state: dict) -> Config:
+  """The configuration a checkpointed run was started with."""
+  try:
+    return Config(**state["config"])
+  except (KeyError, TypeError) as e:
+    raise ValueError(f"not a pitchjax checkpoint: {e}") from None
+
+
+def plan(config: Config) -> list[tuple[str, int]]:
+  """The stages of a run of ``config``, each with the most rollouts it can take (before ``Config.budget``).
+
+  A swarm stops on its stall test long before ``max_iterations`` as a rule:
+  the bound is what a run can take, not what it takes.
+  """
+  c, stages = config, []
+  if c.method.startswith("pso"):
+    sample = -(-c.initial_sample // c.swarm_size) * c.swarm_size
+    parallel = min(c.restarts, _parallel_swarms(c))
+    # Side by side, a slot's swarm may stop while the batch runs on for the others.
+    per_swarm = sample + c.swarm_size * (c.max_iterations + 1)
+    started = f", each the best of {sample} random timings" if sample else ""
+    stages.append(
+      (f"{c.restarts} swarm(s) of {c.swarm_size}{started}", -(-c.restarts // parallel) * parallel * per_swarm)
+    )
+  if c.method.endswith("gradient"):
+    starts = c.starts if c.method == "gradient" else 1
+    stages.append(
+      (f"{c.optimizer} from {starts} start(s), {c.gradient_iterations} steps", starts * c.gradient_iterations)
+    )
+  elif c.method.endswith("patternsearch"):
+    polish = c.polish if c.method.startswith("pso") else 1
+    most = pattern_search.default_limits(timings_lib.SIZE)[1]
+    stages.append((f"pattern search from {polish} point(s)", polish * most + int(c.method == "patternsearch")))
+  return stages
 
 
 def _parallel_swarms(config):
@@ -240,6 +319,12 @@ def _parallel_swarms(config):
   if config.parallel_swarms is not None:
     return config.parallel_swarms
   return 1 if jax.default_backend() == "cpu" else config.restarts
+
+
+def _argmin(x, f):
+  """The (x, f) of the lowest of the values ``f`` (B,) at the points ``x`` (B, D)."""
+  i = int(np.argmin(f))
+  return np.asarray(x[i]), float(f[i])
 
 
 @jax.jit
@@ -255,22 +340,122 @@ _tell = jax.jit(jax.vmap(pso.tell, in_axes=(0, 0, 0, None)))
 _exit_flag = jax.jit(jax.vmap(pso.exit_flag, in_axes=(0, None, None)))
 
 
-def _better(refined, start):
-  """The refined (x, f) if its f is lower than the start's, else the start: a hybrid keeps only an improvement."""
-  return refined if refined[1] < start[1] else start
+class _OutOfBudget(Exception):
+  """The next batch would take the run past ``Config.budget``."""
 
 
 class _Run:
-  """The bookkeeping shared by the stages: rollouts, history, progress."""
+  """The bookkeeping shared by the stages: rollouts, the best point, history, progress, checkpoints.
 
-  def __init__(self, problem, config, progress):
-    self.problem, self.config, self.progress = problem, config, progress
+  A run is a sequence of units of work (a swarm, a stage), each deterministic
+  given the seed.  When one ends, its output and the bookkeeping go to the
+  ``checkpoint`` callback as one JSON-able state; a run resumed from that
+  state reads the outputs of the units it has instead of running them again.
+  """
+
+  def __init__(self, problem, config, progress, checkpoint, resume):
+    self.problem, self.config, self.progress, self.checkpoint = problem, config, progress, checkpoint
+    self.dtype = np.dtype(problem.model.params.t_max.dtype)
     self.rollouts, self.gradients, self.history, self.stages = 0, 0, [], []
-    self.start = time.perf_counter()
+    self.best_x, self.best_f = None, np.inf  # the best point evaluated, by the paper's cost
+    self.finished = {}  # unit name -> (x, f) it ended at
+    self.stopped = None  # "budget" or "interrupted"
+    self.open = None  # the stage in progress: (name, its start)
+    before = 0.0
+    if resume is not None:
+      self.rollouts, self.gradients, before = resume["rollouts"], resume["gradients"], resume["wall_time"]
+      self.history = [tuple(h) for h in resume["history"]]
+      self.stages = resume["stages"]
+      self.finished = {k: (np.asarray(x, self.dtype), f) for k, (x, f) in resume["finished"].items()}
+      if resume["best_x"] is not None:
+        self.best_x, self.best_f = np.asarray(resume["best_x"], self.dtype), resume["best_f"]
+    self.start = time.perf_counter() - before
+
+  def elapsed(self):
+    return time.perf_counter() - self.start
+
+  def stages_of(self, key):
+    """The configuration's stages, in order; a later stage starts from the best point of the earlier ones."""
+    c, problem = self.config, self.problem
+    try:
+      if c.method.startswith("pso"):
+        self.unit("pso", lambda: self.pso(key))
+      if c.method == "patternsearch":  # MATLAB's patternsearch needs an x0: the middle of the box
+        x = (0.5 * (problem.lower + problem.upper)).astype(self.dtype)
+        self.unit("start", lambda: (x, float(self.eval(x[None])[1][0])))
+      if c.method == "gradient":
+        u = jax.random.uniform(key, (c.starts, problem.lower.size))
+        self.unit("gradient", lambda: self.gradient(problem.lower + u * (problem.upper - problem.lower)))
+      elif c.method.endswith("gradient"):
+        x = self.finished["pso"][0]
+        self.unit("gradient", lambda: self.gradient(x[None]))
+      elif c.method.endswith("patternsearch"):
+        starts = self._polish_starts() if c.method.startswith("pso") else [self.finished["start"]]
+        for k, (x, f) in enumerate(starts):
+          name = f"patternsearch {k + 1}/{len(starts)}" if len(starts) > 1 else "patternsearch"
+          self.unit(name, lambda x=x, f=f, name=name: self.pattern_search(x, f, name))
+    except _OutOfBudget:
+      self.stop("budget")
+
+  def _polish_starts(self):
+    """The swarms' ends that pattern search polishes: the ``Config.polish`` best, one per basin.
+
+    Each swarm's end is its best point by the paper's cost; two ends closer
+    than 1 % of the range in every timing count as one basin.
+    """
+    ends = sorted((xf for name, xf in self.finished.items() if name.startswith("pso")), key=lambda xf: xf[1])
+    picked = []
+    for x, f in ends:
+      if len(picked) == self.config.polish:
+        break
+      if all(np.max(np.abs(x - y)) > 0.01 * self.problem.duration for y, _ in picked):
+        picked.append((x, f))
+    return picked
+
+  def stop(self, reason):
+    """Ends the stage in progress, if any, for ``reason`` (exit flag -1, MATLAB's for a run stopped from outside)."""
+    self.stopped = reason
+    if self.open is not None:
+      name, start = self.open
+      self._stage(name, -1, reason, None, start, self.best_f)
+
+  def unit(self, name, fn):
+    """``fn()``'s (x, f), run once: a resumed run reads it back."""
+    if name not in self.finished:
+      x, f = fn()
+      self.finished[name] = (np.asarray(x, self.dtype), float(f))
+      self.save()
+    return self.finished[name]
+
+  def save(self):
+    """The run's state to the checkpoint callback."""
+    if self.checkpoint is None:
+      return
+    self.checkpoint(
+      {
+        "config": dataclasses.asdict(self.config),
+        "rollouts": self.rollouts,
+        "gradients": self.gradients,
+        "wall_time": self.elapsed(),
+        "history": [list(h) for h in self.history],
+        "stages": self.stages,
+        "finished": {k: (x.tolist(), f) for k, (x, f) in self.finished.items()},
+        "best_x": None if self.best_x is None else self.best_x.tolist(),
+        "best_f": self.best_f,
+      }
+    )
 
   def eval(self, x):
+    budget = self.config.budget
+    if budget is not None and self.rollouts + x.shape[0] > budget:
+      raise _OutOfBudget
+    ev = self.problem.eval(x)
     self.rollouts += x.shape[0]
-    return self.problem.eval(x)
+    walled = objective.walled_cost(ev, self.config.cost)
+    x_best, f_best = _argmin(x, walled)
+    if f_best < self.best_f:
+      self.best_x, self.best_f = x_best.astype(self.dtype), f_best
+    return ev, walled
 
   def _record(self, stage, iteration, best, label=None):
     """A history row of ``stage``; the progress callback sees ``label`` (default: the stage)."""
@@ -285,100 +470,115 @@ class _Run:
     Each generation is one batch of every particle of the swarms in flight;
     when a swarm stops, its slot takes the next restart.  Swarm r draws from
     its own key, ``fold_in(key, r)``, so its path does not depend on what runs
-    beside it.
+    beside it; each is a unit of the checkpoint.
     """
     c = self.config
     p = pso.DEFAULTS._replace(function_tolerance=c.function_tolerance)
-    # A third key only for the sample: a uniform swarm draws what it always drew (same seed, same run).
-    keys = [jax.random.split(jax.random.fold_in(key, r), 3 if c.initial_sample else 2) for r in range(c.restarts)]
-    parallel = min(c.restarts, _parallel_swarms(c))
-    initial = self._best_of_samples([k[2] for k in keys], parallel) if c.initial_sample else [None] * c.restarts
     names = [f"pso {r + 1}/{c.restarts}" if c.restarts > 1 else "pso" for r in range(c.restarts)]
+    pending = [r for r in range(c.restarts) if names[r] not in self.finished]
+    parallel = min(len(pending), _parallel_swarms(c))
+    sample = -(-c.initial_sample // c.swarm_size) * c.swarm_size  # rounded up to whole swarms
 
     def start(r):
-      init = pso.init(keys[r][1], self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p, initial[r])
-      return keys[r][0], init
+      """Swarm r's (key, state), its start mark and its end so far (the sample's best)."""
+      # A third key only for the sample: a uniform swarm draws what it always drew (same seed, same run).
+      keys = jax.random.split(jax.random.fold_in(key, r), 3 if c.initial_sample else 2)
+      mark = self._mark(names[r])
+      initial, end = self._best_of_sample(keys[2], r) if c.initial_sample else (None, (None, np.inf))
+      init = pso.init(keys[1], self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p, initial)
+      return (keys[0], init), mark, end
 
-    slots = list(range(parallel))  # the restart each slot runs, None once it has no more to run
-    key, state = jax.tree.map(lambda *a: jnp.stack(a), *map(start, slots))
-    starts = [self._mark() for _ in slots]
-    best_x, best_f, generation, done = None, np.inf, -1, 0  # generation 0: the initial swarms
+    slots = pending[:parallel]  # the restart each slot runs, None once it has no more to run
+    queue = pending[parallel:]
+    # Per slot: its swarm's start mark and its end, the best point by the paper's cost it has evaluated.
+    firsts, starts, ends = (list(a) for a in zip(*map(start, slots), strict=True)) if slots else ([], [], [])
+    if slots:
+      swarm_keys, state = jax.tree.map(lambda *a: jnp.stack(a), *firsts)
+    generation = -1  # generation 0: the initial swarms
     while any(r is not None for r in slots):
-      key, k = _split(key)
+      swarm_keys, k = _split(swarm_keys)
       x, state = _ask(k, state, p)
-      state = _tell(state, x, self.eval(x.reshape(-1, x.shape[-1])).cost.reshape(x.shape[:2]), p)
+      ev, walled = self.eval(x.reshape(-1, x.shape[-1]))
+      state = _tell(state, x, ev.cost.reshape(x.shape[:2]), p)
       generation += 1
       flags = np.asarray(_exit_flag(state, c.max_stall_iterations, p))
-      for i, r in enumerate(slots):
-        if r is None or flags[i] == pso.RUNNING:
+      points = np.asarray(x)
+      for i, (r, w) in enumerate(zip(slots, walled.reshape(x.shape[:2]), strict=True)):
+        if r is None:
           continue
-        f, iterations = float(state.best_f[i]), int(state.iteration[i])
-        # Its own rollouts: the batch also held the swarms beside it.
+        ends[i] = min(ends[i], _argmin(points[i], w), key=lambda xf: xf[1])
+        if flags[i] == pso.RUNNING:
+          continue
+        iterations = int(state.iteration[i])
+        # Its own rollouts (its sample's and its generations'): the batch also held the swarms beside it.
         self._stage(
-          names[r], int(flags[i]), _PSO_REASONS[flags[i]], iterations, starts[i], f, c.swarm_size * (iterations + 1)
+          names[r],
+          int(flags[i]),
+          _PSO_REASONS[flags[i]],
+          iterations,
+          starts[i],
+          ends[i][1],
+          sample + c.swarm_size * (iterations + 1),
         )
-        done += 1
-        if f < best_f:
-          best_x, best_f = np.asarray(state.best_x[i]), f
-        slots[i] = r + parallel if r + parallel < c.restarts else None
+        self.unit(names[r], lambda end=ends[i]: end)
+        slots[i] = queue.pop(0) if queue else None
         if slots[i] is not None:
-          key, state = jax.tree.map(lambda a, b, i=i: a.at[i].set(b), (key, state), start(slots[i]))
-          starts[i] = self._mark()
+          first, starts[i], ends[i] = start(slots[i])
+          swarm_keys, state = jax.tree.map(lambda a, b, i=i: a.at[i].set(b), (swarm_keys, state), first)
+      done = sum(n in self.finished for n in names)
       label = f"pso, {done}/{c.restarts} swarms done" if c.restarts > 1 else None
-      self._record("pso", generation, min(best_f, float(jnp.min(state.best_f))), label)
-    return best_x, best_f
+      self._record("pso", generation, self.best_f, label)
+    return min((self.finished[n] for n in names), key=lambda xf: xf[1])
 
-  def _best_of_samples(self, keys, parallel):
-    """Per key, the best ``swarm_size`` of ``initial_sample`` random timing vectors; batches of ``parallel`` swarms."""
-    c, n_mtg = self.config, timings_lib.N_MTG
-    start = self._mark()
+  def _best_of_sample(self, key, r):
+    """Swarm r's initial swarm: the best ``swarm_size`` of ``initial_sample`` random timing vectors (t_on <= t_off)."""
+    c = self.config
     n = -(-c.initial_sample // c.swarm_size) * c.swarm_size
-    t = jnp.concatenate([jax.random.uniform(k, (n, 2, n_mtg), maxval=self.problem.duration) for k in keys])
-    x = timings_lib.from_pairs(t)
-    f = np.full(x.shape[0], np.inf)
-    batch = parallel * c.swarm_size
-    for i in range(0, x.shape[0], batch):
-      f[i : i + batch] = self.eval(x[i : i + batch]).cost
-      self._record("initial sample", i // batch, float(f.min()))
-    self._stage("initial sample", 0, "sampled", -(-x.shape[0] // batch), start, float(f.min()))
-    best = np.argsort(f.reshape(len(keys), n), axis=1, kind="stable")[:, : c.swarm_size]
-    return [xs[b] for xs, b in zip(x.reshape(len(keys), n, -1), best, strict=True)]
+    x = timings_lib.from_pairs(jax.random.uniform(key, (n, 2, timings_lib.N_MTG), maxval=self.problem.duration))
+    ev, walled = self.eval(x)
+    self._record("initial sample", r, self.best_f)
+    return x[np.argsort(np.asarray(ev.cost), kind="stable")[: c.swarm_size]], _argmin(x, walled)
 
-  def pattern_search(self, x, f):
+  def pattern_search(self, x, f, name="patternsearch"):
     c, p = self.config, pattern_search.DEFAULTS
-    start = self._mark()
+    start = self._mark(name)
     max_iterations, max_evaluations = pattern_search.default_limits(timings_lib.SIZE)
     state = pattern_search.init(x, f, self.problem.lower, self.problem.upper, p)
     while True:
       points = pattern_search.ask(state)
-      state = pattern_search.tell(state, points, self.eval(points).cost, p, complete=c.complete_poll)
-      self._record("patternsearch", int(state.iteration), float(state.f))
+      # By the paper's cost, whatever the swarms' (Config.penalty): it polishes feasible points.
+      state = pattern_search.tell(state, points, self.eval(points)[1], p, complete=c.complete_poll)
+      self._record(name, int(state.iteration), self.best_f)
       flag = int(pattern_search.exit_flag(state, max_iterations, max_evaluations, p))
       if flag != pattern_search.RUNNING:
         break
-    self._stage("patternsearch", flag, _PS_REASONS[flag], int(state.iteration), start, float(state.f))
+    self._stage(name, flag, _PS_REASONS[flag], int(state.iteration), start, float(state.f))
     return np.asarray(state.x), float(state.f)
 
   def gradient(self, x0):
     c = self.config
-    start = self._mark()
+    start = self._mark("gradient")
     tx = gradient.transformation(c.optimizer, c.gradient_iterations, gradient.Params(c.learning_rate))
     state = gradient.init(x0, self.problem.lower, self.problem.upper, tx)
     for _ in range(c.gradient_iterations):
       x = gradient.ask(state)
       _, _, g = self.problem.value_and_grad(x, c.width)
-      state = gradient.tell(state, g, self.eval(x).cost, tx)
+      state = gradient.tell(state, g, self.eval(x)[1], tx)
       self.gradients += x.shape[0]
-      self._record("gradient", int(state.iteration), float(state.best_f.min()))
+      self._record("gradient", int(state.iteration), self.best_f)
     x, f = gradient.best(state)
     self._stage("gradient", 0, "max iterations", int(state.iteration), start, float(f))
     return np.asarray(x), float(f)
 
-  def _mark(self):
-    return time.perf_counter(), self.rollouts, self.gradients
+  def _mark(self, stage):
+    """The start of ``stage``: (time, rollouts, gradients); it is the stage in progress until ``_stage`` ends it."""
+    start = time.perf_counter(), self.rollouts, self.gradients
+    self.open = stage, start
+    return start
 
   def _stage(self, stage, flag, reason, iterations, start, best, rollouts=None):
     t0, r0, g0 = start
+    self.open = None
     self.stages.append(
       {
         "method": stage,

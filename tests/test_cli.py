@@ -2,8 +2,12 @@
 
 import json
 import os
+import pathlib
+import signal
 import subprocess
 import sys
+import tempfile
+import time
 
 import jax
 import numpy as np
@@ -195,3 +199,104 @@ def test_plots_and_render_bad_options(tmp_path, capsys, args, message):
   assert cli.main(args) == 2
   err = capsys.readouterr().err
   assert err.count("\n") == 1 and message in err
+
+
+@pytest.mark.parametrize(
+  "args",
+  [
+    ["optimize", *_TINY, "--out", "/proc/nope"],
+    ["simulate", "--json", "/proc/x.json"],
+    ["render", "{paper}", "--out", "/proc/pitch.gif"],
+  ],
+)
+def test_unwritable_outputs_fail_before_any_work(tmp_path, capsys, args):
+  paper_json = tmp_path / "paper.json"
+  paper_json.write_text(json.dumps(pitchjax.paper_timings().to_dict()))
+  assert cli.main([a.replace("{paper}", str(paper_json)) for a in args]) == 2
+  captured = capsys.readouterr()
+  assert captured.err.count("\n") == 1 and "cannot write" in captured.err
+  assert captured.out == ""  # nothing simulated, nothing planned
+
+
+def test_a_second_run_on_a_folder_in_use_is_refused(tmp_path, capsys):
+  with cli._lock(str(tmp_path)):
+    assert cli.main(["optimize", *_TINY, "--out", str(tmp_path)]) == 2
+  err = capsys.readouterr().err
+  assert err.count("\n") == 1 and "being written by another run" in err
+
+
+@pytest.mark.end_to_end
+def test_a_failed_write_at_the_end_saves_to_a_fallback(tmp_path, capsys, monkeypatch):
+  real = cli._write_result
+
+  def failing(folder, doc, traj):
+    if folder == str(tmp_path):
+      raise PermissionError(13, "Permission denied")
+    return real(folder, doc, traj)
+
+  monkeypatch.setattr(cli, "_write_result", failing)
+  monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+  (tmp_path / "tmp").mkdir()
+  assert cli.main(["optimize", *_TINY, "--out", str(tmp_path)]) == 2
+  last = capsys.readouterr().err.splitlines()[-1]  # after the progress lines
+  assert last.startswith(f"pitchjax: error: cannot write to {tmp_path} (Permission denied); the result is in ")
+  fallback = pathlib.Path(last.rsplit(" ", 1)[-1])
+  assert json.loads((fallback / "result.json").read_text())["config"]["swarm_size"] == 8
+  assert (fallback / "trajectory.npz").exists()
+
+
+@pytest.mark.end_to_end
+def test_plan_and_budget(tmp_path, capsys):
+  assert cli.main(["optimize", *_TINY, "--restarts", "2", "--budget", "50", "--out", str(tmp_path)]) == 0
+  lines = capsys.readouterr().out.splitlines()
+  # Two swarms of 8 for at most 4 generations each: 64 rollouts, capped at 50.
+  assert lines[0].startswith("plan: 2 swarm(s) of 8 (at most 64): at most 50 rollouts (the budget), ")
+  assert "rollouts/s measured here" in lines[0]
+  doc = json.loads((tmp_path / "result.json").read_text())
+  assert doc["budget_spent"] and not doc["interrupted"] and doc["n_rollouts"] == 48  # the next batch of 8 would pass
+  assert doc["stages"][-1]["reason"] == "budget" and doc["stages"][-1]["exit_flag"] == -1
+
+
+# Swarms with a sample and a penalty, then pattern search: a unit of every kind.
+_RESUMABLE = [
+  *("--preset", "matlab", "--method", "pso+patternsearch", "--swarm-size", "8", "--max-iterations", "4"),
+  *("--restarts", "4", "--initial-sample", "16", "--penalty", "1", "--seed", "2"),
+]
+
+
+@pytest.mark.end_to_end
+def test_an_interrupted_run_writes_its_best_and_resumes_to_the_same_result(tmp_path, capsys):
+  whole, cut = tmp_path / "whole", tmp_path / "cut"
+  assert cli.main(["optimize", *_RESUMABLE, "--out", str(whole)]) == 0
+  assert not (whole / "checkpoint.json").exists()  # a finished run leaves none
+  # The same run, stopped by SIGTERM once its first swarm is checkpointed.
+  env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+  proc = subprocess.Popen(
+    [sys.executable, "-m", "pitchjax.cli", "optimize", *_RESUMABLE, "--out", str(cut)],
+    env=env,
+    stdout=subprocess.DEVNULL,
+    stderr=subprocess.PIPE,
+    text=True,
+  )
+  while not (cut / "checkpoint.json").exists() and proc.poll() is None:
+    time.sleep(0.05)
+  proc.send_signal(signal.SIGTERM)
+  err = proc.communicate(timeout=120)[1]
+  assert proc.returncode == 128 + signal.SIGTERM, err
+  last = err.splitlines()[-1]  # after the progress lines
+  assert last.startswith("pitchjax: interrupted: wrote the best point so far to ") and f"--resume {cut}" in last
+  partial = json.loads((cut / "result.json").read_text())
+  assert partial["interrupted"] and partial["stages"][-1]["reason"] == "interrupted"
+  assert 0 < partial["n_rollouts"] < json.loads((whole / "result.json").read_text())["n_rollouts"]
+  capsys.readouterr()
+  assert cli.main(["optimize", "--resume", str(cut)]) == 0
+  a, b = (json.loads((d / "result.json").read_text()) for d in (whole, cut))
+  assert a["timings"] == b["timings"] and a["ball_velocity"] == b["ball_velocity"] and not b["interrupted"]
+  assert a["n_rollouts"] == b["n_rollouts"]
+
+
+def test_resume_needs_a_checkpoint_and_no_other_options(tmp_path, capsys):
+  assert cli.main(["optimize", "--resume", str(tmp_path)]) == 2
+  assert "no checkpoint.json" in capsys.readouterr().err
+  assert cli.main(["optimize", "--resume", str(tmp_path), "--seed", "3"]) == 2
+  assert "give it alone" in capsys.readouterr().err

@@ -77,6 +77,18 @@ def test_timing_penalty_and_ordering(arm, good_x):
   assert float(small.cost) < float(ev.cost)  # and more violation costs more
 
 
+def test_exact_penalty_and_the_walled_cost_it_is_ranked_by(arm, good_x):
+  q = np.tile(model.paper.Q0_DEG, (5, 1))
+  q[2, 3] = model.paper.ROM_DEG[3][0] - 2.0  # 2 deg past the elbow's limit
+  for traj, violation in ((_trajectory(q_deg=q, vx=30.0), 2.0), (_trajectory(vx=30.0), 0.0)):
+    walled = objective.evaluate_trajectory(arm, good_x, traj)
+    penalized = objective.evaluate_trajectory(arm, good_x, traj, penalty=0.3)
+    assert float(penalized.cost) == pytest.approx(-30.0 + 0.3 * violation, abs=1e-3)  # crosses no wall
+    assert float(objective.walled_cost(penalized)) == pytest.approx(float(walled.cost), abs=1e-3)
+  with pytest.raises(ValueError, match="penalty"):
+    objective.Problem(arm, penalty=-1.0)
+
+
 def test_reported_feasibility_tolerates_round_off_only(arm, good_x):
   q = np.tile(model.paper.Q0_DEG, (5, 1))
   # deg past the elbow's extension limit: another device's round-off; half the rollout's accuracy (0.1 deg)
@@ -114,8 +126,8 @@ def test_the_optima_of_the_old_grid_break_the_torque_limits(arm):
   np.testing.assert_array_less(10.0, ev.torque.max(axis=-1))  # by more than 10 N m each
 
 
-def test_the_defaults_optima_found_on_a_gpu_are_feasible_here(arm):
-  # The report tolerance against another device's arithmetic: the default configuration's
+def test_issue_18s_default_optima_found_on_a_gpu_are_feasible_here(arm):
+  # The report tolerance against another device's arithmetic: issue 18's default configuration's
   # optima from an H100 and an H200 (float32 in another order), re-evaluated on this machine.
   results = pathlib.Path(__file__).parents[1] / "benchmarks/results"
   rows = [json.loads(line) for log in ("robustness_gpu.jsonl", "robustness_gpu_final.jsonl")

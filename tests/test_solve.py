@@ -50,16 +50,15 @@ def test_swarms_side_by_side_follow_their_own_paths(arm):
   config = solve.preset("matlab", method="pso", swarm_size=8, max_iterations=4, restarts=3, initial_sample=16, seed=1)
   one, two = (solve.optimize(arm, config, parallel_swarms=p) for p in (1, 2))
   by_name = [{s["method"]: s for s in r.stages} for r in (one, two)]
-  assert by_name[0].keys() == by_name[1].keys() == {"initial sample", "pso 1/3", "pso 2/3", "pso 3/3"}
+  assert by_name[0].keys() == by_name[1].keys() == {"pso 1/3", "pso 2/3", "pso 3/3"}
   for name, s in by_name[0].items():  # the same swarms, up to the round-off of another batch
-    assert by_name[1][name]["rollouts"] == s["rollouts"]
+    assert by_name[1][name]["rollouts"] == s["rollouts"] == 16 + 5 * 8  # its sample and its generations
     assert by_name[1][name]["best_cost"] == pytest.approx(s["best_cost"], rel=1e-4)
-  assert [by_name[1]["initial sample"]["iterations"], by_name[0]["initial sample"]["iterations"]] == [3, 6]  # batches
   assert one.n_rollouts == 3 * 16 + 3 * 5 * 8
   # Side by side, each generation is one batch of both slots; swarm 3 runs beside a stopped one.
   assert two.n_rollouts == 3 * 16 + 2 * 2 * 5 * 8
   assert [i for s, i, *_ in two.history if s == "pso"] == list(range(10))
-  assert float(two.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in two.stages[1:]), rel=1e-5)
+  assert float(two.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in two.stages), rel=1e-5)
 
 
 @pytest.mark.end_to_end
@@ -67,13 +66,24 @@ def test_initial_sample_starts_the_swarm_at_its_best(arm):
   r = solve.optimize(
     arm, solve.preset("matlab", initial_sample=20), method="pso", swarm_size=8, max_iterations=2, seed=3
   )
-  sample = [c for s, _, c, _, _ in r.history if s == "initial sample"]
-  assert len(sample) == 3  # 20 rounded up to 3 swarms of 8
-  assert [s["rollouts"] for s in r.stages] == [3 * 8, 3 * 8]  # the sample; the initial swarm and 2 iterations
+  (sample,) = [c for s, _, c, _, _ in r.history if s == "initial sample"]
+  assert [s["rollouts"] for s in r.stages] == [3 * 8 + 3 * 8]  # 20 rounded up to 3 swarms of 8; 3 generations
   assert r.n_rollouts == 6 * 8
   first = next(c for s, i, c, _, _ in r.history if s == "pso" and i == 0)
-  assert first == sample[-1]  # the initial swarm holds the sample's best
-  assert all(b <= a for a, b in zip(sample, sample[1:], strict=False))
+  assert first == sample  # the initial swarm holds the sample's best
+
+
+@pytest.mark.end_to_end
+def test_penalized_swarms_then_pattern_search_from_several_ends(arm):
+  config = solve.preset("matlab", swarm_size=8, max_iterations=4, restarts=3, initial_sample=16, seed=4)
+  r = solve.optimize(arm, config, penalty=0.3, polish=2)
+  swarms, polishes = r.stages[:3], r.stages[3:]
+  assert [s["method"] for s in polishes] == ["patternsearch 1/2", "patternsearch 2/2"]
+  # Each swarm's end is its best point by the paper's cost; pattern search polishes the best of them first.
+  assert polishes[0]["best_cost"] <= min(s["best_cost"] for s in swarms)
+  # The result is ranked by the paper's cost, not by the penalty the swarms searched.
+  assert float(r.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in r.stages), rel=1e-6)
+  assert float(r.evaluation.cost) == pytest.approx(float(objective.walled_cost(r.evaluation)), rel=1e-6)
 
 
 @pytest.mark.parametrize(
@@ -88,6 +98,9 @@ def test_initial_sample_starts_the_swarm_at_its_best(arm):
     ({"initial_sample": 1.5}, "initial_sample"),
     ({"function_tolerance": 0.0}, "function_tolerance"),
     ({"parallel_swarms": 0}, "parallel_swarms"),
+    ({"penalty": 0.0}, "penalty"),
+    ({"budget": 0}, "budget"),
+    ({"polish": 0}, "polish"),
   ],
 )
 def test_bad_configuration(overrides, message):
