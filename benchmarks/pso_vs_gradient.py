@@ -33,6 +33,8 @@ BUDGETS = {
     "max_iterations": 4,
     "restarts": 1,
     "initial_sample": 0,
+    "polish": 1,
+    "budget": 1000,  # pattern search from a small swarm's end would poll thousands of times
     "starts": 1,
     "gradient_iterations": 4,
   },
@@ -65,7 +67,7 @@ def run(seeds, budget):
   """Every method on every seed; returns (rows, gradient cost in rollouts, compile seconds by batch)."""
   arm = pitchjax.load_model()
   config = solve.preset("default", **budget)
-  problem = objective.Problem(arm)
+  problem = solve.objective_of(arm, config)  # the program the methods run, compiled once
   compile_s = compile_all(problem, config)
   ratio = gradient_cost_in_rollouts(problem, config.starts)
   rows = []

@@ -194,15 +194,13 @@ def _optimize(args):
     if args.out is not None:
       results.check_writable(args.out, "--out")
       stack.enter_context(_lock(args.out))
-    model = model_lib.load_model()
-    print(_plan(model, config))
+    signals = stack.enter_context(_interrupts())
     bar = _ProgressBar(config.cost)
     save = None if args.out is None else functools.partial(results.write_json, os.path.join(args.out, _CHECKPOINT))
-    signals = stack.enter_context(_interrupts())
     try:
-      result = solve.optimize(
-        model, progress=bar, checkpoint=save, resume=state, **({} if state else {"config": config})
-      )
+      model = model_lib.load_model()
+      print(_plan(model, config))
+      result = solve.optimize(model, None if state else config, progress=bar, checkpoint=save, resume=state)
     except KeyboardInterrupt:
       raise _Interrupted(signals[-1], "interrupted before the first rollout ended; nothing was written") from None
     finally:
@@ -210,10 +208,14 @@ def _optimize(args):
     _report(result)
     written = _save(args.out, result) if args.out is not None else None
     if result.interrupted:
-      where = f"wrote the best point so far to {written}; go on with: pitchjax optimize --resume {args.out}"
-      raise _Interrupted(signals[-1], where if written else "no --out given: nothing was written")
+      if written is None:
+        raise _Interrupted(signals[-1], "no --out given: nothing was written")
+      resume = os.path.exists(os.path.join(args.out, _CHECKPOINT))
+      then = f"go on with: pitchjax optimize --resume {args.out}" if resume else "no swarm had ended: nothing to resume"
+      raise _Interrupted(signals[-1], f"wrote the best point so far to {written}; {then}")
     if args.out is not None:
-      os.remove(os.path.join(args.out, _CHECKPOINT))
+      with contextlib.suppress(FileNotFoundError):  # none if the budget ended the run before a unit did
+        os.remove(os.path.join(args.out, _CHECKPOINT))
     if args.plots:
       sens = sensitivity.sensitivity(
         model, result.timings, duration=config.duration, dt=config.dt, integrator=config.integrator, validate=False
@@ -278,22 +280,16 @@ def _plan(model, config):
   most = sum(n for _, n in stages)
   capped = config.budget is not None and config.budget < most
   most = config.budget if capped else most
-  batch = config.swarm_size * min(config.restarts, solve._parallel_swarms(config))
-  problem = objective.Problem(
-    model,
-    duration=config.duration,
-    dt=config.dt,
-    integrator=config.integrator,
-    cost=config.cost,
-    penalty=config.penalty,
-  )
+  batch = config.swarm_size * min(config.restarts, solve.parallel_swarms(config))
+  problem = solve.objective_of(model, config)
   x = np.broadcast_to(0.5 * (problem.lower + problem.upper), (batch, problem.lower.size))
   jax.block_until_ready(problem.eval(x))  # compiles the program the search runs
   t0 = time.perf_counter()
   jax.block_until_ready(problem.eval(x))
   rate = batch / (time.perf_counter() - t0)
   parts = ", then ".join(f"{name} (at most {n})" for name, n in stages)
-  bound = f"{most} rollouts ({'the budget' if capped else 'no stage stopped early'})"
+  limit = "the budget" if capped else "the stages' limits"
+  bound = f"{most} rollouts ({limit})"
   return f"plan: {parts}: at most {bound}, {most / rate:.0f} s at the {rate:.0f} rollouts/s measured here"
 
 

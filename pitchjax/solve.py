@@ -158,8 +158,17 @@ def preset(name: str, **overrides) -> Config:
 # basins that the paper's wall closes) and stopped once their best moved less
 # than 0.1 % in 20 iterations; then pattern search, by the paper's cost, from
 # the best feasible points of the 3 best swarms, one per basin.  About 125 000
-# rollouts, against the 10.6 M of 256 walled swarms before (issue 21).
-DEFAULT = {"penalty": 0.3, "initial_sample": 2000, "restarts": 10, "function_tolerance": 1e-3, "polish": 3}
+# rollouts, against the 10.6 M of 256 walled swarms before (issue 21).  At
+# most 300 iterations a swarm, so that the plan's bound means something: the
+# stall test ended each of the 100 swarms measured within 160.
+DEFAULT = {
+  "penalty": 0.3,
+  "initial_sample": 2000,
+  "restarts": 10,
+  "function_tolerance": 1e-3,
+  "polish": 3,
+  "max_iterations": 300,
+}
 
 
 @dataclasses.dataclass
@@ -240,14 +249,7 @@ def optimize(
       raise ValueError("a resumed run keeps its own configuration: give no config or overrides")
     config = checkpoint_config(resume)
   config = dataclasses.replace(config or preset("default"), **overrides)
-  problem = objective.Problem(
-    model,
-    duration=config.duration,
-    dt=config.dt,
-    integrator=config.integrator,
-    cost=config.cost,
-    penalty=config.penalty,
-  )
+  problem = objective_of(model, config)
   run = _Run(problem, config, progress, checkpoint, resume)
   try:
     run.stages_of(jax.random.key(config.seed))
@@ -274,6 +276,18 @@ def optimize(
   )
 
 
+def objective_of(model: Model, config: Config) -> objective.Problem:
+  """The batch objective a run of ``config`` searches."""
+  return objective.Problem(
+    model,
+    duration=config.duration,
+    dt=config.dt,
+    integrator=config.integrator,
+    cost=config.cost,
+    penalty=config.penalty,
+  )
+
+
 def checkpoint_config(state: dict) -> Config:
   """The configuration a checkpointed run was started with."""
   try:
@@ -291,7 +305,7 @@ def plan(config: Config) -> list[tuple[str, int]]:
   c, stages = config, []
   if c.method.startswith("pso"):
     sample = -(-c.initial_sample // c.swarm_size) * c.swarm_size
-    parallel = min(c.restarts, _parallel_swarms(c))
+    parallel = min(c.restarts, parallel_swarms(c))
     # Side by side, a slot's swarm may stop while the batch runs on for the others.
     per_swarm = sample + c.swarm_size * (c.max_iterations + 1)
     started = f", each the best of {sample} random timings" if sample else ""
@@ -310,7 +324,7 @@ def plan(config: Config) -> list[tuple[str, int]]:
   return stages
 
 
-def _parallel_swarms(config):
+def parallel_swarms(config: Config) -> int:
   """``config.parallel_swarms``, or by default all restarts on an accelerator and one on a CPU.
 
   A GPU runs a batch of thousands in about the time of a hundred; a CPU runs
@@ -413,11 +427,11 @@ class _Run:
     return picked
 
   def stop(self, reason):
-    """Ends the stage in progress, if any, for ``reason`` (exit flag -1, MATLAB's for a run stopped from outside)."""
+    """Ends the stage in progress (between two, a row ``"run"``) for ``reason``: exit flag -1, MATLAB's for a run
+    stopped from outside."""
     self.stopped = reason
-    if self.open is not None:
-      name, start = self.open
-      self._stage(name, -1, reason, None, start, self.best_f)
+    name, start = self.open or ("run", self._mark("run"))
+    self._stage(name, -1, reason, None, start, self.best_f)
 
   def unit(self, name, fn):
     """``fn()``'s (x, f), run once: a resumed run reads it back."""
@@ -476,7 +490,7 @@ class _Run:
     p = pso.DEFAULTS._replace(function_tolerance=c.function_tolerance)
     names = [f"pso {r + 1}/{c.restarts}" if c.restarts > 1 else "pso" for r in range(c.restarts)]
     pending = [r for r in range(c.restarts) if names[r] not in self.finished]
-    parallel = min(len(pending), _parallel_swarms(c))
+    parallel = min(len(pending), parallel_swarms(c))
     sample = -(-c.initial_sample // c.swarm_size) * c.swarm_size  # rounded up to whole swarms
 
     def start(r):

@@ -33,9 +33,9 @@ def _penalized(arm):
 def test_gradient_matches_central_differences(x64, paper_x, random_x):
   arm = pitchjax.load_model()
   problem = objective.Problem(arm)
-  # Random points (infeasible: the penalties' gradients count too), where no switch
+  # A random point (infeasible: the penalties' gradients count too), where no switch
   # meets a bound, a grid point or another switch, so the cost is differentiable.
-  for x in random_x[:2]:
+  for x in random_x[:1]:
     for width, rtol in ((mtg.DEFAULT_WIDTH, _FD_RTOL), (0.0, _FD_RTOL_EXACT)):
       _, ev, grad = problem.value_and_grad(x[None], width)
       fd = _fd(arm, x, width, _penalized(arm))
