@@ -22,7 +22,10 @@ every point the integrator evaluates it (``sim.Trajectory.mtg_peak``; the
 steps start at every switch, so the first evaluation after an onset sees its
 full torque), and ``t_on - t_off`` where positive (ms).
 An infeasible point costs ``_INFEASIBLE + total violation``, more than any
-feasible point and growing with the violation.  A rollout that is not finite
+feasible point and growing with the violation: the paper's wall, by which
+results are ranked (``walled_cost``).  A search may use an exact penalty
+instead (``Problem(penalty=w)``: the raw cost plus ``w`` per unit of
+violation), continuous across the limits.  A rollout that is not finite
 costs ``+inf``.
 """
 

@@ -4,7 +4,10 @@ The paper's procedure (section III.B): MATLAB ``particleswarm`` over the 14
 timings, then ``patternsearch`` from the swarm's best as a hybrid function,
 kept only if it is better.  Here each PSO generation is one batched rollout of
 the whole swarm and each pattern-search poll one batched rollout of its 2N
-points (``pitchjax.objective.Problem``).
+points (``pitchjax.objective.Problem``).  The project's default (``DEFAULT``)
+runs several swarms on an exact penalty and polishes the best few of their
+ends; whatever the stages, the result is the best point evaluated by the
+paper's cost, so a hybrid keeps only an improvement.
 
 The gradient methods: ``"gradient"`` runs projected Adam (or L-BFGS) from K
 random starts as one batch; ``"pso+gradient"`` refines the swarm's best with
