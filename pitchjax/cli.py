@@ -205,8 +205,9 @@ def _optimize(args):
       raise _Interrupted(signals[-1], "interrupted before the first rollout ended; nothing was written") from None
     finally:
       bar.close()
-    _report(result)
-    written = _save(args.out, result) if args.out is not None else None
+    doc = results.result_document(result)
+    _report(result, doc)
+    written = _save(args.out, doc, result.trajectory) if args.out is not None else None
     if result.interrupted:
       if written is None:
         raise _Interrupted(signals[-1], "no --out given: nothing was written")
@@ -293,8 +294,7 @@ def _plan(model, config):
   return f"plan: {parts}: at most {bound}, {most / rate:.0f} s at the {rate:.0f} rollouts/s measured here"
 
 
-def _report(result):
-  doc = results.result_document(result)
+def _report(result, doc):
   for stage in result.stages:
     print(
       f"{stage['method']}: {stage['iterations']} iterations, {stage['rollouts']} rollouts, "
@@ -314,14 +314,13 @@ def _report(result):
   print(results.release_table(doc, f"optimized ({c.method}, seed {c.seed})"))
 
 
-def _save(folder, result):
+def _save(folder, doc, traj):
   """Writes result.json and trajectory.npz to ``folder``; if that fails, to a fallback folder the error names."""
-  doc = results.result_document(result)
   try:
-    return _write_result(folder, doc, result.trajectory)
+    return _write_result(folder, doc, traj)
   except OSError as e:
     fallback = tempfile.mkdtemp(prefix="pitchjax-result-")
-    _write_result(fallback, doc, result.trajectory)
+    _write_result(fallback, doc, traj)
     raise ValueError(f"cannot write to {folder} ({e.strerror or e}); the result is in {fallback}") from None
 
 

@@ -307,7 +307,7 @@ def plan(config: Config) -> list[tuple[str, int]]:
   """
   c, stages = config, []
   if c.method.startswith("pso"):
-    sample = -(-c.initial_sample // c.swarm_size) * c.swarm_size
+    sample = _sample_size(c)
     parallel = min(c.restarts, parallel_swarms(c))
     # Side by side, a slot's swarm may stop while the batch runs on for the others.
     per_swarm = sample + c.swarm_size * (c.max_iterations + 1)
@@ -336,6 +336,11 @@ def parallel_swarms(config: Config) -> int:
   if config.parallel_swarms is not None:
     return config.parallel_swarms
   return 1 if jax.default_backend() == "cpu" else config.restarts
+
+
+def _sample_size(config):
+  """A swarm's initial sample: ``initial_sample`` rounded up to whole swarms (0 for MATLAB's uniform start)."""
+  return -(-config.initial_sample // config.swarm_size) * config.swarm_size
 
 
 def _argmin(x, f):
@@ -494,7 +499,7 @@ class _Run:
     names = [f"pso {r + 1}/{c.restarts}" if c.restarts > 1 else "pso" for r in range(c.restarts)]
     pending = [r for r in range(c.restarts) if names[r] not in self.finished]
     parallel = min(len(pending), parallel_swarms(c))
-    sample = -(-c.initial_sample // c.swarm_size) * c.swarm_size  # rounded up to whole swarms
+    sample = _sample_size(c)
 
     def start(r):
       """Swarm r's (key, state), its start mark and its end so far (the sample's best)."""
@@ -550,7 +555,7 @@ class _Run:
   def _best_of_sample(self, key, r):
     """Swarm r's initial swarm: the best ``swarm_size`` of ``initial_sample`` random timing vectors (t_on <= t_off)."""
     c = self.config
-    n = -(-c.initial_sample // c.swarm_size) * c.swarm_size
+    n = _sample_size(c)
     x = timings_lib.from_pairs(jax.random.uniform(key, (n, 2, timings_lib.N_MTG), maxval=self.problem.duration))
     ev, walled = self.eval(x)
     self._record("initial sample", r, self.best_f)
