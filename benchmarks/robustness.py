@@ -45,6 +45,47 @@ CONFIGS = {
   # samples, a looser stall test, and pattern search from the best k swarms' ends (one per basin).
   "p1i2kr10t3": {"penalty": 1.0, "initial_sample": 2000, "restarts": 10, "function_tolerance": 1e-3},
   "p03i2kr10t3k3": {"penalty": 0.3, "initial_sample": 2000, "restarts": 10, "function_tolerance": 1e-3, "polish": 3},
+  # The default with more swarms, side by side on a GPU: how many does 9/10 within 1 % of 27.149 m/s take?
+  "p03i2kr20t3k3": {
+    "penalty": 0.3,
+    "initial_sample": 2000,
+    "restarts": 20,
+    "function_tolerance": 1e-3,
+    "polish": 3,
+    "parallel_swarms": 20,
+  },
+  "p03i2kr40t3k3": {
+    "penalty": 0.3,
+    "initial_sample": 2000,
+    "restarts": 40,
+    "function_tolerance": 1e-3,
+    "polish": 3,
+    "parallel_swarms": 40,
+  },
+  "p03i2kr80t3k3": {
+    "penalty": 0.3,
+    "initial_sample": 2000,
+    "restarts": 80,
+    "function_tolerance": 1e-3,
+    "polish": 3,
+    "parallel_swarms": 40,
+  },
+  "p03i2kr160t3k3": {
+    "penalty": 0.3,
+    "initial_sample": 2000,
+    "restarts": 160,
+    "function_tolerance": 1e-3,
+    "polish": 3,
+    "parallel_swarms": 40,
+  },
+  "p03i2kr320t3k3": {
+    "penalty": 0.3,
+    "initial_sample": 2000,
+    "restarts": 320,
+    "function_tolerance": 1e-3,
+    "polish": 3,
+    "parallel_swarms": 40,
+  },
 }
 
 

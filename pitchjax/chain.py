@@ -176,13 +176,16 @@ def _motion(tr: Tree, q, qdot, with_acceleration: bool):
 
   Returns, per body: rotation, origin, angular velocity, velocity of the point
   at the world origin, and (if wanted) the two parts of the spatial acceleration
-  at ``qddot = 0`` with the base at ``-gravity``; per dof, ``(s, a x s)``.
+  at ``qddot = 0`` with the base at ``-gravity``; per dof, ``(s, a x s)``; per
+  body with hinges, the frame its first hinge turns it to and that hinge's
+  anchor (where ``forward_with_loads`` reports the body's load).
   """
   zero = (0.0, 0.0, 0.0)
   eye = _const(np.eye(3))
   rot, org, w, v = [eye], [zero], [zero], [zero]
   dw, dv = [zero], [tuple(-g for g in tr.gravity)]
   motion = [None] * len(tr.armature)
+  first_hinge = {}
   for b in range(1, len(tr.parent)):
     p = tr.parent[b]
     rb, ob = _matmul(rot[p], tr.rot[b]), _vadd(org[p], _matvec(rot[p], tr.pos[b]))
@@ -200,13 +203,14 @@ def _motion(tr: Tree, q, qdot, with_acceleration: bool):
       wb, vb = _vadd(wb, _scale(s, qd)), _vadd(vb, _scale(u, qd))
       rb = _matmul(rb, _hinge(np.asarray(axis), q[dof] - ref))
       ob = _vsub(anchor, _matvec(rb, jpos))
+      first_hinge.setdefault(b, (rb, anchor))
     rot.append(rb)
     org.append(ob)
     w.append(wb)
     v.append(vb)
     dw.append(dwb)
     dv.append(dvb)
-  return rot, org, w, v, dw, dv, motion
+  return rot, org, w, v, dw, dv, motion, first_hinge
 
 
 def _ancestors(tr: Tree, b: int) -> set:
@@ -242,10 +246,38 @@ def forward(tr: Tree, q, qdot, tau):
   Returns:
     qacc, a tuple of nv (rad/s^2).
   """
+  return _dynamics(tr, q, qdot, tau, ())[0]
+
+
+def forward_with_loads(tr: Tree, q, qdot, tau, bodies: tuple):
+  """Joint accelerations, and the load each of ``bodies`` takes from its parent.
+
+  A body's load is the force and moment that its parent exerts on it, with
+  everything below it, at the anchor of its first hinge: what the joint's
+  structure and its torque generators carry together (MuJoCo's ``cfrc_int``
+  after ``mj_rnePostConstraint``, moved to that point).  By Newton and Euler
+  for the subtree: ``F = sum m (a_c - g)`` and ``M = sum I dw + w x I w + (c -
+  p) x m (a_c - g)`` over its bodies, ``p`` the anchor.  Both are expressed in
+  the frame that the first hinge turns the body to (a body of one hinge: its
+  own frame).
+
+  Args:
+    tr, q, qdot, tau: as ``forward``.
+    bodies: body ids (static), each with at least one hinge.
+
+  Returns:
+    ``(qacc, loads)``: qacc as ``forward``; per body, the 6-tuple ``(Fx, Fy, Fz,
+    Mx, My, Mz)`` (N, N m).
+  """
+  return _dynamics(tr, q, qdot, tau, bodies)
+
+
+def _dynamics(tr: Tree, q, qdot, tau, bodies):
   n = len(tr.armature)
-  rot, org, w, v, dw, dv, motion = _motion(tr, q, qdot, with_acceleration=True)
+  rot, org, w, v, dw, dv, motion, first_hinge = _motion(tr, q, qdot, with_acceleration=True)
   mass = [[tr.armature[i] if i == j else 0.0 for j in range(n)] for i in range(n)]
   bias = [0.0] * n
+  terms = {}
   for b in range(1, len(tr.parent)):
     if tr.mass[b] == 0.0:
       continue
@@ -258,13 +290,38 @@ def forward(tr: Tree, q, qdot, tau):
     moment = _vadd(_matvec(inertia, dw[b]), _cross(w[b], _matvec(inertia, w[b])))
     jv = {j: _vadd(motion[j][1], _cross(motion[j][0], c)) for j in dofs}
     jw = {j: _matvec(inertia, motion[j][0]) for j in dofs}
+    terms[b] = (c, f, moment, jv, jw)
     for j in dofs:
       s = motion[j][0]
       bias[j] = _add(bias[j], _dot(s, moment), _dot(jv[j], f))
       for k in dofs:
         if k <= j:
           mass[j][k] = _add(mass[j][k], _mul(tr.mass[b], _dot(jv[j], jv[k])), _dot(s, jw[k]))
-  return tuple(_cholesky_solve(mass, _vsub(tau, bias)))
+  qacc = tuple(_cholesky_solve(mass, _vsub(tau, bias)))
+  loads = []
+  for body in bodies:
+    frame, anchor = first_hinge[body]
+    force, moment = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    for b, (c, f, m, jv, jw) in terms.items():
+      if body not in _path(tr, b):
+        continue
+      # The bias terms plus what the accelerations add: m J_v qacc and I J_w qacc.
+      f = _vadd(f, *(_scale(jv[j], _mul(tr.mass[b], qacc[j])) for j in jv))
+      m = _vadd(m, *(_scale(jw[j], qacc[j]) for j in jw))
+      force = _vadd(force, f)
+      moment = _vadd(moment, m, _cross(_vsub(c, anchor), f))
+    frame_t = _transpose(frame)
+    loads.append(_matvec(frame_t, force) + _matvec(frame_t, moment))
+  return qacc, tuple(loads)
+
+
+def _path(tr: Tree, b: int) -> set:
+  """Body ``b`` and its ancestors."""
+  out = {b}
+  while b:
+    b = tr.parent[b]
+    out.add(b)
+  return out
 
 
 def _cholesky_solve(a, b):

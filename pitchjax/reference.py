@@ -13,7 +13,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from pitchjax import paper
+from pitchjax import loads, paper
 from pitchjax.model import JOINT_OMEGA_MAX, JOINT_T_MAX, JOINTS, MTG_JOINT, MTG_SIGN, Model
 
 _JOINT = np.array([JOINTS.index(j) for j in MTG_JOINT])
@@ -64,6 +64,9 @@ class Rollout(NamedTuple):
     qdot: (N + 1, 5) joint velocities (rad/s).
     ball_vel: (3,) the ball's world linear velocity at the end (m/s), from ``mj_objectVelocity``.
     mtg_peak: (N, 5) per step, the largest |net MTG torque| at each joint among the evaluations (N m).
+    load_peak: (N, 12) per step, the largest magnitude of each joint-load component among the
+      evaluations (N, N m; ``pitchjax.loads``), from ``mj_rnePostConstraint``'s ``cfrc_int``;
+      None unless asked for.
   """
 
   time: np.ndarray
@@ -71,9 +74,16 @@ class Rollout(NamedTuple):
   qdot: np.ndarray
   ball_vel: np.ndarray
   mtg_peak: np.ndarray
+  load_peak: np.ndarray | None
 
 
-def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler") -> Rollout:
+def _loads(m, d):
+  """The joint-load components (12,) of data on which ``mj_forward`` has run."""
+  mujoco.mj_rnePostConstraint(m, d)
+  return loads.from_mujoco(m, d)
+
+
+def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler", with_loads: bool = False) -> Rollout:
   """Steps the MJCF with MuJoCo C from Table II's state.
 
   The steps are ``n_steps`` of ``dt`` split at every switch time of ``x``, as
@@ -85,6 +95,7 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler")
     n_steps: number of regular steps.
     dt: the regular step (s).
     integrator: ``"euler"`` (``mj_step``) or ``"rk4"`` (torques at every stage).
+    with_loads: also the joint loads' peaks (``Rollout.load_peak``).
 
   Returns:
     The rollout.
@@ -95,22 +106,28 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler")
   x = np.asarray(x, dtype=float)
   duration = n_steps * dt
   time = np.sort(np.concatenate([np.linspace(0.0, duration, n_steps + 1), np.clip(x, 0.0, duration)]))
-  qs, vs, peaks = [d.qpos.copy()], [d.qvel.copy()], []
+  qs, vs, peaks, load_peaks = [d.qpos.copy()], [d.qvel.copy()], [], []
   for t, h in zip(time[:-1], np.diff(time), strict=True):
     if integrator == "euler":
       d.qfrc_applied[:], net = torques(t, h, d.qpos, d.qvel, x)
       peak = np.abs(net)
+      if with_loads:
+        mujoco.mj_forward(m, d)
+        load_peak = np.abs(_loads(m, d))
       m.opt.timestep = h
       mujoco.mj_step(m, d)
     else:
       q, v = d.qpos.copy(), d.qvel.copy()
       dq, dv = np.zeros(len(JOINTS)), np.zeros(len(JOINTS))
       sum_q, sum_v, peak = np.zeros(len(JOINTS)), np.zeros(len(JOINTS)), np.zeros(len(JOINTS))
+      load_peak = np.zeros(loads.SIZE)
       for c, w in ((0.0, 1 / 6), (0.5, 1 / 3), (0.5, 1 / 3), (1.0, 1 / 6)):
         d.qpos[:], d.qvel[:] = q + c * h * dq, v + c * h * dv
         d.qfrc_applied[:], net = torques(t, h, d.qpos, d.qvel, x)
         peak = np.maximum(peak, np.abs(net))
         mujoco.mj_forward(m, d)
+        if with_loads:
+          load_peak = np.maximum(load_peak, np.abs(_loads(m, d)))
         dq, dv = d.qvel.copy(), d.qacc.copy()
         sum_q += w * dq
         sum_v += w * dv
@@ -118,7 +135,8 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler")
     qs.append(d.qpos.copy())
     vs.append(d.qvel.copy())
     peaks.append(peak)
+    load_peaks.append(load_peak)
   mujoco.mj_forward(m, d)
   vel = np.zeros(6)
   mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, model.ball_site, vel, 0)
-  return Rollout(time, np.array(qs), np.array(vs), vel[3:], np.array(peaks))
+  return Rollout(time, np.array(qs), np.array(vs), vel[3:], np.array(peaks), np.array(load_peaks) if with_loads else None)

@@ -29,6 +29,7 @@ import numpy as np
 from mujoco import mjx
 
 from pitchjax import chain, devices, mtg, paper
+from pitchjax import loads as loads_lib
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
 from pitchjax.timings import N_MTG
@@ -67,6 +68,12 @@ class Trajectory(NamedTuple):
     mtg_peak: (..., N, 5) the largest magnitude of the net MTG torque at each
       joint among the integrator's evaluations in each step (N m): what the
       torque limits are checked on (``pitchjax.objective``).
+    loads: (..., N, 12) each joint-load component over each step (N, N m;
+      ``pitchjax.loads.NAMES``; for RK4, the weighted mean of its stages), or
+      None for a rollout that did not compute them.
+    load_peak: (..., N, 12) the largest magnitude of each component among the
+      integrator's evaluations in each step, what load limits are checked on;
+      or None.
   """
 
   time: jax.Array
@@ -77,6 +84,8 @@ class Trajectory(NamedTuple):
   mtg_torque: jax.Array
   joint_torque: jax.Array
   mtg_peak: jax.Array
+  loads: jax.Array | None = None
+  load_peak: jax.Array | None = None
 
 
 def steps(duration, dt) -> tuple[int, float]:
@@ -121,6 +130,7 @@ def rollout(
   integrator: str = DEFAULT_INTEGRATOR,
   width=0.0,
   unroll_stages: bool = False,
+  loads: bool = False,
 ) -> Trajectory:
   """One rollout from Table II's state, traceable (no checks on the values of ``x``).
 
@@ -139,6 +149,7 @@ def rollout(
       the compile time forward, and 2 to 6x the compile time in reverse mode
       (docs/speed.md); so ``objective.Problem.eval`` asks for it and
       gradients do not.
+    loads: also compute the joint loads at every evaluation (static).
 
   Returns:
     The trajectory, unbatched.
@@ -149,12 +160,17 @@ def rollout(
 
   # Inside the scan, the state and torques are tuples of scalars
   # (``mtg.joint_torques`` says why); they are stacked into arrays after it.
+  bodies = loads_lib.body_ids(model.mj_model) if loads else ()
+
   def forward(q, qdot, tau):
+    """The accelerations, and the load components (an empty tuple unless ``loads``)."""
     if model.dynamics == "chain":
-      return chain.forward(model.tree, q, qdot, tau)
+      qacc, frame_loads = chain.forward_with_loads(model.tree, q, qdot, tau, bodies)
+      return qacc, loads_lib.anatomical(frame_loads) if loads else ()
     d = mjx.make_data(model.mj_model).replace(qpos=jnp.stack(q), qvel=jnp.stack(qdot), qfrc_applied=jnp.stack(tau))
     with _FULL_FLOAT32:
-      return tuple(_forward(m, d).qacc)
+      d = _forward(m, d)
+      return tuple(d.qacc), tuple(loads_lib.from_mjx(model.mj_model, m, d)) if loads else ()
 
   def torques(a, q, qdot):
     """The joint torques, each MTG's, and the magnitude of the net MTG torque at each joint."""
@@ -170,8 +186,9 @@ def rollout(
 
   def euler(a, t, h, q, qdot):
     tau, act, net = torques(activation(a, t), q, qdot)
-    qdot1 = _axpy(qdot, h, forward(q, qdot, tau))
-    return _axpy(q, h, qdot1), qdot1, tau, act, net
+    qacc, load = forward(q, qdot, tau)
+    qdot1 = _axpy(qdot, h, qacc)
+    return _axpy(q, h, qdot1), qdot1, tau, act, load, (net, _abs(load))
 
   def rk4(a, t, h, q, qdot):
     # The four stages run as a scan, so that forward dynamics compiles once (unless unroll_stages).
@@ -179,8 +196,9 @@ def rollout(
       c, w = coef
       qs, vs = _axpy(q, c * h, k[0]), _axpy(qdot, c * h, k[1])
       tau, act, net = torques(activation(a, t + c * h), qs, vs)
-      k = (vs, forward(qs, vs, tau))
-      return k, (jax.tree.map(lambda x: w * x, (*k, tau, act)), net)
+      qacc, load = forward(qs, vs, tau)
+      k = (vs, qacc)
+      return k, (jax.tree.map(lambda x: w * x, (*k, tau, act, load)), (net, _abs(load)))
 
     zero = jax.tree.map(lambda v: _batched_like(jnp.zeros_like(v), v), (q, qdot))
     if unroll_stages:
@@ -198,14 +216,14 @@ def rollout(
       _, (weighted, nets) = jax.lax.scan(stage, zero, coefs)
       mean = jax.tree.map(lambda x: x.sum(axis=0), weighted)
       peak = jax.tree.map(lambda x: x.max(axis=0), nets)
-    return _axpy(q, h, mean[0]), _axpy(qdot, h, mean[1]), mean[2], mean[3], peak
+    return _axpy(q, h, mean[0]), _axpy(qdot, h, mean[1]), mean[2], mean[3], mean[4], peak
 
   step = {"euler": euler, "rk4": rk4}[integrator]
 
   def body(carry, inputs):
     q, qdot = carry
-    q1, qdot1, tau, act, peak = step(*inputs, q, qdot)
-    return (q1, qdot1), (q1, qdot1, tau, act, peak)
+    q1, qdot1, *records = step(*inputs, q, qdot)
+    return (q1, qdot1), (q1, qdot1, *records)
 
   q0, qdot0 = (tuple(_batched_like(jnp.asarray(v, dtype), x) for v in a) for a in (model.q0, model.qdot0))
   time = time_grid(x, n_steps, n_steps * dt)
@@ -217,17 +235,23 @@ def rollout(
   # Rematerialized per step: reverse mode keeps only each step's carry, not
   # every intermediate of the forward dynamics; the forward pass is unchanged.
   _, steps = jax.lax.scan(jax.checkpoint(body), (q0, qdot0), (a, t0, h))
-  q, qdot, tau, act, peak = map(_stack, steps)
+  q, qdot, tau, act, load, (peak, load_peak) = steps
+  q, qdot, tau, act, peak = map(_stack, (q, qdot, tau, act, peak))
+  load, load_peak = (_stack(x) if loads else None for x in (load, load_peak))
   # The scan records each step's end; the trajectory starts at the initial state.
   q, qdot = (jnp.concatenate([_stack(x0)[None], x]) for x0, x in ((q0, q), (qdot0, qdot)))
   # The ball feeds nothing in the scan: it is computed after it, at every state at once.
   ball_pos, ball_vel = jax.vmap(functools.partial(ball_state, model))(q, qdot)
-  return Trajectory(time, q, qdot, ball_pos, ball_vel, act, tau, peak)
+  return Trajectory(time, q, qdot, ball_pos, ball_vel, act, tau, peak, load, load_peak)
 
 
 def _stack(components):
   """A tuple of scalars (or of arrays of one shape) as one array, the components last."""
   return jnp.stack(components, axis=-1)
+
+
+def _abs(components):
+  return tuple(jnp.abs(c) for c in components)
 
 
 def _axpy(x, h, y):
@@ -277,9 +301,9 @@ def _ball(model: Model, d: mjx.Data):
 
 
 @functools.cache
-def _compiled(model: Model, n_steps: int, dt: float, integrator: str):
+def _compiled(model: Model, n_steps: int, dt: float, integrator: str, loads: bool):
   """A jitted, vmapped rollout over a flat batch (B, 14), closing over the model."""
-  fn = functools.partial(rollout, model, n_steps=n_steps, dt=dt, integrator=integrator)
+  fn = functools.partial(rollout, model, n_steps=n_steps, dt=dt, integrator=integrator, loads=loads)
   return jax.jit(jax.vmap(lambda x, width: fn(x, width=width), in_axes=(0, None)))
 
 
@@ -292,6 +316,7 @@ def simulate(
   integrator: str = DEFAULT_INTEGRATOR,
   width: float = 0.0,
   validate: bool = True,
+  loads: bool = False,
 ) -> Trajectory:
   """Simulates the arm acceleration phase for one timing vector or a batch of them.
 
@@ -307,6 +332,8 @@ def simulate(
     validate: check the timings' values (finite, >= 0, t_on <= t_off).  An
       optimizer's candidates may break t_on <= t_off (the objective penalizes
       that), so its results are simulated with ``validate=False``.
+    loads: also compute the joint loads (``Trajectory.loads``, ``pitchjax.loads``),
+      a program of its own.
 
   Returns:
     The trajectory, with the timings' batch shape in front of every field.
@@ -328,5 +355,5 @@ def simulate(
   batch = x.shape[:-1]
   dtype = model.params.t_max.dtype
   flat, b = devices.shard(jnp.reshape(jnp.asarray(x, dtype), (-1, timings_lib.SIZE)))
-  traj = _compiled(model, n_steps, dt, integrator)(flat, jnp.asarray(width, dtype))
+  traj = _compiled(model, n_steps, dt, integrator, bool(loads))(flat, jnp.asarray(width, dtype))
   return jax.tree.map(lambda a: jnp.reshape(a, batch + a.shape[1:]), devices.unpad(traj, b))

@@ -1,0 +1,117 @@
+"""Joint loads: what the shoulder and the elbow carry, in the components a biomechanist reads.
+
+A hinge transmits a full 6-D load: the torque about its axis (the MTG and
+passive torques) and the force and moments that the joint's structure (bone,
+ligament, capsule) carries.  The load at a joint is the force and moment that
+the proximal segment exerts on the distal one, with everything below it, at
+the joint centre: MuJoCo's interaction force (``cfrc_int`` after
+``mj_rnePostConstraint``), by inverse dynamics of the distal subtree.
+``pitchjax.chain.forward_with_loads`` computes it in the chain's fused
+arithmetic; ``from_mjx`` and ``from_mujoco`` read it from MJX and MuJoCo C.
+
+Each joint's load is expressed in the frame its first hinge turns the distal
+body to (``docs/model.md``, "Joint loads", derives every sign):
+
+* shoulder, the frame of horizontal flexion (it follows the humerus, not its
+  axial spin): x anterior, y superior (the trunk's axis), z along the humerus,
+  distal;
+* elbow, the forearm's frame: x anterior (in the anatomical position), y the
+  flexion axis (lateral), z along the forearm, distal.
+
+A component is one coordinate of that frame, signed so that positive is the
+direction the literature reports (Fleisig et al. 1995): a proximal force
+resists distraction, a varus moment resists the valgus load of the cocked arm.
+"""
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+# The bodies whose load from their parent is reported, and the joint each stands for.
+BODIES = ("upper_arm", "forearm")
+JOINTS = ("shoulder", "elbow")
+
+
+class Component(NamedTuple):
+  """One load component: its joint, the frame coordinate (0-2 force, 3-5 moment) and the sign that makes it read as named."""
+
+  joint: str
+  coordinate: int
+  sign: float
+
+  @property
+  def unit(self) -> str:
+    return "N" if self.coordinate < 3 else "N m"
+
+
+_FX, _FY, _FZ, _MX, _MY, _MZ = range(6)
+COMPONENTS = {
+  "shoulder_proximal_force": Component("shoulder", _FZ, -1.0),
+  "shoulder_anterior_force": Component("shoulder", _FX, 1.0),
+  "shoulder_superior_force": Component("shoulder", _FY, 1.0),
+  "shoulder_internal_rotation": Component("shoulder", _MZ, -1.0),
+  "shoulder_horizontal_adduction": Component("shoulder", _MY, 1.0),
+  "shoulder_abduction": Component("shoulder", _MX, -1.0),
+  "elbow_proximal_force": Component("elbow", _FZ, -1.0),
+  "elbow_anterior_force": Component("elbow", _FX, 1.0),
+  "elbow_medial_force": Component("elbow", _FY, -1.0),
+  "elbow_varus": Component("elbow", _MX, 1.0),
+  "elbow_flexion": Component("elbow", _MY, 1.0),
+  "elbow_pronation": Component("elbow", _MZ, -1.0),
+}
+NAMES = tuple(COMPONENTS)
+SIZE = len(NAMES)
+
+
+def anatomical(frame_loads) -> tuple:
+  """The ``SIZE`` components (``NAMES`` order) from each joint's 6 frame coordinates (``JOINTS`` order).
+
+  Works on scalars (the chain's tuples) and on arrays alike.
+  """
+  return tuple(c.sign * frame_loads[JOINTS.index(c.joint)][c.coordinate] for c in COMPONENTS.values())
+
+
+def _at_first_hinge(m, xp, body, qpos, cfrc_int, subtree_com, xanchor, xmat):
+  """Body ``body``'s ``cfrc_int`` moved to its first hinge's anchor and turned to that hinge's frame: 6 coordinates.
+
+  ``cfrc_int`` is referred to the subtree centre of mass of the body's root, in
+  world axes; the frame is the body's, with the rotations of its later hinges undone.
+  """
+  j = m.body_jntadr[body]
+  force = cfrc_int[body, 3:]
+  moment = cfrc_int[body, :3] + xp.cross(subtree_com[m.body_rootid[body]] - xanchor[j], force)
+  frame = xmat[body].reshape(3, 3)
+  for k in reversed(range(j + 1, j + m.body_jntnum[body])):
+    angle = qpos[m.jnt_qposadr[k]] - m.qpos0[m.jnt_qposadr[k]]
+    frame = frame @ _rotation(xp, np.asarray(m.jnt_axis[k], dtype=float), -angle)
+  return xp.concatenate([frame.T @ force, frame.T @ moment])
+
+
+def _rotation(xp, axis, angle):
+  """Rotation by ``angle`` about the unit ``axis`` (Rodrigues' formula)."""
+  k = np.cross(np.eye(3), axis)
+  return xp.eye(3) + xp.sin(angle) * k + (1 - xp.cos(angle)) * (k @ k)
+
+
+def body_ids(m: mujoco.MjModel) -> tuple:
+  """The ids of ``BODIES`` in ``m``."""
+  return tuple(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name) for name in BODIES)
+
+
+def from_mujoco(m, d) -> np.ndarray:
+  """The components (SIZE,) from MuJoCo C data on which ``mj_forward`` and ``mj_rnePostConstraint`` have run."""
+  frame = [_at_first_hinge(m, np, b, d.qpos, d.cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in body_ids(m)]
+  return np.array(anatomical(frame))
+
+
+def from_mjx(mj_model, mjx_model, d):
+  """The components (SIZE,) from MJX data whose forward dynamics has run (``qacc`` set): a traceable function."""
+  d = mjx.rne_postconstraint(mjx_model, d)
+  cfrc_int = d._impl.cfrc_int  # MJX 3.17 keeps it with the implementation's fields (Data.cfrc_int is deprecated)
+  frame = [
+    _at_first_hinge(mj_model, jnp, b, d.qpos, cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in body_ids(mj_model)
+  ]
+  return jnp.stack(anatomical(frame))

@@ -1,0 +1,152 @@
+"""Joint loads (``pitchjax.loads``): against MuJoCo C's ``cfrc_int``, Newton's law, and statics worked by hand."""
+
+import jax
+import mujoco
+import numpy as np
+import pytest
+from test_chain import _TREE
+
+import pitchjax
+from pitchjax import chain, loads, reference, sim
+
+# float64: the chain's Newton-Euler sums and MuJoCo's recursive one are the same
+# quantities in another order of arithmetic (observed to agree to 4e-15 of the
+# largest component); 1e-9 is the issue's bound and still catches a wrong term.
+_TOL_64 = 1e-9
+_G = 9.81  # the MJCF's gravity (m/s^2)
+
+
+def _c_loads(m, q, qdot, tau):
+  d = mujoco.MjData(m)
+  d.qpos[:], d.qvel[:], d.qfrc_applied[:] = q, qdot, tau
+  mujoco.mj_forward(m, d)
+  mujoco.mj_rnePostConstraint(m, d)
+  return d
+
+
+@pytest.mark.parametrize("which", ["arm", "tree"])
+def test_loads_match_mujoco_c(x64, which):
+  """Every body's load from its parent, at its first hinge, in that hinge's frame; on the arm, the 12 components."""
+  if which == "arm":
+    arm = pitchjax.load_model()
+    m, site = arm.mj_model, arm.ball_site
+  else:
+    m, site = mujoco.MjModel.from_xml_string(_TREE), 0
+  tr = chain.tree(m, site)
+  bodies = tuple(b for b in range(1, m.nbody) if m.body_jntnum[b])
+  forward = jax.jit(lambda q, qdot, tau: chain.forward_with_loads(tr, q, qdot, tau, bodies))
+  rng = np.random.default_rng(1)
+  for _ in range(5):
+    q, qdot, tau = rng.normal(size=m.nv) * 2, rng.normal(size=m.nv) * 30, rng.normal(size=m.nv) * 50
+    d = _c_loads(m, q, qdot, tau)
+    got = np.asarray(forward(q, qdot, tau)[1])
+    want = np.array([loads._at_first_hinge(m, np, b, d.qpos, d.cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in bodies])
+    np.testing.assert_allclose(got, want, atol=_TOL_64 * np.abs(want).max())
+    if which == "arm":
+      ids = [bodies.index(b) for b in loads.body_ids(m)]
+      np.testing.assert_allclose(loads.anatomical(got[ids]), loads.from_mujoco(m, d), atol=_TOL_64 * np.abs(want).max())
+
+
+def test_rollout_loads_match_mujoco_c_along_a_pitch(x64, paper_x):
+  """Both dynamics paths' per-step peaks against MuJoCo C stepping the same grid, every RK4 stage."""
+  n_steps = 30
+  for dynamics in pitchjax.model.DYNAMICS:
+    arm = pitchjax.load_model(dynamics=dynamics)
+    ref = reference.rollout(arm, paper_x, n_steps, pitchjax.paper.DURATION / n_steps, "rk4", with_loads=True)
+    traj = pitchjax.simulate(arm, paper_x, dt=pitchjax.paper.DURATION / n_steps, loads=True)
+    np.testing.assert_allclose(traj.load_peak, ref.load_peak, atol=_TOL_64 * ref.load_peak.max())
+    assert traj.loads.shape == traj.load_peak.shape == (n_steps + 14, loads.SIZE)
+    assert np.all(np.abs(traj.loads) <= traj.load_peak + 1e-9)  # a mean of the stages is within their peak
+
+
+def test_shoulder_force_is_the_arms_mass_times_its_acceleration(x64):
+  """Newton's law for the upper arm, forearm, hand and ball: F = sum m (a_com - g), a_com from MuJoCo's Jacobians."""
+  arm = pitchjax.load_model()
+  m = arm.mj_model
+  rng = np.random.default_rng(2)
+  q, qdot, tau = rng.normal(size=m.nv), rng.normal(size=m.nv) * 20, rng.normal(size=m.nv) * 50
+  d = _c_loads(m, q, qdot, tau)
+  upper_arm, _ = loads.body_ids(m)
+  force = np.zeros(3)
+  for b in range(upper_arm, m.nbody):  # the upper arm's subtree: the bodies after it
+    jac, jac_dot = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    mujoco.mj_jacBodyCom(m, d, jac, None, b)
+    mujoco.mj_jacDot(m, d, jac_dot, None, d.xipos[b], b)
+    force += m.body_mass[b] * (jac @ d.qacc + jac_dot @ qdot - m.opt.gravity)
+  # The shoulder's frame: y the horizontal-flexion axis, z the humerus (the rotation axis).
+  y, z = d.xaxis[m.body_jntadr[upper_arm]], d.xaxis[m.body_jntadr[upper_arm] + 1]
+  frame = np.stack([np.cross(y, z), y, z], axis=1)
+  _, frame_loads = chain.forward_with_loads(arm.tree, q, qdot, tau, (upper_arm,))
+  np.testing.assert_allclose(np.array(frame_loads[0][:3]), frame.T @ force, rtol=1e-12, atol=1e-12 * np.abs(force).max())
+
+
+def _static(arm, q):
+  """The components of the arm held still at ``q``: the torques that balance gravity, qdot = 0."""
+  m = arm.mj_model
+  d = mujoco.MjData(m)
+  d.qpos[:] = q
+  mujoco.mj_forward(m, d)
+  qacc, frame_loads = chain.forward_with_loads(arm.tree, q, np.zeros(m.nv), d.qfrc_bias.copy(), loads.body_ids(m))
+  np.testing.assert_allclose(qacc, 0, atol=1e-9)
+  return dict(zip(loads.NAMES, np.array(loads.anatomical(frame_loads)), strict=True))
+
+
+def _mass_and_reach(m, first):
+  """The mass of the bodies from ``first`` on (a subtree: they come last), and ``sum m d`` along the forearm (m from the elbow)."""
+  forearm = loads.body_ids(m)[1]
+  mass = m.body_mass[first:].sum()
+  # Along the forearm: its centre of mass, then the hand's and the ball's beyond the wrist (straight wrist).
+  wrist = m.body_pos[forearm + 1][2]
+  reach = m.body_mass[forearm] * m.body_ipos[forearm][2]
+  reach += m.body_mass[forearm + 1] * (wrist + m.body_ipos[forearm + 1][2])
+  reach += m.body_mass[forearm + 2] * (wrist + m.body_pos[forearm + 2][2])
+  return mass, reach
+
+
+def test_signs_on_a_static_arm_worked_by_hand(x64):
+  """Upper arm out to the side, horizontal; elbow bent 90 deg, forearm pointing at the batter, palm down.
+
+  The elbow holds the forearm, hand and ball up (mass M, first moment R along
+  the forearm about the elbow): a force M g up, which is along the flexion axis
+  (vertical here: lateral in the anatomical position, so a medial force of -M g),
+  and a moment g R about the humerus in the external-rotation sense: the weight
+  would turn the forearm down, internally, so the joint resists with a valgus
+  (negative varus) moment.  The shoulder holds the whole arm (mass M_a): a
+  superior force M_a g, an abduction moment (the weight about the shoulder), and
+  the same external-rotation moment g R, a negative internal rotation moment.
+  """
+  arm = pitchjax.load_model()
+  m = arm.mj_model
+  upper_arm, forearm = loads.body_ids(m)
+  got = _static(arm, np.deg2rad([0.0, 0.0, 0.0, 90.0, 0.0]))
+  mass_d, reach = _mass_and_reach(m, forearm)
+  mass_a = m.body_mass[upper_arm:].sum()
+  abduction = _G * (m.body_mass[upper_arm] * m.body_ipos[upper_arm][2] + mass_d * m.body_pos[forearm][2])
+  want = dict.fromkeys(loads.NAMES, 0.0)
+  want |= {"elbow_medial_force": -mass_d * _G, "elbow_varus": -_G * reach}
+  want |= {"shoulder_superior_force": mass_a * _G, "shoulder_internal_rotation": -_G * reach}
+  want |= {"shoulder_abduction": abduction}
+  for name in loads.NAMES:
+    assert got[name] == pytest.approx(want[name], abs=1e-9), name
+  # The forearm hanging down from the horizontal upper arm (90 deg of internal rotation): held up by a proximal force.
+  got = _static(arm, np.deg2rad([0.0, 0.0, -90.0, 90.0, 0.0]))
+  assert got["elbow_proximal_force"] == pytest.approx(mass_d * _G, abs=1e-9)
+  assert got["elbow_anterior_force"] == pytest.approx(0.0, abs=1e-9)
+  assert got["elbow_medial_force"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_pitch_loads_the_elbow_in_varus_and_pulls_on_the_shoulder(arm, paper_x):
+  """Table IV's pitch: the cocked arm's valgus load is resisted by a varus moment, and the arm's whip by a proximal force."""
+  traj = pitchjax.simulate(arm, paper_x, loads=True)
+  signed = np.asarray(traj.loads)
+  peak = dict(zip(loads.NAMES, signed[np.argmax(np.abs(signed), axis=0), range(loads.SIZE)], strict=True))
+  assert peak["elbow_varus"] > 0 and peak["shoulder_proximal_force"] > 0 and peak["elbow_proximal_force"] > 0
+
+
+def test_loads_leave_the_trajectory_alone(arm, paper_x):
+  """The same rollout (to float32 round-off: the two programs fuse differently), with the loads beside it."""
+  plain, with_loads = (pitchjax.simulate(arm, paper_x, loads=flag) for flag in (False, True))
+  assert plain.loads is None and plain.load_peak is None
+  np.testing.assert_allclose(plain.q, with_loads.q, rtol=1e-5, atol=1e-5)
+  np.testing.assert_allclose(plain.mtg_peak, with_loads.mtg_peak, rtol=1e-5)
+  assert sim.Trajectory._fields[-2:] == ("loads", "load_peak")
