@@ -45,19 +45,23 @@ def _sharding():
   return len(devices), jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
 
 
-def shard(x):
-  """Pads a batch (B, ...) to a multiple of the device count and splits it over the devices.
+def shard(batch):
+  """Pads a batch (B, ...), or a pytree of them, to a multiple of the device count and splits it over the devices.
 
   Returns:
-    ``(x, b)``: the padded, sharded batch (its extra rows repeat the last row)
-    and the original batch size ``b``, to slice the results with.
+    ``(batch, b)``: the padded, sharded batch (its extra rows repeat the last
+    row) and the original batch size ``b``, to slice the results with.
   """
   n, sharding = _sharding()
-  b = x.shape[0]
+  b = jax.tree.leaves(batch)[0].shape[0]
   pad = -b % n
-  if pad:
-    x = jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)])
-  return jax.device_put(x, sharding), b
+
+  def one(x):
+    if pad:
+      x = jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)])
+    return jax.device_put(x, sharding)
+
+  return jax.tree.map(one, batch), b
 
 
 def unpad(tree, b):

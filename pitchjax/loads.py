@@ -115,3 +115,19 @@ def from_mjx(mj_model, mjx_model, d):
     _at_first_hinge(mj_model, jnp, b, d.qpos, cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in body_ids(mj_model)
   ]
   return jnp.stack(anatomical(frame))
+
+
+def limit_vector(limits: dict | None) -> np.ndarray:
+  """Upper bounds (SIZE,) on each component's magnitude (N, N m; inf where none) from ``{name: limit}``.
+
+  Raises:
+    ValueError: an unknown component, or a limit that is not a positive number.
+  """
+  out = np.full(SIZE, np.inf)
+  for name, value in (limits or {}).items():
+    if name not in COMPONENTS:
+      raise ValueError(f"no load component {name!r}; the components are {', '.join(NAMES)}")
+    if isinstance(value, bool) or not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+      raise ValueError(f"the limit on {name} must be a positive number ({COMPONENTS[name].unit}), got {value!r}")
+    out[NAMES.index(name)] = value
+  return out

@@ -20,7 +20,11 @@ ROM violation (deg) of each joint at the rollout's step boundaries, the peak
 excess of the net MTG torque at each joint over that joint's T_max (N m) at
 every point the integrator evaluates it (``sim.Trajectory.mtg_peak``; the
 steps start at every switch, so the first evaluation after an onset sees its
-full torque), and ``t_on - t_off`` where positive (ms).
+full torque), ``t_on - t_off`` where positive (ms), and, where limits are
+given, the peak excess of each joint-load component's magnitude over its limit
+(N, N m; ``pitchjax.loads``), at every evaluation too.  Each is a named term,
+a field of ``Evaluation`` listed in ``CONSTRAINTS``: a new constraint is a new
+field there, and the sums, the ranking and the report read them all alike.
 An infeasible point costs ``_INFEASIBLE + total violation``, more than any
 feasible point and growing with the violation: the paper's wall, by which
 results are ranked (``walled_cost``).  A search may use an exact penalty
@@ -36,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pitchjax import devices, mtg, paper, sim
+from pitchjax import devices, loads, mtg, paper, sim
 from pitchjax import model as model_lib
 from pitchjax.timings import N_MTG
 
@@ -54,6 +58,8 @@ class Evaluation(NamedTuple):
     rom: (..., 5) peak violation of each joint's range of motion (deg).
     torque: (..., 5) peak excess of each joint's net MTG torque over its T_max (N m).
     timing: (..., 7) ``t_on - t_off`` where positive (ms).
+    load: (..., 12) peak excess of each joint-load component's magnitude over
+      its limit (N, N m; ``pitchjax.loads.NAMES``), 0 where there is none.
     feasible: (...,) no violation anywhere.
   """
 
@@ -62,17 +68,29 @@ class Evaluation(NamedTuple):
   rom: jax.Array
   torque: jax.Array
   timing: jax.Array
+  load: jax.Array
   feasible: jax.Array
 
 
+# The constraint terms: each an Evaluation field of violations, and its unit.
+CONSTRAINTS = {"rom": "deg", "torque": "N m", "timing": "ms", "load": "N or N m"}
+
+
 def evaluate_trajectory(
-  model: model_lib.Model, x, traj: sim.Trajectory, cost: str = "neg_vx", penalty: float | None = None
+  model: model_lib.Model,
+  x,
+  traj: sim.Trajectory,
+  cost: str = "neg_vx",
+  penalty: float | None = None,
+  load_limits=None,
 ) -> Evaluation:
   """The objective for one timing vector (14,) and its (unbatched) trajectory.
 
   ``penalty``: None for the paper's wall (an infeasible point costs more than
   any feasible one); a weight for an exact penalty, the raw cost plus this many
   cost units per unit of violation, which lets a search cross infeasible ground.
+  ``load_limits``: None, or (12,) bounds on the joint loads' magnitudes (inf:
+  none; ``pitchjax.loads.limit_vector``), for a trajectory with its loads.
   """
   q_deg = jnp.rad2deg(traj.q)
   rom_deg = jnp.asarray(paper.ROM_DEG, q_deg.dtype)
@@ -80,13 +98,19 @@ def evaluate_trajectory(
   t_max = jnp.asarray(model_lib.JOINT_T_MAX, traj.mtg_peak.dtype)
   torque_violation = jnp.max(jnp.maximum(traj.mtg_peak - t_max, 0), axis=0)
   timing_violation = 1e3 * jnp.maximum(x[:N_MTG] - x[N_MTG:], 0)
-  violation = rom_violation.sum() + torque_violation.sum() + timing_violation.sum()
+  if load_limits is None:
+    load_violation = jnp.zeros(loads.SIZE, traj.q.dtype)
+  else:
+    load_violation = jnp.max(jnp.maximum(traj.load_peak - load_limits, 0), axis=0)
+  violation = rom_violation.sum() + torque_violation.sum() + timing_violation.sum() + load_violation.sum()
   feasible = violation == 0
   raw = _raw_cost(traj.ball_vel[-1, 0], cost)
   value = _walled(raw, violation, feasible) if penalty is None else raw + penalty * violation
   finite = jnp.all(jnp.isfinite(traj.q)) & jnp.all(jnp.isfinite(traj.qdot)) & jnp.isfinite(value)
   value = jnp.where(finite, value, jnp.inf)
-  return Evaluation(value, traj.ball_vel[-1], rom_violation, torque_violation, timing_violation, feasible & finite)
+  return Evaluation(
+    value, traj.ball_vel[-1], rom_violation, torque_violation, timing_violation, load_violation, feasible & finite
+  )
 
 
 def _walled(raw, violation, feasible, xp=jnp):
@@ -94,7 +118,7 @@ def _walled(raw, violation, feasible, xp=jnp):
 
 
 def _violation(ev: Evaluation):
-  return ev.rom.sum(axis=-1) + ev.torque.sum(axis=-1) + ev.timing.sum(axis=-1)
+  return sum(getattr(ev, name).sum(axis=-1) for name in CONSTRAINTS)
 
 
 def walled_cost(ev: Evaluation, cost: str = "neg_vx") -> np.ndarray:
@@ -130,8 +154,9 @@ def penalized_cost(ev: Evaluation, cost: str = "neg_vx", weight: float = PENALTY
 # to 1.9e-3 deg and 1.3e-2 N m (docs/optimizers.md, "Decision: the report tolerance").
 # A point counts as feasible when reported if no violation exceeds these (deg,
 # N m, ms): at least five times that, and a tenth of the rollout's accuracy (0.1 deg).
+# The loads' (N, N m) is the torques': both come from the same accelerations.
 # The cost itself uses no tolerance.
-REPORT_TOLERANCE = {"rom": 1e-2, "torque": 1e-1, "timing": 1e-3}
+REPORT_TOLERANCE = {"rom": 1e-2, "torque": 1e-1, "timing": 1e-3, "load": 1e-1}
 
 
 def feasible_within_tolerance(ev: Evaluation) -> np.ndarray:
@@ -150,32 +175,34 @@ def forward_velocity(cost, kind: str = "neg_vx"):
 
 
 @functools.cache
-def _evaluator(model, n_steps, dt, integrator, cost, penalty, with_trajectory: bool):
+def _evaluator(model, n_steps, dt, integrator, cost, penalty, with_loads: bool, with_trajectory: bool):
   """The jitted batch of Evaluations (and Trajectories), closing over the model; one per configuration.
 
   Two programs, since returning the trajectory is not free: its per-step
   records, stacked into (B, N, 5) arrays, cost 1.2 to 1.6x the evaluation
   alone at a batch of 28 to 100 on the 2-core CPU (docs/speed.md), where the
-  evaluation's reductions over the steps fuse without them.
+  evaluation's reductions over the steps fuse without them.  The load limits
+  (B, 12) are traced: a batch may hold points searched under different limits.
   """
 
-  def one(x):
-    traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=model.dynamics == "chain")
-    ev = evaluate_trajectory(model, x, traj, cost, penalty)
+  def one(x, load_limits):
+    traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=model.dynamics == "chain", loads=with_loads)
+    ev = evaluate_trajectory(model, x, traj, cost, penalty, load_limits if with_loads else None)
     return (ev, traj) if with_trajectory else ev
 
   return jax.jit(jax.vmap(one))
 
 
 @functools.cache
-def _gradient_evaluator(model, n_steps, dt, integrator, cost):
+def _gradient_evaluator(model, n_steps, dt, integrator, cost, with_loads: bool):
   """The jitted batch of (penalized cost, gradient) at a traced smoothing width, with the smoothed Evaluation."""
 
-  def one(x, width):
-    ev = evaluate_trajectory(model, x, sim.rollout(model, x, n_steps, dt, integrator, width), cost)
+  def one(x, load_limits, width):
+    traj = sim.rollout(model, x, n_steps, dt, integrator, width, loads=with_loads)
+    ev = evaluate_trajectory(model, x, traj, cost, load_limits=load_limits if with_loads else None)
     return penalized_cost(ev, cost), ev
 
-  return jax.jit(jax.vmap(jax.value_and_grad(one, has_aux=True), in_axes=(0, None)))
+  return jax.jit(jax.vmap(jax.value_and_grad(one, has_aux=True), in_axes=(0, 0, None)))
 
 
 def check_penalty(penalty):
@@ -198,13 +225,25 @@ class Problem:
     integrator: ``"euler"`` or ``"rk4"``.
     cost: ``"neg_vx"`` or ``"inverse"``.
     penalty: None for the paper's wall, else the exact penalty's weight (``evaluate_trajectory``).
+    load_limits: (12,) bounds on the joint loads' magnitudes (N, N m; inf:
+      none), or None for a problem without load constraints (whose search
+      does not compute the loads).
     lower: (14,) lower bounds (s).
     upper: (14,) upper bounds (s).
   """
 
   def __init__(
-    self, model, *, duration=None, dt=sim.DEFAULT_DT, integrator=sim.DEFAULT_INTEGRATOR, cost="neg_vx", penalty=None
+    self,
+    model,
+    *,
+    duration=None,
+    dt=sim.DEFAULT_DT,
+    integrator=sim.DEFAULT_INTEGRATOR,
+    cost="neg_vx",
+    penalty=None,
+    load_limits: dict | None = None,
   ):
+    """``load_limits``: ``{component: limit}`` (``pitchjax.loads.NAMES``; N, N m), bounds on each one's magnitude."""
     if cost not in COSTS:
       raise ValueError(f"cost must be one of {COSTS}, got {cost!r}")
     check_penalty(penalty)
@@ -214,21 +253,36 @@ class Problem:
     self.model, self.integrator, self.cost, self.penalty = model, integrator, cost, penalty
     self.n_steps, self.dt = sim.steps(duration, dt)
     self.duration = duration
+    self.load_limits = None if load_limits is None else loads.limit_vector(load_limits)
     self.lower = np.zeros(2 * N_MTG)
     self.upper = np.full(2 * N_MTG, duration)
-    self._eval = _evaluator(model, self.n_steps, self.dt, integrator, cost, penalty, with_trajectory=False)
-    self._rollout = _evaluator(model, self.n_steps, self.dt, integrator, cost, penalty, with_trajectory=True)
-    self._value_and_grad = _gradient_evaluator(model, self.n_steps, self.dt, integrator, cost)
+    with_loads = self.load_limits is not None
+    args = (model, self.n_steps, self.dt, integrator, cost)
+    self._eval = _evaluator(*args, penalty, with_loads, with_trajectory=False)
+    # The optimum's trajectory always has its loads: every result reports them.
+    self._rollout = _evaluator(*args, penalty, True, with_trajectory=True)
+    self._value_and_grad = _gradient_evaluator(*args, with_loads)
 
-  def eval(self, x) -> Evaluation:
-    """Evaluates a batch (B, 14) of timing vectors (s)."""
-    flat, b = devices.shard(jnp.asarray(x, self.model.params.t_max.dtype))
-    return devices.unpad(self._eval(flat), b)
+  def _inputs(self, x, load_limits):
+    """The sharded batch and its (B, 12) limits: ``load_limits`` (12,) or (B, 12) if given, else the problem's."""
+    dtype = self.model.params.t_max.dtype
+    x = jnp.asarray(x, dtype)
+    if load_limits is not None and self.load_limits is None:
+      raise ValueError("load limits for a problem made without them (Problem(load_limits=...) computes the loads)")
+    limits = np.full(loads.SIZE, np.inf) if self.load_limits is None else self.load_limits
+    limits = np.broadcast_to(limits if load_limits is None else load_limits, (x.shape[0], loads.SIZE))
+    (flat, limits), b = devices.shard((x, jnp.asarray(limits, dtype)))
+    return flat, limits, b
 
-  def rollout(self, x) -> tuple[Evaluation, sim.Trajectory]:
+  def eval(self, x, load_limits=None) -> Evaluation:
+    """Evaluates a batch (B, 14) of timing vectors (s); ``load_limits``, (12,) or (B, 12), replace the problem's."""
+    flat, limits, b = self._inputs(x, load_limits)
+    return devices.unpad(self._eval(flat, limits), b)
+
+  def rollout(self, x, load_limits=None) -> tuple[Evaluation, sim.Trajectory]:
     """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (a program of its own)."""
-    flat, b = devices.shard(jnp.asarray(x, self.model.params.t_max.dtype))
-    return devices.unpad(self._rollout(flat), b)
+    flat, limits, b = self._inputs(x, load_limits)
+    return devices.unpad(self._rollout(flat, limits), b)
 
   def value_and_grad(self, x, width: float = mtg.DEFAULT_WIDTH) -> tuple[jax.Array, Evaluation, jax.Array]:
     """The penalized cost, its gradient (per s) and the Evaluation, all of the smoothed model, at a batch (B, 14).
@@ -243,7 +297,6 @@ class Problem:
       smoothed model's cost with the PSO's feasibility wall, ``value`` the
       ``penalized_cost`` that is differentiated.
     """
-    dtype = self.model.params.t_max.dtype
-    flat, b = devices.shard(jnp.asarray(x, dtype))
-    (value, ev), grad = self._value_and_grad(flat, jnp.asarray(width, dtype))
+    flat, limits, b = self._inputs(x, None)
+    (value, ev), grad = self._value_and_grad(flat, limits, jnp.asarray(width, flat.dtype))
     return devices.unpad((value, ev, grad), b)

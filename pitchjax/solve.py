@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pitchjax import mtg, objective, paper, sim
+from pitchjax import loads, mtg, objective, paper, sim
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
 from pitchjax.optim import gradient, pattern_search, pso
@@ -77,6 +77,9 @@ class Config:
       result is the best point evaluated by the paper's cost.
     budget: the most rollouts of the whole run (None: no cap); a stage that
       would pass it ends, and so does the run (``Result.budget_spent``).
+    load_limits: ``{component: limit}``, bounds on the joint loads' magnitudes
+      over the whole pitch (``pitchjax.loads.NAMES``; N, N m), constraints
+      like the torque limits; None for none.
     integrator, dt, duration: the simulation.
   """
 
@@ -99,6 +102,7 @@ class Config:
   cost: str = "neg_vx"
   penalty: float | None = None
   budget: int | None = None
+  load_limits: dict | None = None
   integrator: str = sim.DEFAULT_INTEGRATOR
   dt: float = sim.DEFAULT_DT
   duration: float = paper.DURATION
@@ -132,6 +136,7 @@ class Config:
       if v is not None and not _is_int_at_least(v, 1):
         raise ValueError(f"{name} must be None or an integer >= 1, got {v!r}")
     objective.check_penalty(self.penalty)
+    loads.limit_vector(self.load_limits)
     sim.steps(self.duration, self.dt)
 
 
@@ -288,6 +293,7 @@ def objective_of(model: Model, config: Config) -> objective.Problem:
     integrator=config.integrator,
     cost=config.cost,
     penalty=config.penalty,
+    load_limits=config.load_limits,
   )
 
 
