@@ -3,6 +3,7 @@
     pitchjax simulate [--timings paper | FILE.json] [--json OUT.json]
     pitchjax optimize [--method M] [--seed N] [--preset matlab|default] [--out DIR] [--plots] ...
     pitchjax render RESULT.json [--out pitch.gif|pitch.png] [--camera side|behind] [--backend B]
+    pitchjax loads RESULT.json
 
 Bad input (options, files, timings) is one line on stderr and exit code 2.
 Compiled programs are kept between runs in JAX's persistent compilation cache,
@@ -25,7 +26,7 @@ import jax
 import numpy as np
 
 from pitchjax import model as model_lib
-from pitchjax import objective, paper, plots, render, results, sensitivity, sim, solve
+from pitchjax import loads, objective, paper, plots, render, results, sensitivity, sim, solve
 from pitchjax import timings as timings_lib
 from pitchjax.optim import gradient
 
@@ -92,6 +93,9 @@ def _parser():
     "--polish", type=int, default=None, help="pattern search from the best N swarms' ends (default: the preset's)"
   )
   o.add_argument("--budget", type=int, default=None, help="the most rollouts of the whole run (default: the preset's)")
+  for flag, name in _LOAD_FLAGS.items():
+    unit = loads.COMPONENTS[name].unit
+    o.add_argument(flag, type=float, default=None, metavar=unit.replace(" ", "_"), help=f"limit |{name}| ({unit})")
   o.add_argument(
     "--out",
     metavar="DIR",
@@ -107,7 +111,13 @@ def _parser():
   r.add_argument("--backend", choices=render.BACKENDS, default=None, help="default: EGL, then OSMesa, then matplotlib")
   r.add_argument("--frames", type=int, default=31)
   r.add_argument("--fps", type=float, default=15.0)
+  ld = sub.add_parser("loads", help="the joint loads of a saved result (or timings), beside published values")
+  ld.add_argument("result", metavar="RESULT.json", help="a result.json of optimize, or timings as for simulate")
   return parser
+
+
+# The load limits the command line takes (Python's Config.load_limits takes any component).
+_LOAD_FLAGS = {"--max-elbow-varus": "elbow_varus", "--max-shoulder-force": "shoulder_proximal_force"}
 
 
 def _check_file_folder(path, option):
@@ -126,9 +136,11 @@ def _simulate(args):
   if args.json is not None:
     _check_file_folder(args.json, "--json")
   model = model_lib.load_model()
-  traj = sim.simulate(model, timings, duration=args.duration, dt=args.dt, integrator=args.integrator)
-  report = results.release_report(traj, timings)
+  traj = sim.simulate(model, timings, duration=args.duration, dt=args.dt, integrator=args.integrator, loads=True)
+  report = results.release_report(traj, timings) | {"joint_loads": results.load_report(traj)}
   print(results.release_table(report, args.timings))
+  print()
+  print(results.loads_table(report["joint_loads"], args.timings))
   if args.json is not None:
     results.write_json(args.json, report)
 
@@ -179,6 +191,9 @@ def _optimize(args):
     }.items()
     if v is not None
   }
+  limits = {name: getattr(args, flag[2:].replace("-", "_")) for flag, name in _LOAD_FLAGS.items()}
+  if limits := {name: v for name, v in limits.items() if v is not None}:
+    overrides["load_limits"] = limits
   state = None
   if args.resume is not None:
     if overrides or args.preset != "default" or args.out not in (None, args.resume):
@@ -311,7 +326,10 @@ def _report(result, doc):
   print(results.table_iv(result.timings))
   print()
   c = result.config
-  print(results.release_table(doc, f"optimized ({c.method}, seed {c.seed})"))
+  source = f"optimized ({c.method}, seed {c.seed})"
+  print(results.release_table(doc, source))
+  print()
+  print(results.loads_table(doc["joint_loads"], source))
 
 
 def _save(folder, doc, traj):
@@ -344,6 +362,14 @@ def _render(args):
   print(f"wrote {args.out}: {len(frames.images)} frames drawn by {frames.backend}")
 
 
+def _loads(args):
+  timings = timings_lib.load(args.result)
+  traj = sim.simulate(
+    model_lib.load_model(), timings, validate=False, loads=True, **results.simulation_config(args.result)
+  )
+  print(results.loads_table(results.load_report(traj), args.result))
+
+
 def _use_compilation_cache():
   """Points JAX's persistent compilation cache at pitchjax's, unless the user has chosen one.
 
@@ -361,7 +387,7 @@ def main(argv=None) -> int:
   """Runs the command line; returns the exit code (2 for bad input)."""
   try:
     args = _parser().parse_args(argv)
-    {"simulate": _simulate, "optimize": _optimize, "render": _render}[args.command](args)
+    {"simulate": _simulate, "optimize": _optimize, "render": _render, "loads": _loads}[args.command](args)
   except (_UsageError, ValueError) as e:
     print(f"pitchjax: error: {e}", file=sys.stderr)
     return 2

@@ -139,4 +139,6 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
   mujoco.mj_forward(m, d)
   vel = np.zeros(6)
   mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, model.ball_site, vel, 0)
-  return Rollout(time, np.array(qs), np.array(vs), vel[3:], np.array(peaks), np.array(load_peaks) if with_loads else None)
+  return Rollout(
+    time, np.array(qs), np.array(vs), vel[3:], np.array(peaks), np.array(load_peaks) if with_loads else None
+  )

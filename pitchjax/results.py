@@ -13,7 +13,7 @@ import time
 import jax
 import numpy as np
 
-from pitchjax import devices, objective, paper, sim, solve
+from pitchjax import devices, literature, loads, objective, paper, sim, solve
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
 
@@ -125,6 +125,42 @@ def release_report(traj: sim.Trajectory, timings: timings_lib.Timings) -> dict:
   }
 
 
+def load_report(traj: sim.Trajectory) -> dict:
+  """Per joint-load component of an unbatched trajectory with its loads: its peak, when, and its value at release.
+
+  The peak is the largest magnitude among the integrator's evaluations (what a
+  load limit bounds), signed as the step's mean is; its time is that step's
+  midpoint (s); the value at release is the last step's mean.
+  """
+  time = np.asarray(traj.time, dtype=float)
+  mid = 0.5 * (time[:-1] + time[1:])
+  mean, peak = np.asarray(traj.loads, dtype=float), np.asarray(traj.load_peak, dtype=float)
+  out = {}
+  for i, name in enumerate(loads.NAMES):
+    k = int(np.argmax(peak[:, i]))
+    out[name] = {
+      "unit": loads.COMPONENTS[name].unit,
+      "peak": float(np.copysign(peak[k, i], mean[k, i])),
+      "time": float(mid[k]),
+      "release": float(mean[-1, i]),
+    }
+  return out
+
+
+def loads_table(report: dict, source: str) -> str:
+  """A ``load_report`` as text, with the published values of each component beside it (``pitchjax.literature``)."""
+  lines = [
+    f"Joint loads (peak magnitude, signed; + is the named direction), timings: {source}",
+    f"  {'component':32}{'peak':>9}{'at ms':>8}{'release':>9}  unit  published (literature.py)",
+  ]
+  for name, row in report.items():
+    published = "; ".join(f"{m.value:g} ({m.source.split(',')[0]}, {m.phase})" for m in literature.for_component(name))
+    lines.append(
+      f"  {name:32}{row['peak']:9.1f}{1e3 * row['time']:8.1f}{row['release']:9.1f}  {row['unit']:4}  {published}"
+    )
+  return "\n".join(lines)
+
+
 def result_document(result: solve.Result) -> dict:
   """The JSON form of an optimization result, with its configuration and environment."""
   ev = result.evaluation
@@ -137,8 +173,10 @@ def result_document(result: solve.Result) -> dict:
       "rom_violation_deg": np.asarray(ev.rom, dtype=float).tolist(),
       "torque_violation_nm": np.asarray(ev.torque, dtype=float).tolist(),
       "timing_violation_ms": np.asarray(ev.timing, dtype=float).tolist(),
+      "load_violation": dict(zip(loads.NAMES, np.asarray(ev.load, dtype=float).tolist(), strict=True)),
       "active": active_constraints(result),
     },
+    "joint_loads": load_report(result.trajectory),
     "interrupted": result.interrupted,
     "budget_spent": result.budget_spent,
     "n_rollouts": result.n_rollouts,
@@ -168,6 +206,10 @@ def active_constraints(result: solve.Result, margin_deg=0.5, margin_nm=1.0) -> l
   for j, name in enumerate(model_lib.JOINTS):
     if model_lib.JOINT_T_MAX[j] - peak[j] < margin_nm:
       out.append(f"|torque {name}| <= {model_lib.JOINT_T_MAX[j]:g} N m")
+  load_peak = np.asarray(traj.load_peak, dtype=float).max(axis=0)
+  for name, limit in (result.config.load_limits or {}).items():
+    if limit - load_peak[loads.NAMES.index(name)] < margin_nm:
+      out.append(f"|{name}| <= {limit:g} {loads.COMPONENTS[name].unit}")
   x = np.concatenate([result.timings.t_on, result.timings.t_off])
   for i, t in enumerate(x):
     kind, mtg = (
@@ -179,9 +221,10 @@ def active_constraints(result: solve.Result, margin_deg=0.5, margin_nm=1.0) -> l
 
 
 def trajectory_npz(traj: sim.Trajectory) -> bytes:
-  """A trajectory as the bytes of an ``.npz`` file, one array per field."""
+  """A trajectory as the bytes of an ``.npz`` file, one array per field (and the load components' names)."""
   buf = io.BytesIO()
-  np.savez(buf, **{k: np.asarray(v) for k, v in traj._asdict().items()})
+  arrays = {k: np.asarray(v) for k, v in traj._asdict().items() if v is not None}
+  np.savez(buf, **arrays, load_names=np.array(loads.NAMES))
   return buf.getvalue()
 
 

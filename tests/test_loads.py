@@ -40,7 +40,9 @@ def test_loads_match_mujoco_c(x64, which):
     q, qdot, tau = rng.normal(size=m.nv) * 2, rng.normal(size=m.nv) * 30, rng.normal(size=m.nv) * 50
     d = _c_loads(m, q, qdot, tau)
     got = np.asarray(forward(q, qdot, tau)[1])
-    want = np.array([loads._at_first_hinge(m, np, b, d.qpos, d.cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in bodies])
+    want = np.array(
+      [loads._at_first_hinge(m, np, b, d.qpos, d.cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in bodies]
+    )
     np.testing.assert_allclose(got, want, atol=_TOL_64 * np.abs(want).max())
     if which == "arm":
       ids = [bodies.index(b) for b in loads.body_ids(m)]
@@ -77,7 +79,9 @@ def test_shoulder_force_is_the_arms_mass_times_its_acceleration(x64):
   y, z = d.xaxis[m.body_jntadr[upper_arm]], d.xaxis[m.body_jntadr[upper_arm] + 1]
   frame = np.stack([np.cross(y, z), y, z], axis=1)
   _, frame_loads = chain.forward_with_loads(arm.tree, q, qdot, tau, (upper_arm,))
-  np.testing.assert_allclose(np.array(frame_loads[0][:3]), frame.T @ force, rtol=1e-12, atol=1e-12 * np.abs(force).max())
+  np.testing.assert_allclose(
+    np.array(frame_loads[0][:3]), frame.T @ force, rtol=1e-12, atol=1e-12 * np.abs(force).max()
+  )
 
 
 def _static(arm, q):
