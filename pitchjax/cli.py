@@ -25,8 +25,8 @@ import time
 import jax
 import numpy as np
 
-from pitchjax import model as model_lib
 from pitchjax import loads, objective, paper, plots, render, results, sensitivity, sim, solve
+from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
 from pitchjax.optim import gradient
 

@@ -96,7 +96,7 @@ def _static(arm, q):
 
 
 def _mass_and_reach(m, first):
-  """The mass of the bodies from ``first`` on (a subtree: they come last), and ``sum m d`` along the forearm (m from the elbow)."""
+  """The mass of the bodies from ``first`` on (a subtree: they come last), and ``sum m d`` along the forearm from the elbow."""
   forearm = loads.body_ids(m)[1]
   mass = m.body_mass[first:].sum()
   # Along the forearm: its centre of mass, then the hand's and the ball's beyond the wrist (straight wrist).
@@ -140,7 +140,7 @@ def test_signs_on_a_static_arm_worked_by_hand(x64):
 
 
 def test_the_pitch_loads_the_elbow_in_varus_and_pulls_on_the_shoulder(arm, paper_x):
-  """Table IV's pitch: the cocked arm's valgus load is resisted by a varus moment, and the arm's whip by a proximal force."""
+  """Table IV's pitch: the cocked arm's valgus load is met by a varus moment, and the arm's whip by a proximal force."""
   traj = pitchjax.simulate(arm, paper_x, loads=True)
   signed = np.asarray(traj.loads)
   peak = dict(zip(loads.NAMES, signed[np.argmax(np.abs(signed), axis=0), range(loads.SIZE)], strict=True))
