@@ -36,7 +36,7 @@ JOINTS = ("shoulder", "elbow")
 
 
 class Component(NamedTuple):
-  """One load component: its joint, its frame coordinate (0-2 force, 3-5 moment), the sign that makes it read as named."""
+  """One load component: its joint, its frame coordinate (0-2 force, 3-5 moment), the sign that names it."""
 
   joint: str
   coordinate: int

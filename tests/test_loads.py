@@ -96,7 +96,7 @@ def _static(arm, q):
 
 
 def _mass_and_reach(m, first):
-  """The mass of the bodies from ``first`` on (a subtree: they come last), and ``sum m d`` along the forearm from the elbow."""
+  """The mass of the bodies from ``first`` on (a subtree: they come last), and their ``sum m d`` along the forearm."""
   forearm = loads.body_ids(m)[1]
   mass = m.body_mass[first:].sum()
   # Along the forearm: its centre of mass, then the hand's and the ball's beyond the wrist (straight wrist).
