@@ -14,7 +14,10 @@ default, or ``mjx``).  Compile time is reported apart from the steady-state
 time.  Then, for each, one whole PSO generation (ask, the swarm's rollouts,
 tell) of a swarm of ``--swarm``.  Last, what the 14 steps that start at the
 switches cost: the default rollout against the same program with 14 fewer
-regular steps (as many steps as the regular grid alone), interleaved.
+regular steps (as many steps as the regular grid alone), interleaved; and
+what a load constraint costs: the objective with a limit on the elbow's varus
+moment (which computes every joint load at every evaluation) against the plain
+one, same batch, interleaved.
 
     python benchmarks/throughput.py [--batches 1,8,64,512,2048] [--mjx-batches 64,512] [--swarm 100]
         [--switch-batch 512] [--out benchmarks/results/throughput.md]
@@ -48,7 +51,16 @@ def _generation_time(problem, swarm_size, repeats=20):
   return results.best_of(generation, repeats)
 
 
-def _switch_steps_cost(arm, batch, repeats=5):
+def _interleaved(problems, batch, repeats=5):
+  """Each problem's time (s) for one batch of ``batch`` random timings: compiled first, then best of ``repeats``."""
+  x = timings.random_valid(batch, batch)
+  runs = [lambda p=problem: jax.block_until_ready(p.eval(x)) for problem in problems]
+  for run in runs:
+    run()  # compiles
+  return results.best_interleaved(runs, repeats)
+
+
+def _switch_steps_cost(arm, batch):
   """((steps, s), (steps, s)): the default rollout's batch time, and that of one with 14 fewer regular steps.
 
   The second has as many steps as the regular grid alone had before the steps
@@ -56,11 +68,7 @@ def _switch_steps_cost(arm, batch, repeats=5):
   """
   default = objective.Problem(arm)
   fewer = objective.Problem(arm, dt=default.duration / (default.n_steps - timings.SIZE))
-  x = timings.random_valid(batch, batch)
-  runs = [lambda p=problem: jax.block_until_ready(p.eval(x)) for problem in (default, fewer)]
-  for run in runs:
-    run()  # compiles
-  times = results.best_interleaved(runs, repeats)
+  times = _interleaved((default, fewer), batch)
   return tuple((p.n_steps + timings.SIZE, t) for p, t in zip((default, fewer), times, strict=True))
 
 
@@ -102,6 +110,8 @@ def main():
       print(rows[-1], flush=True)
     generations[dynamics] = _generation_time(problem, args.swarm)
   switch_cost = _switch_steps_cost(arm, args.switch_batch)
+  limited = objective.Problem(arm, load_limits={"elbow_varus": 100.0})
+  plain_s, limited_s = _interleaved((objective.Problem(arm), limited), args.switch_batch)
 
   lines = [
     "# Throughput (benchmarks/throughput.py)",
@@ -132,6 +142,10 @@ def main():
     f"The steps from every switch (chain, batch {args.switch_batch}, best of 5 each, interleaved): the default's "
     f"{n} steps take {with_switches * 1e3:.2f} ms, the same program with {n_plain} ({n_plain - timings.SIZE} "
     f"regular) {without * 1e3:.2f} ms: {with_switches / without:.3f}x, for {n / n_plain:.3f}x the steps.",
+    "",
+    f"A load constraint (chain, batch {args.switch_batch}, best of 5 each, interleaved): the objective with a "
+    f"limit on the elbow's varus moment, which computes the 12 joint-load components at every evaluation, "
+    f"{limited_s * 1e3:.2f} ms, the plain objective {plain_s * 1e3:.2f} ms: {limited_s / plain_s:.3f}x per rollout.",
   ]
   results.write_table(args.out, lines)
 

@@ -4,6 +4,7 @@
     pitchjax optimize [--method M] [--seed N] [--preset matlab|default] [--out DIR] [--plots] ...
     pitchjax render RESULT.json [--out pitch.gif|pitch.png] [--camera side|behind] [--backend B]
     pitchjax loads RESULT.json
+    pitchjax tradeoff [--component elbow_varus] [--limits 40,60,...] [--seed N] [--out DIR]
 
 Bad input (options, files, timings) is one line on stderr and exit code 2.
 Compiled programs are kept between runs in JAX's persistent compilation cache,
@@ -25,7 +26,7 @@ import time
 import jax
 import numpy as np
 
-from pitchjax import loads, objective, paper, plots, render, results, sensitivity, sim, solve
+from pitchjax import loads, objective, paper, plots, render, results, sensitivity, sim, solve, studies
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
 from pitchjax.optim import gradient
@@ -113,6 +114,13 @@ def _parser():
   r.add_argument("--fps", type=float, default=15.0)
   ld = sub.add_parser("loads", help="the joint loads of a saved result (or timings), beside published values")
   ld.add_argument("result", metavar="RESULT.json", help="a result.json of optimize, or timings as for simulate")
+  t = sub.add_parser("tradeoff", help="the best v_x under each of a set of limits on one joint-load component")
+  t.add_argument("--component", choices=loads.NAMES, default="elbow_varus")
+  t.add_argument("--limits", default=None, help="comma-separated limits (N or N m); default: --levels from --lowest")
+  t.add_argument("--lowest", type=float, default=studies.DEFAULT_LOWEST, help="the tightest default limit")
+  t.add_argument("--levels", type=int, default=studies.DEFAULT_LEVELS, help="default limits below the free peak")
+  t.add_argument("--seed", type=int, default=0, help="the searches' PRNG seed")
+  t.add_argument("--out", metavar="DIR", default=None, help="write DIR/front.md, front.json and front.png")
   return parser
 
 
@@ -370,6 +378,43 @@ def _loads(args):
   print(results.loads_table(results.load_report(traj), args.result))
 
 
+def _tradeoff(args):
+  try:
+    limits = None if args.limits is None else [float(v) for v in args.limits.split(",")]
+  except ValueError:
+    raise ValueError(f"--limits takes comma-separated numbers, got {args.limits!r}") from None
+  config = solve.preset("default", seed=args.seed)
+  if args.out is not None:
+    results.check_writable(args.out, "--out")
+  model = model_lib.load_model()
+
+  def progress(limit, point):
+    what = "no limit" if np.isinf(limit) else f"|{args.component}| <= {limit:.1f}"
+    print(f"{what}: v_x {point.vx:.3f} m/s, peak {point.peak:.1f}, {point.result.wall_time:.0f} s", flush=True)
+
+  front = studies.tradeoff(
+    model, args.component, limits, config, lowest=args.lowest, n_levels=args.levels, progress=progress
+  )
+  lines = studies.front_table(front)
+  if front.failures:
+    lines.append(f"Search failures (a looser limit reached less than a tighter one): {front.failures}")
+  print("\n".join(lines))
+  if args.out is not None:
+    results.write_atomic(os.path.join(args.out, "front.md"), "\n".join(lines) + "\n")
+    doc = {
+      "component": front.component,
+      "points": [
+        {"limit": None if np.isinf(p.limit) else p.limit, "peak": p.peak, **results.result_document(p.result)}
+        for p in front.points
+      ],
+      "failures": front.failures,
+    }
+    results.write_json(os.path.join(args.out, "front.json"), doc)
+    fig = plots.front(front)
+    fig.savefig(os.path.join(args.out, "front.png"), dpi=120)
+    print(f"wrote front.md, front.json and front.png to {args.out}")
+
+
 def _use_compilation_cache():
   """Points JAX's persistent compilation cache at pitchjax's, unless the user has chosen one.
 
@@ -387,7 +432,9 @@ def main(argv=None) -> int:
   """Runs the command line; returns the exit code (2 for bad input)."""
   try:
     args = _parser().parse_args(argv)
-    {"simulate": _simulate, "optimize": _optimize, "render": _render, "loads": _loads}[args.command](args)
+    {"simulate": _simulate, "optimize": _optimize, "render": _render, "loads": _loads, "tradeoff": _tradeoff}[
+      args.command
+    ](args)
   except (_UsageError, ValueError) as e:
     print(f"pitchjax: error: {e}", file=sys.stderr)
     return 2

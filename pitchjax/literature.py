@@ -3,7 +3,7 @@
 Inverse dynamics of motion-captured pitches, whole body, reported as peaks
 over the pitch and in the components of ``pitchjax.loads`` (named the same).
 The model is an arm on a fixed trunk driven by the paper's MTGs, so its loads
-are compared with these, not fitted to them (``docs/model.md``, "Joint loads").
+are compared with these, not fitted to them (``docs/loads.md``).
 """
 
 from typing import NamedTuple

@@ -10,7 +10,7 @@ the joint centre: MuJoCo's interaction force (``cfrc_int`` after
 arithmetic; ``from_mjx`` and ``from_mujoco`` read it from MJX and MuJoCo C.
 
 Each joint's load is expressed in the frame its first hinge turns the distal
-body to (``docs/model.md``, "Joint loads", derives every sign):
+body to (``docs/loads.md`` derives every sign):
 
 * shoulder, the frame of horizontal flexion (it follows the humerus, not its
   axial spin): x anterior, y superior (the trunk's axis), z along the humerus,

@@ -1,6 +1,6 @@
 """Figures of a pitch (matplotlib): joint angles, the paper's normalized angles, the activation chart,
-the net MTG torque at each joint against its limit, ball velocity, optimizer convergence and the
-sensitivity of the ball to each timing.
+the net MTG torque at each joint against its limit, the elbow's varus moment and the shoulder's
+proximal force, ball velocity, optimizer convergence and the sensitivity of the ball to each timing.
 
 Every function takes one unbatched result (a ``Trajectory``, ``Timings``, an
 optimization history or a ``Sensitivity``) and returns a ``matplotlib`` Figure;
@@ -13,8 +13,8 @@ import pathlib
 import matplotlib.pyplot as plt
 import numpy as np
 
+from pitchjax import literature, loads, objective, paper, sim
 from pitchjax import model as model_lib
-from pitchjax import objective, paper, sim
 from pitchjax import timings as timings_lib
 
 # What ``save_all`` writes, by file name (without .png).
@@ -23,6 +23,7 @@ FIGURES = (
   "normalized_angles",
   "activation",
   "net_torques",
+  "joint_loads",
   "ball_velocity",
   "convergence",
   "sensitivity",
@@ -136,6 +137,63 @@ def net_torques(traj: sim.Trajectory, title="Net MTG torque at each joint"):
   return _per_joint(title, draw)
 
 
+# The components drawn by ``joint_loads``: the ones injury is read from (``pitchjax.literature``).
+_DRAWN_LOADS = ("elbow_varus", "shoulder_proximal_force")
+
+
+def joint_loads(traj: sim.Trajectory, title="Joint loads"):
+  """The elbow's varus moment and the shoulder's proximal force over the pitch, the published peaks marked.
+
+  Each step's mean (``Trajectory.loads``) as a line at the step's midpoint,
+  and each step's peak magnitude (what a load limit reads) as a step; the
+  published values (``pitchjax.literature``) as dotted lines.
+  """
+  time = _ms(traj.time)
+  mid = 0.5 * (time[:-1] + time[1:])
+  mean, peak = np.asarray(traj.loads, dtype=float), np.asarray(traj.load_peak, dtype=float)
+  fig, axes = plt.subplots(len(_DRAWN_LOADS), 1, figsize=(7, 6), sharex=True, constrained_layout=True)
+  for ax, name in zip(axes, _DRAWN_LOADS, strict=True):
+    i = loads.NAMES.index(name)
+    ax.plot(mid, mean[:, i], color="k", label="each step's mean")
+    ax.stairs(peak[:, i], time, color="0.6", baseline=None, label="peak magnitude in each step")
+    for m, style in zip(literature.for_component(name), (":", "-."), strict=False):
+      ax.axhline(m.value, color="tab:blue", ls=style, label=f"{m.source.split(',')[0]}: {m.value:g}")
+    ax.axhline(0, color="0.8", lw=0.8)
+    ax.set_ylabel(f"{name.replace('_', ' ')}\n({loads.COMPONENTS[name].unit})")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize="small")
+  axes[-1].set_xlabel("time since maximum external rotation (ms)")
+  fig.suptitle(title)
+  return fig
+
+
+def front(front, title=None):
+  """The speed-load front: v_x against the limit, the unconstrained optimum and the published values marked.
+
+  ``front`` is a ``pitchjax.studies.Front``; its search failures (a looser
+  limit reaching less than a tighter one) are ringed in red.
+  """
+  pts = [p for p in front.points if np.isfinite(p.limit)]
+  free = front.points[-1]
+  unit = loads.COMPONENTS[front.component].unit
+  fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+  ax.plot([p.limit for p in pts], [p.vx for p in pts], "ko-", label="best v_x under the limit")
+  ax.plot([free.peak], [free.vx], "k*", ms=12, label=f"unconstrained optimum (peak {free.peak:.0f} {unit})")
+  failed = [p for p in pts if p.limit in front.failures]
+  if failed:
+    ax.plot(
+      [p.limit for p in failed], [p.vx for p in failed], "o", mfc="none", mec="tab:red", ms=14, label="search failure"
+    )
+  for m, style in zip(literature.for_component(front.component), (":", "-."), strict=False):
+    ax.axvline(m.value, color="tab:blue", ls=style, label=f"{m.source.split(',')[0]}: {m.value:g} {unit}")
+  ax.set_xlabel(f"limit on |{front.component.replace('_', ' ')}| ({unit})")
+  ax.set_ylabel("ball velocity toward the batter (m/s)")
+  ax.set_title(title or f"What a limit on {front.component.replace('_', ' ')} costs")
+  ax.grid(alpha=0.3)
+  ax.legend(fontsize="small")
+  return fig
+
+
 def ball_velocity(traj: sim.Trajectory):
   """The ball's velocity components and speed over time, the paper's at release marked."""
   t, v = _ms(traj.time), np.asarray(traj.ball_vel, dtype=float)
@@ -221,6 +279,7 @@ def save_all(folder, traj: sim.Trajectory, timings: timings_lib.Timings, history
       timings, float(traj.time[-1]), reference=timings_lib.paper_timings(), reference_label="paper, Table IV"
     ),
     "net_torques": net_torques(traj),
+    "joint_loads": joint_loads(traj),
     "ball_velocity": ball_velocity(traj),
   }
   if history:
