@@ -1,5 +1,10 @@
 """Joint loads (``pitchjax.loads``): against MuJoCo C's ``cfrc_int``, Newton's law, and statics worked by hand."""
 
+import dataclasses
+import json
+import pathlib
+import unittest.mock
+
 import jax
 import mujoco
 import numpy as np
@@ -7,7 +12,7 @@ import pytest
 from test_chain import _TREE
 
 import pitchjax
-from pitchjax import chain, loads, reference, sim
+from pitchjax import chain, cli, loads, objective, reference, sim, studies
 
 # float64: the chain's Newton-Euler sums and MuJoCo's recursive one are the same
 # quantities in another order of arithmetic (observed to agree to 4e-15 of the
@@ -154,3 +159,93 @@ def test_loads_leave_the_trajectory_alone(arm, paper_x):
   np.testing.assert_allclose(plain.q, with_loads.q, rtol=1e-5, atol=1e-5)
   np.testing.assert_allclose(plain.mtg_peak, with_loads.mtg_peak, rtol=1e-5)
   assert sim.Trajectory._fields[-2:] == ("loads", "load_peak")
+
+
+def test_a_load_limit_is_a_constraint_reported_apart(arm, paper_x):
+  """Table IV's pitch under a varus limit below its peak: the excess is the load term's and walls the point."""
+  free = objective.Problem(arm).eval(paper_x[None])
+  limited = objective.Problem(arm, load_limits={"elbow_varus": 100.0})
+  ev = limited.eval(paper_x[None])
+  _, traj = limited.rollout(paper_x[None])
+  peak = float(np.max(traj.load_peak[0, :, loads.NAMES.index("elbow_varus")]))
+  want = np.zeros(loads.SIZE)
+  want[loads.NAMES.index("elbow_varus")] = peak - 100.0
+  np.testing.assert_allclose(ev.load[0], want, atol=1e-3)
+  assert float(ev.cost[0]) == pytest.approx(float(free.cost[0]) + peak - 100.0, rel=1e-5)  # the wall grows with it
+  # Per-point limits in one batch: none, a loose one, the tight one.
+  rows = np.array([[np.inf] * loads.SIZE, [peak + 1.0] * loads.SIZE, limited.load_limits])
+  ev = limited.eval(np.repeat(paper_x[None], 3, axis=0), load_limits=rows)
+  np.testing.assert_allclose(ev.load.sum(axis=-1), [0.0, 0.0, peak - 100.0], atol=1e-3)
+  with pytest.raises(ValueError, match="load limits for a problem made without them"):
+    objective.Problem(arm).eval(paper_x[None], load_limits=rows)
+
+
+@pytest.mark.parametrize(
+  "limits, message",
+  [({"elbow_valgus": 50.0}, "no load component 'elbow_valgus'"), ({"elbow_varus": -1.0}, "positive number")],
+)
+def test_bad_load_limits_are_refused(arm, limits, message):
+  with pytest.raises(ValueError, match=message):
+    objective.Problem(arm, load_limits=limits)
+  with pytest.raises(ValueError, match=message):
+    pitchjax.solve.Config(load_limits=limits)
+
+
+@pytest.mark.parametrize(
+  "args, message",
+  [
+    (["optimize", "--max-elbow-varus", "-3"], "positive number"),
+    (["optimize", "--max-shoulder-force", "lots"], "invalid float"),
+    (["tradeoff", "--component", "elbow_valgus"], "invalid choice"),
+    (["tradeoff", "--limits", "40,x"], "comma-separated numbers"),
+    (["tradeoff", "--limits", "40,-5"], "positive number"),
+    (["tradeoff", "--levels", "1"], "at least 2 levels"),
+    (["loads", "/nonexistent.json"], "nonexistent.json"),
+  ],
+)
+def test_cli_bad_load_input_is_one_line_and_exit_2(capsys, args, message):
+  assert cli.main(args) == 2
+  err = capsys.readouterr().err
+  assert err.count("\n") == 1 and message in err
+
+
+def test_loads_command_prints_every_component_beside_the_literature(capsys):
+  assert cli.main(["loads", "paper"]) == 2  # a result file or timings file, not the word
+  capsys.readouterr()
+  best = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "best_known.json"
+  assert cli.main(["loads", str(best)]) == 0
+  text = capsys.readouterr().out
+  assert all(name in text for name in loads.NAMES) and "Fleisig" in text
+
+
+def test_the_front_reports_a_looser_limit_that_reached_less():
+  point = studies.Point
+  front = studies.Front(
+    "elbow_varus",
+    [point(40.0, 24.0, 40.0, True, None), point(60.0, 23.0, 60.0, True, None), point(np.inf, 27.0, 150.0, True, None)],
+  )
+  assert front.failures == [60.0]
+  assert (
+    studies.Front("elbow_varus", [point(40.0, 24.0, 40.0, True, None), point(np.inf, 27.0, 90.0, True, None)]).failures
+    == []
+  )
+  np.testing.assert_allclose(studies.levels(120.0, 40.0, 4), [40.0, 60.0, 80.0, 100.0])
+
+
+@pytest.mark.end_to_end
+def test_tradeoff_runs_a_search_per_limit_and_writes_the_front(tmp_path, capsys):
+  """A tiny front: each search respects its limit (feasible results peak under it), files and figure written."""
+  out = tmp_path / "front"
+  args = ["tradeoff", "--limits", "60,90", "--out", str(out)]
+  tiny = pitchjax.solve.Config(method="pso", swarm_size=8, max_iterations=3, initial_sample=64)
+  with unittest.mock.patch.object(pitchjax.solve, "preset", lambda name, **kw: dataclasses.replace(tiny, **kw)):
+    assert cli.main(args) == 0
+  doc = json.loads((out / "front.json").read_text())
+  assert [p["limit"] for p in doc["points"]] == [60.0, 90.0, None]
+  for p in doc["points"][:2]:
+    if p["feasible"]:
+      assert p["peak"] <= p["limit"] + objective.REPORT_TOLERANCE["load"]
+    assert p["config"]["load_limits"] == {"elbow_varus": p["limit"]}
+  assert (out / "front.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+  assert "| limit on elbow_varus (N m) |" in (out / "front.md").read_text()
+  capsys.readouterr()
