@@ -183,10 +183,14 @@ def _evaluator(model, n_steps, dt, integrator, cost, penalty, with_loads: bool, 
   alone at a batch of 28 to 100 on the 2-core CPU (docs/speed.md), where the
   evaluation's reductions over the steps fuse without them.  The load limits
   (B, 12) are traced: a batch may hold points searched under different limits.
+  Only the search's program unrolls RK4's stages (``sim.rollout`` says why):
+  the trajectory's, run once per result, would compile for 43 s instead of
+  10 s on the 2-core CPU with the loads.
   """
+  unroll = model.dynamics == "chain" and not with_trajectory
 
   def one(x, load_limits):
-    traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=model.dynamics == "chain", loads=with_loads)
+    traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=unroll, loads=with_loads)
     ev = evaluate_trajectory(model, x, traj, cost, penalty, load_limits if with_loads else None)
     return (ev, traj) if with_trajectory else ev
 

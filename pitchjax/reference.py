@@ -135,7 +135,8 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
     qs.append(d.qpos.copy())
     vs.append(d.qvel.copy())
     peaks.append(peak)
-    load_peaks.append(load_peak)
+    if with_loads:
+      load_peaks.append(load_peak)
   mujoco.mj_forward(m, d)
   vel = np.zeros(6)
   mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, model.ball_site, vel, 0)

@@ -172,8 +172,8 @@ def test_a_load_limit_is_a_constraint_reported_apart(arm, paper_x):
   want[loads.NAMES.index("elbow_varus")] = peak - 100.0
   np.testing.assert_allclose(ev.load[0], want, atol=1e-3)
   assert float(ev.cost[0]) == pytest.approx(float(free.cost[0]) + peak - 100.0, rel=1e-5)  # the wall grows with it
-  # Per-point limits in one batch: none, a loose one, the tight one.
-  rows = np.array([[np.inf] * loads.SIZE, [peak + 1.0] * loads.SIZE, limited.load_limits])
+  # Per-point limits in one batch: none, one above every component's peak, the tight one.
+  rows = np.array([[np.inf] * loads.SIZE, [float(np.max(traj.load_peak)) + 1.0] * loads.SIZE, limited.load_limits])
   ev = limited.eval(np.repeat(paper_x[None], 3, axis=0), load_limits=rows)
   np.testing.assert_allclose(ev.load.sum(axis=-1), [0.0, 0.0, peak - 100.0], atol=1e-3)
   with pytest.raises(ValueError, match="load limits for a problem made without them"):
