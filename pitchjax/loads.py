@@ -66,12 +66,17 @@ NAMES = tuple(COMPONENTS)
 SIZE = len(NAMES)
 
 
-def anatomical(frame_loads) -> tuple:
+def anatomical(frame_loads, wanted=NAMES) -> tuple:
   """The ``SIZE`` components (``NAMES`` order) from each joint's 6 frame coordinates (``JOINTS`` order).
 
-  Works on scalars (the chain's tuples) and on arrays alike.
+  Those not in ``wanted`` are the constant 0.0: in a traced function the
+  arithmetic that only they need is then dead, and XLA drops it.  Works on
+  scalars (the chain's tuples) and on arrays alike.
   """
-  return tuple(c.sign * frame_loads[JOINTS.index(c.joint)][c.coordinate] for c in COMPONENTS.values())
+  return tuple(
+    c.sign * frame_loads[JOINTS.index(c.joint)][c.coordinate] if name in wanted else 0.0
+    for name, c in COMPONENTS.items()
+  )
 
 
 def _at_first_hinge(m, xp, body, qpos, cfrc_int, subtree_com, xanchor, xmat):

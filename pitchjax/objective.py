@@ -175,14 +175,16 @@ def forward_velocity(cost, kind: str = "neg_vx"):
 
 
 @functools.cache
-def _evaluator(model, n_steps, dt, integrator, cost, penalty, with_loads: bool, with_trajectory: bool):
+def _evaluator(model, n_steps, dt, integrator, cost, penalty, components: tuple, with_trajectory: bool):
   """The jitted batch of Evaluations (and Trajectories), closing over the model; one per configuration.
 
   Two programs, since returning the trajectory is not free: its per-step
   records, stacked into (B, N, 5) arrays, cost 1.2 to 1.6x the evaluation
   alone at a batch of 28 to 100 on the 2-core CPU (docs/speed.md), where the
-  evaluation's reductions over the steps fuse without them.  The load limits
-  (B, 12) are traced: a batch may hold points searched under different limits.
+  evaluation's reductions over the steps fuse without them.  ``components``:
+  the load components the rollout computes (static; True: all), those that
+  are limited; the limits themselves (B, 12) are traced, so that a batch may
+  hold points searched under different limits.
   Only the search's program unrolls RK4's stages (``sim.rollout`` says why):
   the trajectory's, run once per result, would compile for 43 s instead of
   10 s on the 2-core CPU with the loads.
@@ -190,20 +192,20 @@ def _evaluator(model, n_steps, dt, integrator, cost, penalty, with_loads: bool, 
   unroll = model.dynamics == "chain" and not with_trajectory
 
   def one(x, load_limits):
-    traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=unroll, loads=with_loads)
-    ev = evaluate_trajectory(model, x, traj, cost, penalty, load_limits if with_loads else None)
+    traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=unroll, loads=components)
+    ev = evaluate_trajectory(model, x, traj, cost, penalty, load_limits if components else None)
     return (ev, traj) if with_trajectory else ev
 
   return jax.jit(jax.vmap(one))
 
 
 @functools.cache
-def _gradient_evaluator(model, n_steps, dt, integrator, cost, with_loads: bool):
+def _gradient_evaluator(model, n_steps, dt, integrator, cost, components: tuple):
   """The jitted batch of (penalized cost, gradient) at a traced smoothing width, with the smoothed Evaluation."""
 
   def one(x, load_limits, width):
-    traj = sim.rollout(model, x, n_steps, dt, integrator, width, loads=with_loads)
-    ev = evaluate_trajectory(model, x, traj, cost, load_limits=load_limits if with_loads else None)
+    traj = sim.rollout(model, x, n_steps, dt, integrator, width, loads=components)
+    ev = evaluate_trajectory(model, x, traj, cost, load_limits=load_limits if components else None)
     return penalized_cost(ev, cost), ev
 
   return jax.jit(jax.vmap(jax.value_and_grad(one, has_aux=True), in_axes=(0, 0, None)))
@@ -260,12 +262,13 @@ class Problem:
     self.load_limits = None if load_limits is None else loads.limit_vector(load_limits)
     self.lower = np.zeros(2 * N_MTG)
     self.upper = np.full(2 * N_MTG, duration)
-    with_loads = self.load_limits is not None
+    # The search computes the limited components only: what XLA drops costs nothing (docs/loads.md, "Speed").
+    self._components = tuple(n for n in loads.NAMES if n in (load_limits or {}))
     args = (model, self.n_steps, self.dt, integrator, cost)
-    self._eval = _evaluator(*args, penalty, with_loads, with_trajectory=False)
-    # The optimum's trajectory always has its loads: every result reports them.
+    self._eval = _evaluator(*args, penalty, self._components, with_trajectory=False)
+    # The optimum's trajectory always has all its loads: every result reports them.
     self._rollout = _evaluator(*args, penalty, True, with_trajectory=True)
-    self._value_and_grad = _gradient_evaluator(*args, with_loads)
+    self._value_and_grad = _gradient_evaluator(*args, self._components)
 
   def _inputs(self, x, load_limits):
     """The sharded batch and its (B, 12) limits: ``load_limits`` (12,) or (B, 12) if given, else the problem's."""
@@ -275,6 +278,9 @@ class Problem:
       raise ValueError("load limits for a problem made without them (Problem(load_limits=...) computes the loads)")
     limits = np.full(loads.SIZE, np.inf) if self.load_limits is None else self.load_limits
     limits = np.broadcast_to(limits if load_limits is None else load_limits, (x.shape[0], loads.SIZE))
+    computed = np.isin(loads.NAMES, self._components)
+    if np.any(np.isfinite(limits[:, ~computed])):
+      raise ValueError(f"this problem limits {', '.join(self._components)} only; make one that limits the others too")
     (flat, limits), b = devices.shard((x, jnp.asarray(limits, dtype)))
     return flat, limits, b
 

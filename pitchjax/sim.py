@@ -69,8 +69,9 @@ class Trajectory(NamedTuple):
       joint among the integrator's evaluations in each step (N m): what the
       torque limits are checked on (``pitchjax.objective``).
     loads: (..., N, 12) each joint-load component over each step (N, N m;
-      ``pitchjax.loads.NAMES``; for RK4, the weighted mean of its stages), or
-      None for a rollout that did not compute them.
+      ``pitchjax.loads.NAMES``; for RK4, the weighted mean of its stages; 0
+      for one the rollout was not asked for), or None for a rollout that
+      computed none.
     load_peak: (..., N, 12) the largest magnitude of each component among the
       integrator's evaluations in each step, what load limits are checked on;
       or None.
@@ -130,7 +131,7 @@ def rollout(
   integrator: str = DEFAULT_INTEGRATOR,
   width=0.0,
   unroll_stages: bool = False,
-  loads: bool = False,
+  loads: bool | tuple = False,
 ) -> Trajectory:
   """One rollout from Table II's state, traceable (no checks on the values of ``x``).
 
@@ -149,7 +150,9 @@ def rollout(
       the compile time forward, and 2 to 6x the compile time in reverse mode
       (docs/speed.md); so ``objective.Problem.eval`` asks for it and
       gradients do not.
-    loads: also compute the joint loads at every evaluation (static).
+    loads: also compute the joint loads at every evaluation (static): True
+      for all, or a tuple of ``pitchjax.loads.NAMES`` (the others are 0, and
+      cost nothing: a load constraint computes only what it limits).
 
   Returns:
     The trajectory, unbatched.
@@ -160,17 +163,18 @@ def rollout(
 
   # Inside the scan, the state and torques are tuples of scalars
   # (``mtg.joint_torques`` says why); they are stacked into arrays after it.
-  bodies = loads_lib.body_ids(model.mj_model) if loads else ()
+  wanted = loads_lib.NAMES if loads is True else tuple(loads or ())
+  bodies = loads_lib.body_ids(model.mj_model) if wanted else ()
 
   def forward(q, qdot, tau):
     """The accelerations, and the load components (an empty tuple unless ``loads``)."""
     if model.dynamics == "chain":
       qacc, frame_loads = chain.forward_with_loads(model.tree, q, qdot, tau, bodies)
-      return qacc, loads_lib.anatomical(frame_loads) if loads else ()
+      return qacc, loads_lib.anatomical(frame_loads, wanted) if wanted else ()
     d = mjx.make_data(model.mj_model).replace(qpos=jnp.stack(q), qvel=jnp.stack(qdot), qfrc_applied=jnp.stack(tau))
     with _FULL_FLOAT32:
       d = _forward(m, d)
-      return tuple(d.qacc), tuple(loads_lib.from_mjx(model.mj_model, m, d)) if loads else ()
+      return tuple(d.qacc), tuple(loads_lib.from_mjx(model.mj_model, m, d)) if wanted else ()
 
   def torques(a, q, qdot):
     """The joint torques, each MTG's, and the magnitude of the net MTG torque at each joint."""
@@ -237,7 +241,7 @@ def rollout(
   _, steps = jax.lax.scan(jax.checkpoint(body), (q0, qdot0), (a, t0, h))
   q, qdot, tau, act, load, (peak, load_peak) = steps
   q, qdot, tau, act, peak = map(_stack, (q, qdot, tau, act, peak))
-  load, load_peak = (_stack(x) if loads else None for x in (load, load_peak))
+  load, load_peak = (_stack(x) if wanted else None for x in (load, load_peak))
   # The scan records each step's end; the trajectory starts at the initial state.
   q, qdot = (jnp.concatenate([_stack(x0)[None], x]) for x0, x in ((q0, q), (qdot0, qdot)))
   # The ball feeds nothing in the scan: it is computed after it, at every state at once.
