@@ -178,7 +178,7 @@ def _motion(tr: Tree, q, qdot, with_acceleration: bool):
   at the world origin, and (if wanted) the two parts of the spatial acceleration
   at ``qddot = 0`` with the base at ``-gravity``; per dof, ``(s, a x s)``; per
   body with hinges, the frame its first hinge turns it to and that hinge's
-  anchor (where ``forward_with_loads`` reports the body's load).
+  anchor (where ``loads`` reports the body's load).
   """
   zero = (0.0, 0.0, 0.0)
   eye = _const(np.eye(3))
@@ -246,11 +246,23 @@ def forward(tr: Tree, q, qdot, tau):
   Returns:
     qacc, a tuple of nv (rad/s^2).
   """
-  return _dynamics(tr, q, qdot, tau, ())[0]
+  n = len(tr.armature)
+  kinematics = _motion(tr, q, qdot, with_acceleration=True)
+  motion = kinematics[6]
+  mass = [[tr.armature[i] if i == j else 0.0 for j in range(n)] for i in range(n)]
+  bias = [0.0] * n
+  for b, (_, f, moment, jv, jw) in _body_terms(tr, kinematics).items():
+    for j in jv:
+      s = motion[j][0]
+      bias[j] = _add(bias[j], _dot(s, moment), _dot(jv[j], f))
+      for k in jv:
+        if k <= j:
+          mass[j][k] = _add(mass[j][k], _mul(tr.mass[b], _dot(jv[j], jv[k])), _dot(s, jw[k]))
+  return tuple(_cholesky_solve(mass, _vsub(tau, bias)))
 
 
-def forward_with_loads(tr: Tree, q, qdot, tau, bodies: tuple):
-  """Joint accelerations, and the load each of ``bodies`` takes from its parent.
+def loads(tr: Tree, q, qdot, qacc, bodies: tuple) -> tuple:
+  """The load each of ``bodies`` takes from its parent, at state ``(q, qdot)`` accelerating at ``qacc``.
 
   A body's load is the force and moment that its parent exerts on it, with
   everything below it, at the anchor of its first hinge: what the joint's
@@ -259,46 +271,22 @@ def forward_with_loads(tr: Tree, q, qdot, tau, bodies: tuple):
   for the subtree: ``F = sum m (a_c - g)`` and ``M = sum I dw + w x I w + (c -
   p) x m (a_c - g)`` over its bodies, ``p`` the anchor.  Both are expressed in
   the frame that the first hinge turns the body to (a body of one hinge: its
-  own frame).
+  own frame).  Inverse dynamics alone: no mass matrix, no solve.
 
   Args:
-    tr, q, qdot, tau: as ``forward``.
+    tr: from ``tree``.
+    q, qdot, qacc: the nv joint angles (rad), velocities (rad/s) and
+      accelerations (rad/s^2), sequences of scalars or (nv,) arrays.
     bodies: body ids (static), each with at least one hinge.
 
   Returns:
-    ``(qacc, loads)``: qacc as ``forward``; per body, the 6-tuple ``(Fx, Fy, Fz,
-    Mx, My, Mz)`` (N, N m).
+    Per body, the 6-tuple ``(Fx, Fy, Fz, Mx, My, Mz)`` (N, N m).
   """
-  return _dynamics(tr, q, qdot, tau, bodies)
-
-
-def _dynamics(tr: Tree, q, qdot, tau, bodies):
-  n = len(tr.armature)
-  rot, org, w, v, dw, dv, motion, first_hinge = _motion(tr, q, qdot, with_acceleration=True)
-  mass = [[tr.armature[i] if i == j else 0.0 for j in range(n)] for i in range(n)]
-  bias = [0.0] * n
-  terms = {}
-  for b in range(1, len(tr.parent)):
-    if tr.mass[b] == 0.0:
-      continue
-    dofs = sorted(_ancestors(tr, b))
-    c, vc = _point(rot, org, w, v, b, tr.com[b])
-    inertia = _matmul(_matmul(rot[b], tr.inertia[b]), _transpose(rot[b]))
-    # The force and moment (about the centre of mass) for the bias acceleration.
-    ac = _vadd(dv[b], _cross(dw[b], c), _cross(w[b], vc))
-    f = _scale(ac, tr.mass[b])
-    moment = _vadd(_matvec(inertia, dw[b]), _cross(w[b], _matvec(inertia, w[b])))
-    jv = {j: _vadd(motion[j][1], _cross(motion[j][0], c)) for j in dofs}
-    jw = {j: _matvec(inertia, motion[j][0]) for j in dofs}
-    terms[b] = (c, f, moment, jv, jw)
-    for j in dofs:
-      s = motion[j][0]
-      bias[j] = _add(bias[j], _dot(s, moment), _dot(jv[j], f))
-      for k in dofs:
-        if k <= j:
-          mass[j][k] = _add(mass[j][k], _mul(tr.mass[b], _dot(jv[j], jv[k])), _dot(s, jw[k]))
-  qacc = tuple(_cholesky_solve(mass, _vsub(tau, bias)))
-  loads = []
+  kinematics = _motion(tr, q, qdot, with_acceleration=True)
+  first_hinge = kinematics[7]
+  below = {b for body in bodies for b in range(1, len(tr.parent)) if body in _path(tr, b)}
+  terms = _body_terms(tr, kinematics, below)
+  out = []
   for body in bodies:
     frame, anchor = first_hinge[body]
     force, moment = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
@@ -311,8 +299,28 @@ def _dynamics(tr: Tree, q, qdot, tau, bodies):
       force = _vadd(force, f)
       moment = _vadd(moment, m, _cross(_vsub(c, anchor), f))
     frame_t = _transpose(frame)
-    loads.append(_matvec(frame_t, force) + _matvec(frame_t, moment))
-  return qacc, tuple(loads)
+    out.append(_matvec(frame_t, force) + _matvec(frame_t, moment))
+  return tuple(out)
+
+
+def _body_terms(tr: Tree, kinematics, bodies=None) -> dict:
+  """Per body with mass (of ``bodies``, if given): its centre of mass ``c``, the force and moment (about ``c``) for
+  the bias acceleration, and per dof that moves it the columns ``J_v`` of its centre's velocity and ``I J_w``."""
+  rot, org, w, v, dw, dv, motion, _ = kinematics
+  terms = {}
+  for b in range(1, len(tr.parent)):
+    if tr.mass[b] == 0.0 or (bodies is not None and b not in bodies):
+      continue
+    dofs = sorted(_ancestors(tr, b))
+    c, vc = _point(rot, org, w, v, b, tr.com[b])
+    inertia = _matmul(_matmul(rot[b], tr.inertia[b]), _transpose(rot[b]))
+    ac = _vadd(dv[b], _cross(dw[b], c), _cross(w[b], vc))
+    f = _scale(ac, tr.mass[b])
+    moment = _vadd(_matvec(inertia, dw[b]), _cross(w[b], _matvec(inertia, w[b])))
+    jv = {j: _vadd(motion[j][1], _cross(motion[j][0], c)) for j in dofs}
+    jw = {j: _matvec(inertia, motion[j][0]) for j in dofs}
+    terms[b] = (c, f, moment, jv, jw)
+  return terms
 
 
 def _path(tr: Tree, b: int) -> set:

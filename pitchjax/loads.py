@@ -6,8 +6,8 @@ ligament, capsule) carries.  The load at a joint is the force and moment that
 the proximal segment exerts on the distal one, with everything below it, at
 the joint centre: MuJoCo's interaction force (``cfrc_int`` after
 ``mj_rnePostConstraint``), by inverse dynamics of the distal subtree.
-``pitchjax.chain.forward_with_loads`` computes it in the chain's fused
-arithmetic; ``from_mjx`` and ``from_mujoco`` read it from MJX and MuJoCo C.
+``pitchjax.chain.loads`` computes it in the chain's fused arithmetic;
+``from_mjx`` and ``from_mujoco`` read it from MJX and MuJoCo C.
 
 Each joint's load is expressed in the frame its first hinge turns the distal
 body to (``docs/loads.md`` derives every sign):
@@ -113,7 +113,7 @@ def from_mujoco(m, d) -> np.ndarray:
 
 
 def from_mjx(mj_model, mjx_model, d):
-  """The components (SIZE,) from MJX data whose forward dynamics has run (``qacc`` set): a traceable function."""
+  """The components (SIZE,) from MJX data with ``qacc`` set and kinematics, com_pos and com_vel run: traceable."""
   d = mjx.rne_postconstraint(mjx_model, d)
   cfrc_int = d._impl.cfrc_int  # MJX 3.17 keeps it with the implementation's fields (Data.cfrc_int is deprecated)
   frame = [

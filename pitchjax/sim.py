@@ -164,17 +164,17 @@ def rollout(
   # Inside the scan, the state and torques are tuples of scalars
   # (``mtg.joint_torques`` says why); they are stacked into arrays after it.
   wanted = loads_lib.NAMES if loads is True else tuple(loads or ())
-  bodies = loads_lib.body_ids(model.mj_model) if wanted else ()
 
   def forward(q, qdot, tau):
-    """The accelerations, and the load components (an empty tuple unless ``loads``)."""
     if model.dynamics == "chain":
-      qacc, frame_loads = chain.forward_with_loads(model.tree, q, qdot, tau, bodies)
-      return qacc, loads_lib.anatomical(frame_loads, wanted) if wanted else ()
+      return chain.forward(model.tree, q, qdot, tau)
     d = mjx.make_data(model.mj_model).replace(qpos=jnp.stack(q), qvel=jnp.stack(qdot), qfrc_applied=jnp.stack(tau))
     with _FULL_FLOAT32:
-      d = _forward(m, d)
-      return tuple(d.qacc), tuple(loads_lib.from_mjx(model.mj_model, m, d)) if wanted else ()
+      return tuple(_forward(m, d).qacc)
+
+  def record(q, qdot, qacc):
+    """What an evaluation keeps for the loads: its state and accelerations (nothing unless ``loads``)."""
+    return (q, qdot, qacc) if wanted else ()
 
   def torques(a, q, qdot):
     """The joint torques, each MTG's, and the magnitude of the net MTG torque at each joint."""
@@ -190,9 +190,9 @@ def rollout(
 
   def euler(a, t, h, q, qdot):
     tau, act, net = torques(activation(a, t), q, qdot)
-    qacc, load = forward(q, qdot, tau)
+    qacc = forward(q, qdot, tau)
     qdot1 = _axpy(qdot, h, qacc)
-    return _axpy(q, h, qdot1), qdot1, tau, act, load, (net, _abs(load))
+    return _axpy(q, h, qdot1), qdot1, tau, act, net, (record(q, qdot, qacc),)
 
   def rk4(a, t, h, q, qdot):
     # The four stages run as a scan, so that forward dynamics compiles once (unless unroll_stages).
@@ -200,9 +200,9 @@ def rollout(
       c, w = coef
       qs, vs = _axpy(q, c * h, k[0]), _axpy(qdot, c * h, k[1])
       tau, act, net = torques(activation(a, t + c * h), qs, vs)
-      qacc, load = forward(qs, vs, tau)
+      qacc = forward(qs, vs, tau)
       k = (vs, qacc)
-      return k, (jax.tree.map(lambda x: w * x, (*k, tau, act, load)), (net, _abs(load)))
+      return k, (jax.tree.map(lambda x: w * x, (*k, tau, act)), net, record(qs, vs, qacc))
 
     zero = jax.tree.map(lambda v: _batched_like(jnp.zeros_like(v), v), (q, qdot))
     if unroll_stages:
@@ -212,15 +212,16 @@ def rollout(
         outs.append(out)
       # Added up (and the peaks taken), not stacked: a stack would interleave
       # each rollout's stages (see mtg.joint_torques).
-      weighted, nets = zip(*outs, strict=True)
+      weighted, nets, records = zip(*outs, strict=True)
       mean = jax.tree.map(lambda *x: sum(x), *weighted)
       peak = jax.tree.map(lambda *x: functools.reduce(jnp.maximum, x), *nets)
     else:
       coefs = (jnp.asarray(_RK4_H, dtype), jnp.asarray(_RK4_W, dtype))
-      _, (weighted, nets) = jax.lax.scan(stage, zero, coefs)
+      _, (weighted, nets, stacked) = jax.lax.scan(stage, zero, coefs)
       mean = jax.tree.map(lambda x: x.sum(axis=0), weighted)
       peak = jax.tree.map(lambda x: x.max(axis=0), nets)
-    return _axpy(q, h, mean[0]), _axpy(qdot, h, mean[1]), mean[2], mean[3], mean[4], peak
+      records = tuple(jax.tree.map(lambda x, i=i: x[i], stacked) for i in range(len(_RK4_W)))
+    return _axpy(q, h, mean[0]), _axpy(qdot, h, mean[1]), mean[2], mean[3], peak, records
 
   step = {"euler": euler, "rk4": rk4}[integrator]
 
@@ -239,9 +240,9 @@ def rollout(
   # Rematerialized per step: reverse mode keeps only each step's carry, not
   # every intermediate of the forward dynamics; the forward pass is unchanged.
   _, steps = jax.lax.scan(jax.checkpoint(body), (q0, qdot0), (a, t0, h))
-  q, qdot, tau, act, load, (peak, load_peak) = steps
+  q, qdot, tau, act, peak, records = steps
   q, qdot, tau, act, peak = map(_stack, (q, qdot, tau, act, peak))
-  load, load_peak = (_stack(x) if wanted else None for x in (load, load_peak))
+  load, load_peak = _step_loads(model, wanted, records, integrator) if wanted else (None, None)
   # The scan records each step's end; the trajectory starts at the initial state.
   q, qdot = (jnp.concatenate([_stack(x0)[None], x]) for x0, x in ((q0, q), (qdot0, qdot)))
   # The ball feeds nothing in the scan: it is computed after it, at every state at once.
@@ -249,13 +250,42 @@ def rollout(
   return Trajectory(time, q, qdot, ball_pos, ball_vel, act, tau, peak, load, load_peak)
 
 
+def _step_loads(model: Model, wanted: tuple, records, integrator: str):
+  """Each step's joint loads (N, 12), their mean over its evaluations (RK4's weights) and their peak magnitude.
+
+  Computed after the scan from every evaluation's state and accelerations
+  (``records``: per evaluation, ``(q, qdot, qacc)`` as tuples of (N,) arrays),
+  all at once: inverse dynamics needs no solve, and inside the scan's step,
+  beside the forward dynamics, the elbow's moments cost XLA's CPU fusion 3x
+  the step (docs/loads.md, "Speed").
+  """
+  weights = _RK4_W if integrator == "rk4" else np.ones(1)
+  per_stage = [jax.vmap(functools.partial(joint_loads, model, wanted))(*map(_stack, r)) for r in records]
+  mean = sum(w * x for w, x in zip(weights, per_stage, strict=True))
+  return mean, functools.reduce(jnp.maximum, [jnp.abs(x) for x in per_stage])
+
+
+def joint_loads(model: Model, wanted, q, qdot, qacc):
+  """The joint-load components (12,) (``pitchjax.loads.NAMES``; 0 for those not in ``wanted``) at one state.
+
+  Args:
+    model: the arm.
+    wanted: the components to compute (static).
+    q, qdot, qacc: (5,) joint angles (rad), velocities (rad/s) and accelerations (rad/s^2).
+  """
+  bodies = loads_lib.body_ids(model.mj_model)
+  if model.dynamics == "chain":
+    return jnp.stack(loads_lib.anatomical(chain.loads(model.tree, q, qdot, qacc, bodies), wanted), axis=-1)
+  m = model.mjx_model
+  d = mjx.make_data(model.mj_model).replace(qpos=q, qvel=qdot, qacc=qacc)
+  with _FULL_FLOAT32:
+    d = mjx.com_vel(m, mjx.com_pos(m, mjx.kinematics(m, d)))
+    return loads_lib.from_mjx(model.mj_model, m, d)
+
+
 def _stack(components):
   """A tuple of scalars (or of arrays of one shape) as one array, the components last."""
   return jnp.stack(components, axis=-1)
-
-
-def _abs(components):
-  return tuple(jnp.abs(c) for c in components)
 
 
 def _axpy(x, h, y):

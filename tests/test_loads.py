@@ -39,12 +39,12 @@ def test_loads_match_mujoco_c(x64, which):
     m, site = mujoco.MjModel.from_xml_string(_TREE), 0
   tr = chain.tree(m, site)
   bodies = tuple(b for b in range(1, m.nbody) if m.body_jntnum[b])
-  forward = jax.jit(lambda q, qdot, tau: chain.forward_with_loads(tr, q, qdot, tau, bodies))
+  forward = jax.jit(lambda q, qdot, tau: chain.loads(tr, q, qdot, chain.forward(tr, q, qdot, tau), bodies))
   rng = np.random.default_rng(1)
   for _ in range(5):
     q, qdot, tau = rng.normal(size=m.nv) * 2, rng.normal(size=m.nv) * 30, rng.normal(size=m.nv) * 50
     d = _c_loads(m, q, qdot, tau)
-    got = np.asarray(forward(q, qdot, tau)[1])
+    got = np.asarray(forward(q, qdot, tau))
     want = np.array(
       [loads._at_first_hinge(m, np, b, d.qpos, d.cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in bodies]
     )
@@ -83,20 +83,16 @@ def test_shoulder_force_is_the_arms_mass_times_its_acceleration(x64):
   # The shoulder's frame: y the horizontal-flexion axis, z the humerus (the rotation axis).
   y, z = d.xaxis[m.body_jntadr[upper_arm]], d.xaxis[m.body_jntadr[upper_arm] + 1]
   frame = np.stack([np.cross(y, z), y, z], axis=1)
-  _, frame_loads = chain.forward_with_loads(arm.tree, q, qdot, tau, (upper_arm,))
+  frame_loads = chain.loads(arm.tree, q, qdot, d.qacc, (upper_arm,))
   np.testing.assert_allclose(
     np.array(frame_loads[0][:3]), frame.T @ force, rtol=1e-12, atol=1e-12 * np.abs(force).max()
   )
 
 
 def _static(arm, q):
-  """The components of the arm held still at ``q``: the torques that balance gravity, qdot = 0."""
-  m = arm.mj_model
-  d = mujoco.MjData(m)
-  d.qpos[:] = q
-  mujoco.mj_forward(m, d)
-  qacc, frame_loads = chain.forward_with_loads(arm.tree, q, np.zeros(m.nv), d.qfrc_bias.copy(), loads.body_ids(m))
-  np.testing.assert_allclose(qacc, 0, atol=1e-9)
+  """The components of the arm held still at ``q`` (qdot = qacc = 0)."""
+  zero = np.zeros(arm.mj_model.nv)
+  frame_loads = chain.loads(arm.tree, q, zero, zero, loads.body_ids(arm.mj_model))
   return dict(zip(loads.NAMES, np.array(loads.anatomical(frame_loads)), strict=True))
 
 
@@ -172,10 +168,14 @@ def test_a_load_limit_is_a_constraint_reported_apart(arm, paper_x):
   want[loads.NAMES.index("elbow_varus")] = peak - 100.0
   np.testing.assert_allclose(ev.load[0], want, atol=1e-3)
   assert float(ev.cost[0]) == pytest.approx(float(free.cost[0]) + peak - 100.0, rel=1e-5)  # the wall grows with it
-  # Per-point limits in one batch: none, one above every component's peak, the tight one.
-  rows = np.array([[np.inf] * loads.SIZE, [float(np.max(traj.load_peak)) + 1.0] * loads.SIZE, limited.load_limits])
+  # Per-point limits in one batch: none, one above the peak, the tight one.
+  rows = np.full((3, loads.SIZE), np.inf)
+  rows[1:, loads.NAMES.index("elbow_varus")] = peak + 1.0, 100.0
   ev = limited.eval(np.repeat(paper_x[None], 3, axis=0), load_limits=rows)
   np.testing.assert_allclose(ev.load.sum(axis=-1), [0.0, 0.0, peak - 100.0], atol=1e-3)
+  # A limit on a component the problem does not compute is refused, not ignored.
+  with pytest.raises(ValueError, match="limits elbow_varus only"):
+    limited.eval(paper_x[None], load_limits=np.full(loads.SIZE, 500.0))
   with pytest.raises(ValueError, match="load limits for a problem made without them"):
     objective.Problem(arm).eval(paper_x[None], load_limits=rows)
 
