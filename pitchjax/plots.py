@@ -269,7 +269,8 @@ def sensitivity(s, title="Sensitivity of the ball to each timing"):
 def save_all(folder, traj: sim.Trajectory, timings: timings_lib.Timings, history=None, sens=None, cost="neg_vx"):
   """Writes the ``FIGURES`` that apply as PNGs and returns their paths.
 
-  Convergence needs ``history`` (``Result.history`` or its JSON), sensitivity ``sens``.
+  Convergence needs ``history`` (``Result.history`` or its JSON), sensitivity ``sens``,
+  the joint loads a trajectory that has them (``simulate(..., loads=True)``).
   """
   folder = pathlib.Path(folder)
   figures = {
@@ -279,9 +280,10 @@ def save_all(folder, traj: sim.Trajectory, timings: timings_lib.Timings, history
       timings, float(traj.time[-1]), reference=timings_lib.paper_timings(), reference_label="paper, Table IV"
     ),
     "net_torques": net_torques(traj),
-    "joint_loads": joint_loads(traj),
-    "ball_velocity": ball_velocity(traj),
   }
+  if traj.loads is not None:
+    figures["joint_loads"] = joint_loads(traj)
+  figures["ball_velocity"] = ball_velocity(traj)
   if history:
     figures["convergence"] = convergence(history, cost)
   if sens is not None:

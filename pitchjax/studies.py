@@ -56,11 +56,17 @@ def levels(peak: float, lowest: float = DEFAULT_LOWEST, n: int = DEFAULT_LEVELS)
   Raises:
     ValueError: ``lowest`` not below ``peak``, or fewer than 2 levels.
   """
+  _check_levels(lowest, n)
+  if not lowest < peak:
+    raise ValueError(f"the lowest limit {lowest!r} must be below the unconstrained peak {peak:.1f}")
+  return np.linspace(lowest, peak, n + 1)[:-1]
+
+
+def _check_levels(lowest, n):
   if not (isinstance(n, int) and n >= 2):
     raise ValueError(f"a front needs at least 2 levels, got {n!r}")
-  if not (0 < lowest < peak):
-    raise ValueError(f"the lowest limit {lowest!r} must be positive and below the unconstrained peak {peak:.1f}")
-  return np.linspace(lowest, peak, n + 1)[:-1]
+  if not (isinstance(lowest, (int, float)) and lowest > 0):
+    raise ValueError(f"the lowest limit must be a positive number, got {lowest!r}")
 
 
 def tradeoff(
@@ -92,7 +98,9 @@ def tradeoff(
   if component not in loads.COMPONENTS:
     raise ValueError(f"no load component {component!r}; the components are {', '.join(loads.NAMES)}")
   config = config or solve.DEFAULT
-  if limits is not None:
+  if limits is None:
+    _check_levels(lowest, n_levels)  # before the first search
+  else:
     limits = np.asarray(limits, dtype=float)
     for v in limits:
       loads.limit_vector({component: float(v)})  # each one checked

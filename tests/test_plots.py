@@ -13,7 +13,7 @@ from pitchjax import paper, plots, render, sensitivity
 
 @pytest.fixture(scope="module")
 def paper_traj(arm):
-  return pitchjax.simulate(arm, pitchjax.paper_timings())
+  return pitchjax.simulate(arm, pitchjax.paper_timings(), loads=True)
 
 
 def test_joint_angles_a_panel_per_dof_with_the_rom(paper_traj):
