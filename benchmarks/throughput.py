@@ -144,7 +144,7 @@ def main():
     f"regular) {without * 1e3:.2f} ms: {with_switches / without:.3f}x, for {n / n_plain:.3f}x the steps.",
     "",
     f"A load constraint (chain, batch {args.switch_batch}, best of 5 each, interleaved): the objective with a "
-    f"limit on the elbow's varus moment, which computes the 12 joint-load components at every evaluation, "
+    f"limit on the elbow's varus moment (computed at every evaluation, after the scan: docs/loads.md), "
     f"{limited_s * 1e3:.2f} ms, the plain objective {plain_s * 1e3:.2f} ms: {limited_s / plain_s:.3f}x per rollout.",
   ]
   results.write_table(args.out, lines)
