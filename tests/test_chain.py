@@ -79,6 +79,9 @@ def test_rollout_matches_mjx(x64, paper_x, random_x):
   x = np.concatenate([paper_x[None], random_x])
   fused, generic = (sim.simulate(pitchjax.load_model(dynamics=d), x) for d in ("chain", "mjx"))
   for name, a, b in zip(fused._fields, fused, generic, strict=True):
+    if b is None:  # the loads, not asked for (tests/test_loads.py compares both paths' with MuJoCo C)
+      assert a is None, name
+      continue
     np.testing.assert_allclose(a, b, atol=1e-9 * max(1.0, float(np.abs(b).max())), err_msg=name)
 
 
