@@ -186,8 +186,8 @@ def _evaluator(model, n_steps, dt, integrator, cost, penalty, components: tuple,
   are limited; the limits themselves (B, 12) are traced, so that a batch may
   hold points searched under different limits.
   Only the search's program unrolls RK4's stages (``sim.rollout`` says why):
-  the trajectory's, run once per result, would compile for 43 s instead of
-  10 s on the 2-core CPU with the loads.
+  the trajectory's, run once per result, compiled for 43 s instead of 11 s
+  on the 2-core CPU when it unrolled them (with the loads inside the step).
   """
   unroll = model.dynamics == "chain" and not with_trajectory
 
