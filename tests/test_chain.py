@@ -46,6 +46,16 @@ _TREE = """
 """
 
 
+def model_and_site(which):
+  """``"arm"``: the packaged arm's MuJoCo model and the ball's site; ``"tree"``: ``_TREE``'s and its site."""
+  if which == "arm":
+    arm = pitchjax.load_model()
+    m, site = arm.mj_model, arm.ball_site
+  else:
+    m, site = mujoco.MjModel.from_xml_string(_TREE), 0
+  return m, site
+
+
 def _mj_forward(m, q, qdot, tau, site):
   d = mujoco.MjData(m)
   d.qpos[:], d.qvel[:], d.qfrc_applied[:] = q, qdot, tau
@@ -57,11 +67,7 @@ def _mj_forward(m, q, qdot, tau, site):
 
 @pytest.mark.parametrize("which", ["arm", "tree"])
 def test_forward_matches_mujoco_c(x64, which):
-  if which == "arm":
-    arm = pitchjax.load_model()
-    m, site = arm.mj_model, arm.ball_site
-  else:
-    m, site = mujoco.MjModel.from_xml_string(_TREE), 0
+  m, site = model_and_site(which)
   tr = chain.tree(m, site)
   forward = jax.jit(lambda q, qdot, tau: chain.forward(tr, q, qdot, tau))
   rng = np.random.default_rng(0)

@@ -9,7 +9,7 @@ import jax
 import mujoco
 import numpy as np
 import pytest
-from test_chain import _TREE
+from test_chain import model_and_site
 
 import pitchjax
 from pitchjax import chain, cli, loads, objective, reference, sim, studies
@@ -32,11 +32,7 @@ def _c_loads(m, q, qdot, tau):
 @pytest.mark.parametrize("which", ["arm", "tree"])
 def test_loads_match_mujoco_c(x64, which):
   """Every body's load from its parent, at its first hinge, in that hinge's frame; on the arm, the 12 components."""
-  if which == "arm":
-    arm = pitchjax.load_model()
-    m, site = arm.mj_model, arm.ball_site
-  else:
-    m, site = mujoco.MjModel.from_xml_string(_TREE), 0
+  m, site = model_and_site(which)
   tr = chain.tree(m, site)
   bodies = tuple(b for b in range(1, m.nbody) if m.body_jntnum[b])
   forward = jax.jit(lambda q, qdot, tau: chain.loads(tr, q, qdot, chain.forward(tr, q, qdot, tau), bodies))
