@@ -10,14 +10,16 @@ where t_on == t_off, as in Table IV):
   same smoothed model, with steps h = 1e-6 s and 1e-4 s (float64).
 
 Then, in the default precision, the gradient of a batch against its forward
-rollout: run time, and the peak temporary memory XLA plans for each, with the
-per-step rematerialization of ``pitchjax.sim.rollout`` and without it.
+rollout: compile and run time, and the temporary memory XLA plans, in forward
+mode (the gradient methods') and in reverse mode, with the per-step
+rematerialization of ``pitchjax.sim.rollout`` and without it.
 
     python benchmarks/gradients.py [--out benchmarks/results/gradients.md]
 """
 
 import argparse
 import contextlib
+import time
 from unittest import mock
 
 import jax
@@ -25,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import pitchjax
-from pitchjax import devices, objective, paper, results, sim, timings
+from pitchjax import devices, loads, objective, paper, results, sim, timings
 
 WIDTHS = (0.0, 1e-5, 1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3)  # s
 STEPS = (1e-6, 1e-4)  # s
@@ -63,33 +65,41 @@ def width_study(points):
 
 
 def cost_and_memory(batch):
-  """Forward and gradient of ``Problem`` at a batch: best run time (s) and XLA's temporary memory (bytes)."""
+  """The forward rollout of ``Problem`` and its gradient in each mode at a batch: compile and best run time (s),
+  XLA's temporary memory (bytes).
+
+  Reverse mode with the per-step rematerialization of ``sim.rollout`` (its
+  default) and without; forward mode, what the gradient methods use
+  (``objective.GRADIENT_MODES``), does not rematerialize.
+  """
   arm = pitchjax.load_model()
+  problem = objective.Problem(arm)
   x, _ = devices.shard(jnp.asarray(timings.random_valid(0, batch), arm.params.t_max.dtype))  # as Problem splits it
+  limits, _ = devices.shard(jnp.full((batch, loads.SIZE), jnp.inf, x.dtype))
   width = jnp.asarray(pitchjax.mtg.DEFAULT_WIDTH, x.dtype)
+  fwd = problem._eval.lower(x, limits).compile()
+  jax.block_until_ready(fwd(x, limits))
+  forward_s = results.best_of(lambda: jax.block_until_ready(fwd(x, limits)), 3)
   out = {}
-  for remat in (True, False):
+  for label, mode, remat in (
+    ("forward mode (default)", "forward", True),
+    ("reverse mode, rematerialized per step", "reverse", True),
+    ("reverse mode, not rematerialized", "reverse", False),
+  ):
     # Without remat: jax.checkpoint made the identity while the rollout is traced.
     with contextlib.nullcontext() if remat else mock.patch.object(jax, "checkpoint", lambda f, **kw: f):
-      objective._evaluator.cache_clear()
-      objective._gradient_evaluator.cache_clear()
-      problem = objective.Problem(arm)
-      fwd = problem._eval.lower(x).compile()
-      bwd = problem._value_and_grad.lower(x, width).compile()
-    times = {}
-    for name, fn in (("forward", lambda fwd=fwd: fwd(x)), ("gradient", lambda bwd=bwd: bwd(x, width))):
-      jax.block_until_ready(fn())
-      times[name] = results.best_of(lambda fn=fn: jax.block_until_ready(fn()), 3)
-    out[remat] = {
-      "forward_s": times["forward"],
-      "gradient_s": times["gradient"],
-      "forward_bytes": fwd.memory_analysis().temp_size_in_bytes,
-      "gradient_bytes": bwd.memory_analysis().temp_size_in_bytes,
+      args = (arm, problem.n_steps, problem.dt, problem.integrator, problem.cost, (), None, mode)
+      t0 = time.perf_counter()
+      grad = objective._gradient_evaluator.__wrapped__(*args).lower(x, limits, width).compile()
+      compile_s = time.perf_counter() - t0
+    jax.block_until_ready(grad(x, limits, width))
+    out[label] = {
+      "compile_s": compile_s,
+      "gradient_s": results.best_of(lambda grad=grad: jax.block_until_ready(grad(x, limits, width)), 3),
+      "gradient_bytes": grad.memory_analysis().temp_size_in_bytes,
     }
-    print(remat, out[remat], flush=True)
-  objective._evaluator.cache_clear()
-  objective._gradient_evaluator.cache_clear()
-  return out
+    print(label, out[label], flush=True)
+  return forward_s, out
 
 
 def main():
@@ -102,7 +112,6 @@ def main():
     "random": timings.random_valid(3, 1)[0],
   }
   rows = width_study(points)
-  cost = cost_and_memory(args.batch)
   lines = [
     "# Gradients through the rollout (benchmarks/gradients.py)",
     "",
@@ -121,22 +130,23 @@ def main():
     lines.append(
       f"| {name} | {width * 1e3:g} | {value:.4f} | {change:+.3%} | " + " | ".join(f"{e:.1e}" for e in errors) + " |"
     )
+  forward_s, cost = cost_and_memory(args.batch)
   lines += [
     "",
     f"## Cost and memory (default precision, batch {args.batch})",
     "",
-    "Temporary memory: what XLA plans for the compiled program on each device "
-    f"(`memory_analysis().temp_size_in_bytes`; the batch is split over {jax.device_count()} devices).",
+    f"The forward rollout (`Problem.eval`): {forward_s * 1e3:.1f} ms. Temporary memory: what XLA plans for the "
+    "compiled program on each device (`memory_analysis().temp_size_in_bytes`; the batch is split over "
+    f"{jax.device_count()} devices).",
     "",
-    "| rematerialized per step | forward (ms) | gradient (ms) | gradient / forward | forward temp (MiB) "
-    "| gradient temp (MiB) | gradient temp per rollout (MiB) |",
-    "| --- | --- | --- | --- | --- | --- | --- |",
+    "| gradient | compile (s) | run (ms) | run / forward | temp (MiB) | temp per rollout (MiB) |",
+    "| --- | --- | --- | --- | --- | --- |",
   ]
-  for remat, c in cost.items():
+  per_device = args.batch / jax.device_count()
+  for label, c in cost.items():
     lines.append(
-      f"| {'yes (default)' if remat else 'no'} | {c['forward_s'] * 1e3:.1f} | {c['gradient_s'] * 1e3:.1f} | "
-      f"{c['gradient_s'] / c['forward_s']:.1f} | {c['forward_bytes'] / 2**20:.1f} | "
-      f"{c['gradient_bytes'] / 2**20:.1f} | {c['gradient_bytes'] / 2**20 / (args.batch / jax.device_count()):.2f} |"
+      f"| {label} | {c['compile_s']:.1f} | {c['gradient_s'] * 1e3:.1f} | {c['gradient_s'] / forward_s:.1f} | "
+      f"{c['gradient_bytes'] / 2**20:.1f} | {c['gradient_bytes'] / 2**20 / per_device:.2f} |"
     )
   results.write_table(args.out, lines)
 

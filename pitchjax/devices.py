@@ -6,7 +6,8 @@ partitioned over several host devices (benchmarks/results/throughput.md). So,
 unless the user has chosen otherwise, pitchjax asks XLA for one host device per
 available core (``--xla_force_host_platform_device_count``) before JAX starts,
 and ``shard`` splits every batch over all local devices, CPUs or GPUs alike,
-along a one-axis mesh.
+along a one-axis mesh, padded to one of a few sizes so that batches of many
+sizes share a few compiled programs.
 """
 
 import functools
@@ -45,16 +46,37 @@ def _sharding():
   return len(devices), jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
 
 
+# The smallest padded batch, per device: a CPU core runs 4 rollouts in about
+# the time of one, a GPU 4096 in about the time of 100, launch-bound below
+# (benchmarks/results/throughput.md, throughput_gpu.md).  Every smaller batch
+# shares its program: on a GPU, a whole default search compiles one size.
+MIN_BATCH = {"cpu": 4, "gpu": 4096}
+
+
+def padded_size(b: int) -> int:
+  """The size ``shard`` pads a batch of ``b`` to: a ladder of four sizes an octave, from ``MIN_BATCH`` per device.
+
+  On two CPU devices: 8, 10, 12, 14, 16, 20, 24, 28, 32, 40, ...: at most 25 %
+  more rollouts, and few programs to compile (one per size) however a
+  search's batches vary; each a multiple of the device count.
+  """
+  n, _ = _sharding()
+  b = max(b, n * MIN_BATCH.get(jax.default_backend(), MIN_BATCH["cpu"]))
+  step = 1 << max(b.bit_length() - 3, 0)
+  size = -(-b // step) * step
+  return size + (-size % n)
+
+
 def shard(batch):
-  """Pads a batch (B, ...), or a pytree of them, to a multiple of the device count and splits it over the devices.
+  """Pads a batch (B, ...), or a pytree of them, to ``padded_size(B)`` and splits it over the devices.
 
   Returns:
     ``(batch, b)``: the padded, sharded batch (its extra rows repeat the last
     row) and the original batch size ``b``, to slice the results with.
   """
-  n, sharding = _sharding()
+  _, sharding = _sharding()
   b = jax.tree.leaves(batch)[0].shape[0]
-  pad = -b % n
+  pad = padded_size(b) - b
 
   def one(x):
     if pad:

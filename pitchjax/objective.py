@@ -220,16 +220,31 @@ def _evaluator(model, n_steps, dt, integrator, cost, penalty, components: tuple,
   return jax.jit(jax.vmap(one))
 
 
+# How the gradient methods differentiate: forward mode (``jax.jacfwd``, one
+# tangent per timing) or reverse mode (``jax.value_and_grad``).  Forward, since
+# a rollout has only 14 inputs: measured at a batch of 16 on the 2-core CPU,
+# both ran in 0.32 s, and forward mode compiled in 30 s against reverse mode's
+# 180 s (``benchmarks/gradients.py``; docs/optimizers.md, "Gradients").
+GRADIENT_MODES = ("forward", "reverse")
+
+
 @functools.cache
-def _gradient_evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim):
+def _gradient_evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim, mode: str = "forward"):
   """The jitted batch of (penalized cost, gradient) at a traced smoothing width, with the smoothed Evaluation."""
 
   def one(x, load_limits, width):
     traj = sim.rollout(model, x, n_steps, dt, integrator, width, loads=components)
     ev = evaluate_trajectory(model, x, traj, cost, load_limits=load_limits if components else None, aim=aim)
-    return penalized_cost(ev, cost), ev
+    value = penalized_cost(ev, cost)
+    return value, (value, ev)
 
-  return jax.jit(jax.vmap(jax.value_and_grad(one, has_aux=True), in_axes=(0, 0, None)))
+  def value_and_grad(x, load_limits, width):
+    if mode == "reverse":  # (value, ev) differentiated in value, ev its aux
+      return jax.value_and_grad(lambda *a: one(*a)[1], has_aux=True)(x, load_limits, width)
+    grad, aux = jax.jacfwd(one, has_aux=True)(x, load_limits, width)
+    return aux, grad
+
+  return jax.jit(jax.vmap(value_and_grad, in_axes=(0, 0, None)))
 
 
 def check_penalty(penalty):

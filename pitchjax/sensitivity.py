@@ -40,7 +40,9 @@ def _jacobian(model, n_steps, dt, integrator):
     v = sim.rollout(model, x, n_steps, dt, integrator, width).ball_vel[-1]
     return jnp.stack([jnp.linalg.norm(v), v[0]])
 
-  return jax.jit(jax.jacrev(release))
+  # Forward mode: 14 inputs; on the 2-core CPU it compiled in 25 s and ran in 80 ms,
+  # reverse mode 118 s and 200 ms (objective.GRADIENT_MODES).
+  return jax.jit(jax.jacfwd(release))
 
 
 def sensitivity(

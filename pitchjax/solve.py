@@ -18,6 +18,7 @@ method's result is judged by the same objective.
 """
 
 import dataclasses
+import itertools
 import time
 from collections.abc import Callable
 
@@ -367,7 +368,7 @@ class SideBySide:
       limits = None
       if self.problem.load_limits is not None:
         limits = np.concatenate([np.broadcast_to(self.limits[i], (len(pending[i]), loads.SIZE)) for i in order])
-      ev = _evaluate_in_buckets(self.problem, x, limits)
+      ev = _evaluate_in_parts(self.problem, x, limits)
       at = 0
       for i in order:
         n = len(pending[i])
@@ -384,23 +385,16 @@ class SideBySide:
     return [r.result(self.problem.rollout(r.best_x[None], limits)) for r, limits in runs]
 
 
-def _evaluate_in_buckets(problem, x, limits, largest=8192):
-  """``problem.eval(x, limits)``, the batch padded (with its last row) to one of a few sizes, in parts of at most
-  ``largest``.
+def _evaluate_in_parts(problem, x, limits, largest=8192):
+  """``problem.eval(x, limits)`` in parts of at most ``largest`` rows, as even as can be.
 
-  Side by side, the batch's size changes from one call to the next; rounded
-  up to four sizes an octave (100 to 112, 800 to 896: at most 25 % more
-  rollouts), few programs are compiled.
+  Side by side, the batch's size changes from one call to the next; each part
+  is padded to one of a few sizes (``devices.padded_size``), so few programs
+  are compiled.
   """
-  n = len(x)
-  per_part = -(-n // -(-n // largest))  # the parts as even as can be
-  step = 1 << max(per_part.bit_length() - 3, 0)
-  size = -(-per_part // step) * step
-  pad = -n % size
-  x, limits = (None if a is None else np.concatenate([a, np.repeat(a[-1:], pad, axis=0)]) for a in (x, limits))
-  starts = range(0, len(x), size)
-  parts = [problem.eval(x[i : i + size], None if limits is None else limits[i : i + size]) for i in starts]
-  return jax.tree.map(lambda *a: np.concatenate([np.asarray(b) for b in a])[:n], *parts)
+  bounds = np.linspace(0, len(x), -(-len(x) // largest) + 1).astype(int)
+  parts = [problem.eval(x[i:j], None if limits is None else limits[i:j]) for i, j in itertools.pairwise(bounds)]
+  return jax.tree.map(lambda *a: np.concatenate([np.asarray(b) for b in a]), *parts)
 
 
 def objective_of(model: Model, config: Config) -> objective.Problem:

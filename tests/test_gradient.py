@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import pitchjax
-from pitchjax import mtg, objective, sensitivity, sim, solve
+from pitchjax import flight, mtg, objective, paper, sensitivity, sim, solve
 from pitchjax.timings import N_MTG
 
 # Central differences with step h on activation edges of width w are off by
@@ -95,3 +95,17 @@ def test_sensitivity_matches_central_differences(arm, paper_x, random_x):
   assert np.all(np.isfinite(sensitivity.sensitivity(arm, paper_x).vx))  # one-sided at its bounds and tie
   with pytest.raises(ValueError, match="width"):
     sensitivity.sensitivity(arm, paper_x, width=-1e-4)
+
+
+def test_the_crossing_point_s_gradient_matches_central_differences(x64, random_x):
+  """Where the ball crosses the plate (height, side), differentiated through the rollout and the flight."""
+  arm = pitchjax.load_model()
+  n_steps, dt = sim.steps(paper.DURATION, sim.DEFAULT_DT)
+
+  def crossing(x):
+    return flight.pitch(arm, sim.rollout(arm, x, n_steps, dt)).flight.pos[-1, 1:]
+
+  x = random_x[0]
+  got = np.asarray(jax.jit(jax.jacfwd(crossing))(jnp.asarray(x))).T  # (14, 2): per timing
+  fd = _fd(arm, x, 0.0, lambda p, t: flight.pitch(arm, t).flight.pos[:, -1, 1:])
+  assert np.linalg.norm(got - fd) <= _FD_RTOL_EXACT * np.linalg.norm(fd)

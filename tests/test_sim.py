@@ -347,13 +347,19 @@ def test_results_do_not_depend_on_device_count(tmp_path, random_x):
   np.testing.assert_allclose(out[3], out[1], rtol=0, atol=_BATCH_TOL * np.max(np.abs(out[1])))
 
 
-def test_shard_pads_to_the_devices_and_unpad_cuts_back():
+def test_shard_pads_to_a_few_sizes_and_unpad_cuts_back():
   x = jnp.arange(6.0).reshape(3, 2)
   padded, b = devices.shard(x)
-  assert b == 3 and padded.shape[0] % jax.device_count() == 0
+  assert b == 3 and padded.shape[0] == devices.padded_size(3) == jax.device_count() * devices.MIN_BATCH["cpu"]
   np.testing.assert_array_equal(devices.unpad({"x": padded}, b)["x"], x)
+  np.testing.assert_array_equal(padded[b:], np.repeat(x[-1:], padded.shape[0] - b, axis=0))
   tree = {"x": x}
   assert devices.unpad(tree, 3) is tree  # nothing was added: nothing to cut
+  sizes = [devices.padded_size(b) for b in range(1, 5000)]
+  assert all(
+    s % jax.device_count() == 0 and b <= s <= max(1.25 * b, devices.padded_size(1)) for b, s in enumerate(sizes, 1)
+  )
+  assert sizes == sorted(sizes) and len(set(sizes)) <= 4 * 10 + 1  # four an octave from 8 to 8192
 
 
 def test_package_import_asks_for_one_host_device_per_core():
