@@ -9,7 +9,8 @@ told, and ``--seed``):
 * ``pitchjax.optimize`` called twice in this process: the first call compiles,
   the second runs compiled programs only (a notebook's second run).
 
-    python benchmarks/default_run.py [--preset default] [--seed 0] [--out benchmarks/results/default_run.md]
+    python benchmarks/default_run.py [--preset default] [--seed 0] [--console-only]
+        [--out benchmarks/results/default_run.md]
 """
 
 import argparse
@@ -46,6 +47,7 @@ def main():
   parser.add_argument("--preset", choices=solve.PRESETS, default="default")
   parser.add_argument("--seed", type=int, default=0)
   parser.add_argument("--out", default="benchmarks/results/default_run.md")
+  parser.add_argument("--console-only", action="store_true", help="only the two console-script runs")
   args = parser.parse_args()
   rows = []
   with tempfile.TemporaryDirectory() as tmp:
@@ -53,15 +55,18 @@ def main():
     for label in ("console script, fresh process, empty cache", "console script, fresh process, warm cache"):
       wall, doc = _console(args.preset, args.seed, cache, os.path.join(tmp, label[-10:].replace(" ", "_")))
       rows.append((label, wall, doc["n_rollouts"], doc["wall_time"], doc["ball_velocity"][0]))
+      stages = doc["stages"]
       print(rows[-1], flush=True)
   arm = pitchjax.load_model()
-  for label in ("pitchjax.optimize in this process, first call", "pitchjax.optimize in this process, second call"):
+  in_process = ("pitchjax.optimize in this process, first call", "pitchjax.optimize in this process, second call")
+  for label in () if args.console_only else in_process:
     t0 = time.perf_counter()
     r = solve.optimize(arm, solve.preset(args.preset, seed=args.seed))
     wall = time.perf_counter() - t0
+    stages = r.stages
     rows.append((label, wall, r.n_rollouts, r.wall_time, float(r.evaluation.ball_velocity[0])))
     print(rows[-1], flush=True)
-  stages = ", ".join(f"{s['method']} {s['rollouts']} rollouts in {s['wall_time']:.1f} s" for s in r.stages)
+  by_stage = ", ".join(f"{s['method']} {s['rollouts']} rollouts in {s['wall_time']:.1f} s" for s in stages)
 
   results.write_table(
     args.out,
@@ -78,8 +83,7 @@ def main():
       "| --- | --- | --- | --- | --- | --- |",
       *(f"| {label} | {wall:.1f} | {run:.1f} | {n} | {n / run:.0f} | {vx:.3f} |" for label, wall, n, run, vx in rows),
       "",
-      f"Second call, by stage: {stages}. Active constraints at the optimum: "
-      f"{', '.join(results.active_constraints(r)) or 'none'}.",
+      f"The last run, by stage: {by_stage}.",
     ],
   )
 

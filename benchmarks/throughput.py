@@ -22,7 +22,7 @@ rollout), against the plain one, same batch, interleaved; ``--constraints-only``
 measures just these.
 
     python benchmarks/throughput.py [--batches 1,8,64,512,2048] [--mjx-batches 64,512] [--swarm 100]
-        [--switch-batch 512] [--constraints-only] [--out benchmarks/results/throughput.md]
+        [--switch-batch 512] [--constraints-only | --no-extras] [--out benchmarks/results/throughput.md]
 """
 
 import argparse
@@ -100,9 +100,10 @@ def main():
   parser.add_argument("--swarm", type=int, default=100, help="swarm size of the timed PSO generation")
   parser.add_argument("--switch-batch", type=int, default=512, help="batch of the switch steps' and constraints' cost")
   parser.add_argument("--constraints-only", action="store_true", help="measure only what the constraints cost")
+  parser.add_argument("--no-extras", action="store_true", help="the batches and the generation only")
   args = parser.parse_args()
   arm = pitchjax.load_model()
-  constraints = _constraint_costs(arm, args.switch_batch)
+  constraints = [] if args.no_extras else _constraint_costs(arm, args.switch_batch)
   if args.constraints_only:
     title = "# What the constraints cost (benchmarks/throughput.py --constraints-only)"
     results.write_table(args.out, [title, "", results.header(), "", *constraints])
@@ -135,7 +136,6 @@ def main():
       rows.append((dynamics, b, compile_s, run_s))
       print(rows[-1], flush=True)
     generations[dynamics] = _generation_time(problem, args.swarm)
-  switch_cost = _switch_steps_cost(arm, args.switch_batch)
 
   lines = [
     "# Throughput (benchmarks/throughput.py)",
@@ -160,7 +160,10 @@ def main():
     f"One PSO generation of a swarm of {args.swarm} (ask, rollouts, tell), {dynamics}: {g * 1e3:.2f} ms."
     for dynamics, g in generations.items()
   ]
-  (n, with_switches), (n_plain, without) = switch_cost
+  if args.no_extras:
+    results.write_table(args.out, lines)
+    return
+  (n, with_switches), (n_plain, without) = _switch_steps_cost(arm, args.switch_batch)
   lines += [
     "",
     f"The steps from every switch (chain, batch {args.switch_batch}, best of 5 each, interleaved): the default's "
