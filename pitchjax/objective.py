@@ -164,9 +164,20 @@ def _raw_cost(vx, cost, xp=jnp):
 PENALTY_WEIGHT = 10.0
 
 
-def penalized_cost(ev: Evaluation, cost: str = "neg_vx", weight: float = PENALTY_WEIGHT):
+def penalized_cost(ev: Evaluation, cost: str = "neg_vx", weight: float = PENALTY_WEIGHT, xp=jnp):
   """Raw cost plus ``weight`` times the total violation: continuous, for gradients (``Evaluation`` from one point)."""
-  return _raw_cost(ev.ball_velocity[..., 0], cost) + weight * _violation(ev)
+  return _raw_cost(ev.ball_velocity[..., 0], cost, xp) + weight * _violation(ev)
+
+
+def _with_penalty(ev: Evaluation, cost: str, penalty: float) -> Evaluation:
+  """Evaluated points (the wall's ``Evaluation``) with the exact penalty's cost instead, on the host.
+
+  The batch program computes the wall's cost; the penalty's is a sum over the
+  same terms, so one compiled program serves every penalty.
+  """
+  ev = Evaluation(*map(np.asarray, ev))
+  value = penalized_cost(ev, cost, penalty, np)
+  return ev._replace(cost=np.where(np.isfinite(ev.cost) & np.isfinite(value), value, np.inf))
 
 
 # An optimum sits on its active constraints in the arithmetic that found it;
@@ -196,8 +207,9 @@ def forward_velocity(cost, kind: str = "neg_vx"):
 
 
 @functools.cache
-def _evaluator(model, n_steps, dt, integrator, cost, penalty, components: tuple, aim, with_trajectory: bool):
-  """The jitted batch of Evaluations (and Trajectories), closing over the model; one per configuration.
+def _evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim, with_trajectory: bool):
+  """The jitted batch of Evaluations (and Trajectories) with the wall's cost, closing over the model; one per
+  configuration (``Problem`` applies a penalty on the host).
 
   Two programs, since returning the trajectory is not free: its per-step
   records, stacked into (B, N, 5) arrays, cost 1.2 to 1.6x the evaluation
@@ -214,7 +226,7 @@ def _evaluator(model, n_steps, dt, integrator, cost, penalty, components: tuple,
 
   def one(x, load_limits):
     traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=unroll, loads=components)
-    ev = evaluate_trajectory(model, x, traj, cost, penalty, load_limits if components else None, aim)
+    ev = evaluate_trajectory(model, x, traj, cost, None, load_limits if components else None, aim)
     return (ev, traj) if with_trajectory else ev
 
   return jax.jit(jax.vmap(one))
@@ -307,9 +319,9 @@ class Problem:
     # The search computes the limited components only: what XLA drops costs nothing (docs/loads.md, "Speed").
     self._components = tuple(n for n in loads.NAMES if n in (load_limits or {}))
     args = (model, self.n_steps, self.dt, integrator, cost)
-    self._eval = _evaluator(*args, penalty, self._components, aim, with_trajectory=False)
+    self._eval = _evaluator(*args, self._components, aim, with_trajectory=False)
     # The optimum's trajectory always has all its loads: every result reports them.
-    self._rollout = _evaluator(*args, penalty, True, aim, with_trajectory=True)
+    self._rollout = _evaluator(*args, True, aim, with_trajectory=True)
     self._value_and_grad = _gradient_evaluator(*args, self._components, aim)
 
   def _inputs(self, x, load_limits):
@@ -329,12 +341,16 @@ class Problem:
   def eval(self, x, load_limits=None) -> Evaluation:
     """Evaluates a batch (B, 14) of timing vectors (s); ``load_limits``, (12,) or (B, 12), replace the problem's."""
     flat, limits, b = self._inputs(x, load_limits)
-    return devices.unpad(self._eval(flat, limits), b)
+    return self._penalized(devices.unpad(self._eval(flat, limits), b))
 
   def rollout(self, x, load_limits=None) -> tuple[Evaluation, sim.Trajectory]:
     """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (a program of its own)."""
     flat, limits, b = self._inputs(x, load_limits)
-    return devices.unpad(self._rollout(flat, limits), b)
+    ev, traj = devices.unpad(self._rollout(flat, limits), b)
+    return self._penalized(ev), traj
+
+  def _penalized(self, ev: Evaluation) -> Evaluation:
+    return ev if self.penalty is None else _with_penalty(ev, self.cost, self.penalty)
 
   def value_and_grad(self, x, width: float = mtg.DEFAULT_WIDTH) -> tuple[jax.Array, Evaluation, jax.Array]:
     """The penalized cost, its gradient (per s) and the Evaluation, all of the smoothed model, at a batch (B, 14).

@@ -172,7 +172,7 @@ def flight_table(report: dict, source: str) -> str:
   if r["strike"]:
     verdict = "a strike"
   else:
-    verdict = f"not a strike: {r['zone_miss_m']:.2f} m outside the zone"
+    verdict = f"not a strike: {100 * r['zone_miss_m']:.3g} cm outside the zone"
   if not r["reaches_plate"]:
     verdict = "does not reach the plate (thrown away from the batter)"
   elif not r["in_the_air"]:

@@ -114,6 +114,12 @@ def test_problem_eval_batch(arm, good_x, random_x):
   np.testing.assert_allclose(ev.ball_velocity[0], traj.ball_vel[-1], rtol=1e-5, atol=1e-5)
   np.testing.assert_array_equal(problem.lower, 0.0)
   np.testing.assert_array_equal(problem.upper, model.paper.DURATION)
+  # An exact penalty: the same program's terms, summed on the host; ranked by the wall all the same.
+  pen = objective.Problem(arm, penalty=0.3).eval(batch)
+  violation = sum(np.sum(getattr(ev, name), axis=-1) for name in objective.CONSTRAINTS)
+  np.testing.assert_allclose(pen.cost, -ev.ball_velocity[:, 0] + 0.3 * violation, rtol=1e-6)
+  assert np.any(violation > 0)  # the random points break their limits
+  np.testing.assert_allclose(objective.walled_cost(pen), ev.cost, rtol=1e-6)
 
 
 def test_the_optima_of_the_old_grid_break_the_torque_limits(arm):
@@ -147,3 +153,4 @@ def test_problems_of_one_configuration_share_one_compiled_objective(arm):
   # A second optimize() call (a new seed) must not compile the batch objective again.
   assert objective.Problem(arm)._eval is objective.Problem(arm)._eval
   assert objective.Problem(arm)._eval is not objective.Problem(arm, cost="inverse")._eval
+  assert objective.Problem(arm)._eval is objective.Problem(arm, penalty=0.3)._eval  # applied on the host
