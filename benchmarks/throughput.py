@@ -14,25 +14,30 @@ default, or ``mjx``).  Compile time is reported apart from the steady-state
 time.  Then, for each, one whole PSO generation (ask, the swarm's rollouts,
 tell) of a swarm of ``--swarm``.  Last, what the 14 steps that start at the
 switches cost: the default rollout against the same program with 14 fewer
-regular steps (as many steps as the regular grid alone), interleaved; and
+regular steps (as many steps as the regular grid alone), interleaved; RK4's
+stages written out against scanned (``objective.UNROLL_STAGES_ON``); and
 what the constraints beyond the paper's cost: the objective with a limit on
 the elbow's varus moment (which computes every joint load at every
 evaluation), and the strike objective (the ball's flight to the plate at every
 rollout), against the plain one, same batch, interleaved; ``--constraints-only``
-measures just these.
+measures just these, ``--no-extras`` none of the three.  Every batch is
+padded to ``devices.padded_size`` (a batch of 1 costs what one of 8 does on
+two CPU devices).
 
     python benchmarks/throughput.py [--batches 1,8,64,512,2048] [--mjx-batches 64,512] [--swarm 100]
         [--switch-batch 512] [--constraints-only | --no-extras] [--out benchmarks/results/throughput.md]
 """
 
 import argparse
+import functools
 import time
 
 import jax
+import jax.numpy as jnp
 import mujoco
 
 import pitchjax
-from pitchjax import devices, flight, objective, reference, results, timings
+from pitchjax import devices, flight, objective, reference, results, sim, timings
 from pitchjax.optim import pso
 
 _STAGES = {"euler": 1, "rk4": 4}
@@ -72,6 +77,28 @@ def _switch_steps_cost(arm, batch):
   fewer = objective.Problem(arm, dt=default.duration / (default.n_steps - timings.SIZE))
   times = _interleaved((default, fewer), batch)
   return tuple((p.n_steps + timings.SIZE, t) for p, t in zip((default, fewer), times, strict=True))
+
+
+def _stages_cost(arm, batch) -> str:
+  """The line that says what RK4's stages written out cost against scanned: the objective alone, chain."""
+  problem = objective.Problem(arm)
+  x, _ = devices.shard(jnp.asarray(timings.random_valid(batch, batch), arm.params.t_max.dtype))
+  runs, compiles = [], []
+  for unroll in (True, False):
+    rollout = functools.partial(sim.rollout, arm, n_steps=problem.n_steps, dt=problem.dt, unroll_stages=unroll)
+    fn = jax.jit(jax.vmap(lambda x, rollout=rollout: objective.evaluate_trajectory(arm, x, rollout(x))))
+    t0 = time.perf_counter()
+    compiled = fn.lower(x).compile()
+    compiles.append(time.perf_counter() - t0)
+    runs.append(lambda compiled=compiled: jax.block_until_ready(compiled(x)))
+  unrolled, scanned = results.best_interleaved(runs, 5)
+  return (
+    f"RK4's four stages (chain, batch {batch}, the objective alone, best of 5 each, interleaved): written out "
+    f"{unrolled * 1e3:.2f} ms (compiled in {compiles[0]:.1f} s), scanned {scanned * 1e3:.2f} ms ({compiles[1]:.1f} s): "
+    f"written out runs at {scanned / unrolled:.2f}x the speed; `Problem` writes them out on "
+    f"{', '.join(objective.UNROLL_STAGES_ON)} (`objective.UNROLL_STAGES_ON`), here: "
+    f"{'yes' if jax.default_backend() in objective.UNROLL_STAGES_ON else 'no'}."
+  )
 
 
 def _constraint_costs(arm, batch) -> list[str]:
@@ -169,6 +196,8 @@ def main():
     f"The steps from every switch (chain, batch {args.switch_batch}, best of 5 each, interleaved): the default's "
     f"{n} steps take {with_switches * 1e3:.2f} ms, the same program with {n_plain} ({n_plain - timings.SIZE} "
     f"regular) {without * 1e3:.2f} ms: {with_switches / without:.3f}x, for {n / n_plain:.3f}x the steps.",
+    "",
+    _stages_cost(arm, args.switch_batch),
     "",
     *constraints,
   ]

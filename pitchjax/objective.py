@@ -206,6 +206,14 @@ def forward_velocity(cost, kind: str = "neg_vx"):
   return np.where(cost < _INFEASIBLE, vx, np.nan)
 
 
+# Where the search's program writes RK4's four stages out (``sim.rollout``'s
+# ``unroll_stages``, the chain only): on a GPU, where a scan's stages are kernels
+# launched one after another, written out ran 3.2x faster at a batch of 100 on
+# an H100 (for 4x the compile); on this CPU, scanned compiled 3x faster and ran
+# 1.1 to 1.4x faster at batches of 16 to 512 (docs/speed.md).
+UNROLL_STAGES_ON = ("gpu",)
+
+
 @functools.cache
 def _evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim, with_trajectory: bool):
   """The jitted batch of Evaluations (and Trajectories) with the wall's cost, closing over the model; one per
@@ -218,11 +226,11 @@ def _evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim, wit
   the load components the rollout computes (static; True: all), those that
   are limited; the limits themselves (B, 12) are traced, so that a batch may
   hold points searched under different limits.  ``aim``: a ``flight.Aim`` or None.
-  Only the search's program unrolls RK4's stages (``sim.rollout`` says why):
-  the trajectory's, run once per result, compiled for 43 s instead of 11 s
-  on the 2-core CPU when it unrolled them (with the loads inside the step).
+  Only the search's program unrolls RK4's stages, and only on the platforms
+  of ``UNROLL_STAGES_ON``: the trajectory's, run once per result, compiled for
+  43 s instead of 11 s on the 2-core CPU when it unrolled them.
   """
-  unroll = model.dynamics == "chain" and not with_trajectory
+  unroll = model.dynamics == "chain" and not with_trajectory and jax.default_backend() in UNROLL_STAGES_ON
 
   def one(x, load_limits):
     traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=unroll, loads=components)

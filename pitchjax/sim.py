@@ -145,11 +145,9 @@ def rollout(
     width: activation edge width (s) of the smoothed law, evaluated at every
       point the integrator evaluates the torques; 0 for the paper's exact law,
       constant within each step.
-    unroll_stages: RK4's four stages written out instead of a scan (static).
-      For the chain dynamics on the 2-core CPU: 1.5x the rollouts/s for 3.5x
-      the compile time forward, and 2 to 6x the compile time in reverse mode
-      (docs/speed.md); so ``objective.Problem.eval`` asks for it and
-      gradients do not.
+    unroll_stages: RK4's four stages written out instead of a scan (static):
+      faster on a GPU, slower on a CPU, and 3 to 4x the compile time on both
+      (``objective.UNROLL_STAGES_ON``, docs/speed.md).
     loads: also compute the joint loads at every evaluation (static): True
       for all, or a tuple of ``pitchjax.loads.NAMES`` (the others are 0, and
       cost nothing: a load constraint computes only what it limits).

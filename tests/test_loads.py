@@ -51,15 +51,31 @@ def test_loads_match_mujoco_c(x64, which):
 
 
 def test_rollout_loads_match_mujoco_c_along_a_pitch(x64, paper_x):
-  """Both dynamics paths' per-step peaks against MuJoCo C stepping the same grid, every RK4 stage."""
+  """The chain's per-step peaks against MuJoCo C stepping the same grid, every RK4 stage.
+
+  MJX's path differs only in ``sim.joint_loads`` (the next test): a rollout of
+  it here compiled for 185 s, a third of the suite's float64 pass.
+  """
   n_steps = 30
+  arm = pitchjax.load_model()
+  ref = reference.rollout(arm, paper_x, n_steps, pitchjax.paper.DURATION / n_steps, "rk4", with_loads=True)
+  traj = pitchjax.simulate(arm, paper_x, dt=pitchjax.paper.DURATION / n_steps, loads=True)
+  np.testing.assert_allclose(traj.load_peak, ref.load_peak, atol=_TOL_64 * ref.load_peak.max())
+  assert traj.loads.shape == traj.load_peak.shape == (n_steps + 14, loads.SIZE)
+  assert np.all(np.abs(traj.loads) <= traj.load_peak + 1e-9)  # a mean of the stages is within their peak
+
+
+def test_joint_loads_on_both_dynamics_paths_match_mujoco_c(x64):
+  """``sim.joint_loads``, what a rollout computes its loads by, at random states: the 12 components against C."""
+  rng = np.random.default_rng(3)
   for dynamics in pitchjax.model.DYNAMICS:
     arm = pitchjax.load_model(dynamics=dynamics)
-    ref = reference.rollout(arm, paper_x, n_steps, pitchjax.paper.DURATION / n_steps, "rk4", with_loads=True)
-    traj = pitchjax.simulate(arm, paper_x, dt=pitchjax.paper.DURATION / n_steps, loads=True)
-    np.testing.assert_allclose(traj.load_peak, ref.load_peak, atol=_TOL_64 * ref.load_peak.max())
-    assert traj.loads.shape == traj.load_peak.shape == (n_steps + 14, loads.SIZE)
-    assert np.all(np.abs(traj.loads) <= traj.load_peak + 1e-9)  # a mean of the stages is within their peak
+    m = arm.mj_model
+    fn = jax.jit(lambda q, qdot, qacc, arm=arm: sim.joint_loads(arm, loads.NAMES, q, qdot, qacc))
+    for _ in range(3):
+      d = _c_loads(m, rng.normal(size=m.nv) * 2, rng.normal(size=m.nv) * 30, rng.normal(size=m.nv) * 50)
+      want = loads.from_mujoco(m, d)
+      np.testing.assert_allclose(fn(d.qpos, d.qvel, d.qacc), want, atol=_TOL_64 * np.abs(want).max())
 
 
 def test_shoulder_force_is_the_arms_mass_times_its_acceleration(x64):
