@@ -2,7 +2,7 @@
 
     pitchjax simulate [--timings paper | FILE.json] [--json OUT.json]
     pitchjax optimize [--method M] [--seed N] [--preset matlab|default] [--out DIR] [--plots] ...
-    pitchjax render RESULT.json [--out pitch.gif|pitch.png] [--camera side|behind] [--backend B]
+    pitchjax render RESULT.json [--out pitch.gif|pitch.png] [--camera side|behind] [--backend B] [--flight-frames N]
     pitchjax loads RESULT.json
     pitchjax tradeoff [--component elbow_varus] [--limits 40,60,...] [--seed N] [--out DIR]
 
@@ -124,6 +124,9 @@ def _parser():
   r.add_argument("--camera", choices=render.CAMERAS, default="side")
   r.add_argument("--backend", choices=render.BACKENDS, default=None, help="default: EGL, then OSMesa, then matplotlib")
   r.add_argument("--frames", type=int, default=31)
+  r.add_argument(
+    "--flight-frames", type=int, default=12, help="frames of the ball's flight to the plate after release (0: none)"
+  )
   r.add_argument("--fps", type=float, default=15.0)
   ld = sub.add_parser("loads", help="the joint loads of a saved result (or timings), beside published values")
   ld.add_argument("result", metavar="RESULT.json", help="a result.json of optimize, or timings as for simulate")
@@ -414,8 +417,19 @@ def _render(args):
   timings = timings_lib.load(args.result)
   sim_config = results.simulation_config(args.result)
   model = model_lib.load_model()
+  if args.flight_frames < 0:
+    raise ValueError(f"--flight-frames must be >= 0, got {args.flight_frames}")
   traj = sim.simulate(model, timings, validate=False, **sim_config)
-  frames = render.render(model, traj, frames=args.frames, camera=args.camera, backend=args.backend)
+  pitch = flight.pitch(model, traj) if args.flight_frames else None
+  frames = render.render(
+    model,
+    traj,
+    frames=args.frames,
+    camera=args.camera,
+    backend=args.backend,
+    pitch=pitch,
+    flight_frames=args.flight_frames,
+  )
   render.save(frames, args.out, fps=args.fps)
   print(f"wrote {args.out}: {len(frames.images)} frames drawn by {frames.backend}")
 

@@ -148,9 +148,10 @@ def test_optimize_writes_result_trajectory_and_plots_then_renders_and_repeats(tm
   assert "Table IV" in text and "Table V" in text
   assert not list(run.glob("*.tmp"))
   assert {p.name for p in run.glob("*.png")} == {f"{n}.png" for n in plots.FIGURES}
-  assert cli.main(["render", str(run / "result.json"), "--out", str(run / "pitch.gif"), "--frames", "4"]) == 0
+  render = ["render", str(run / "result.json"), "--out", str(run / "pitch.gif"), "--frames", "4"]
+  assert cli.main([*render, "--flight-frames", "2"]) == 0
   line = capsys.readouterr().out.strip().splitlines()[-1]
-  assert line.startswith(f"wrote {run / 'pitch.gif'}: 4 frames drawn by ")
+  assert line.startswith(f"wrote {run / 'pitch.gif'}: 6 frames drawn by ")  # 4 of the arm, 2 of the flight
   assert (run / "pitch.gif").read_bytes()[:6] == b"GIF89a"
   # The same seed again: the same result.
   assert cli.main(["optimize", *_TINY, "--seed", "1", "--out", str(tmp_path / "again")]) == 0
@@ -186,6 +187,7 @@ def test_optimize_bad_options(tmp_path, capsys, args, message):
     (["render", "missing.json"], "no such file"),
     (["render", "{paper}", "--out", "pitch.mp4"], ".gif or .png"),
     (["render", "{paper}", "--frames", "1"], "frames"),
+    (["render", "{paper}", "--flight-frames", "-1"], "flight-frames"),
     (["render", "{paper}", "--camera", "top"], "invalid choice"),
   ],
 )

@@ -107,3 +107,19 @@ def test_render_gl_traces_the_ball(arm, paper_traj, tmp_path):
   assert (tmp_path / "pitch.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
   with pytest.raises(ValueError, match="camera"):
     render.render(arm, paper_traj, camera="top")
+
+
+@pytest.mark.parametrize("backend", ["matplotlib", None])
+def test_render_follows_the_flight_to_the_plate(arm, paper_traj, backend):
+  if backend is None and ctypes.util.find_library("EGL") is None:
+    pytest.skip("no libEGL (the README says what to install)")
+  pitch = flight.pitch(arm, paper_traj)
+  frames = render.render(
+    arm, paper_traj, frames=2, backend=backend, width=320, height=240, pitch=pitch, flight_frames=2
+  )
+  assert frames.images.shape[0] == 4 and np.all(np.diff(frames.time) > 0)
+  assert frames.time[-1] == pytest.approx(paper.DURATION + float(pitch.flight.time[-1]), rel=1e-6)  # at the plate
+  orange = [np.sum((f[..., 0] > 200) & (f[..., 1] > 90) & (f[..., 1] < 170) & (f[..., 2] < 80)) for f in frames.images]
+  assert orange[-1] > orange[-2] > 0  # the flight's path grows to the plate
+  with pytest.raises(ValueError, match="flight_frames"):
+    render.render(arm, paper_traj, backend="matplotlib", pitch=pitch, flight_frames=0)
