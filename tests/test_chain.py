@@ -105,7 +105,9 @@ def test_jacobian_matches_mjx(x64):
 
   rng = np.random.default_rng(1)
   args = tuple(jnp.asarray(rng.normal(size=5) * s) for s in (1, 20, 50))
-  jacobians = (jax.jit(jax.jacfwd(f, argnums=(0, 1, 2)))(*args) for f in (fused, generic))
+  # The fused expression is thousands of scalar operations: run eagerly, 4 s; compiled, 32 s.  MJX's
+  # stages the other way round (50 s eagerly).
+  jacobians = (jit(jax.jacfwd(f, argnums=(0, 1, 2)))(*args) for f, jit in ((fused, lambda f: f), (generic, jax.jit)))
   for a, b in zip(*jacobians, strict=True):
     np.testing.assert_allclose(a, b, atol=_TOL_64 * float(np.abs(b).max()))
 

@@ -1,6 +1,7 @@
 """Joint loads (``pitchjax.loads``): against MuJoCo C's ``cfrc_int``, Newton's law, and statics worked by hand."""
 
 import dataclasses
+import functools
 import json
 import pathlib
 import unittest.mock
@@ -35,7 +36,11 @@ def test_loads_match_mujoco_c(x64, which):
   m, site = model_and_site(which)
   tr = chain.tree(m, site)
   bodies = tuple(b for b in range(1, m.nbody) if m.body_jntnum[b])
-  forward = jax.jit(lambda q, qdot, tau: chain.loads(tr, q, qdot, chain.forward(tr, q, qdot, tau), bodies))
+
+  # Eagerly: thousands of scalar operations compile for longer than they run five times.
+  def forward(q, qdot, tau):
+    return chain.loads(tr, q, qdot, chain.forward(tr, q, qdot, tau), bodies)
+
   rng = np.random.default_rng(1)
   for _ in range(5):
     q, qdot, tau = rng.normal(size=m.nv) * 2, rng.normal(size=m.nv) * 30, rng.normal(size=m.nv) * 50
@@ -71,7 +76,8 @@ def test_joint_loads_on_both_dynamics_paths_match_mujoco_c(x64):
   for dynamics in pitchjax.model.DYNAMICS:
     arm = pitchjax.load_model(dynamics=dynamics)
     m = arm.mj_model
-    fn = jax.jit(lambda q, qdot, qacc, arm=arm: sim.joint_loads(arm, loads.NAMES, q, qdot, qacc))
+    fn = functools.partial(sim.joint_loads, arm, loads.NAMES)
+    fn = jax.jit(fn) if dynamics == "mjx" else fn  # the chain's scalar arithmetic runs faster than it compiles
     for _ in range(3):
       d = _c_loads(m, rng.normal(size=m.nv) * 2, rng.normal(size=m.nv) * 30, rng.normal(size=m.nv) * 50)
       want = loads.from_mujoco(m, d)
