@@ -29,7 +29,6 @@ two CPU devices).
 """
 
 import argparse
-import functools
 import time
 
 import jax
@@ -37,7 +36,7 @@ import jax.numpy as jnp
 import mujoco
 
 import pitchjax
-from pitchjax import devices, flight, objective, reference, results, sim, timings
+from pitchjax import devices, flight, loads, objective, reference, results, timings
 from pitchjax.optim import pso
 
 _STAGES = {"euler": 1, "rk4": 4}
@@ -80,20 +79,20 @@ def _switch_steps_cost(arm, batch):
 
 
 def _stages_cost(arm, batch) -> str:
-  """The line that says what RK4's stages written out cost against scanned: the objective alone, chain."""
+  """The line that says what RK4's stages written out cost against scanned: the search's program, chain."""
   problem = objective.Problem(arm)
   x, _ = devices.shard(jnp.asarray(timings.random_valid(batch, batch), arm.params.t_max.dtype))
+  limits, _ = devices.shard(jnp.full((batch, loads.SIZE), jnp.inf, x.dtype))
   runs, compiles = [], []
   for unroll in (True, False):
-    rollout = functools.partial(sim.rollout, arm, n_steps=problem.n_steps, dt=problem.dt, unroll_stages=unroll)
-    fn = jax.jit(jax.vmap(lambda x, rollout=rollout: objective.evaluate_trajectory(arm, x, rollout(x))))
+    args = (arm, problem.n_steps, problem.dt, problem.integrator, problem.cost, (), None, False, unroll)
     t0 = time.perf_counter()
-    compiled = fn.lower(x).compile()
+    compiled = objective._evaluator.__wrapped__(*args).lower(x, limits).compile()
     compiles.append(time.perf_counter() - t0)
-    runs.append(lambda compiled=compiled: jax.block_until_ready(compiled(x)))
+    runs.append(lambda compiled=compiled: jax.block_until_ready(compiled(x, limits)))
   unrolled, scanned = results.best_interleaved(runs, 5)
   return (
-    f"RK4's four stages (chain, batch {batch}, the objective alone, best of 5 each, interleaved): written out "
+    f"RK4's four stages (chain, batch {batch}, the search's program, best of 5 each, interleaved): written out "
     f"{unrolled * 1e3:.2f} ms (compiled in {compiles[0]:.1f} s), scanned {scanned * 1e3:.2f} ms ({compiles[1]:.1f} s): "
     f"written out runs at {scanned / unrolled:.2f}x the speed; `Problem` writes them out on "
     f"{', '.join(objective.UNROLL_STAGES_ON)} (`objective.UNROLL_STAGES_ON`), here: "

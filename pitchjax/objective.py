@@ -215,7 +215,7 @@ UNROLL_STAGES_ON = ("gpu",)
 
 
 @functools.cache
-def _evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim, with_trajectory: bool):
+def _evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim, with_trajectory: bool, unroll=False):
   """The jitted batch of Evaluations (and Trajectories) with the wall's cost, closing over the model; one per
   configuration (``Problem`` applies a penalty on the host).
 
@@ -226,11 +226,11 @@ def _evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim, wit
   the load components the rollout computes (static; True: all), those that
   are limited; the limits themselves (B, 12) are traced, so that a batch may
   hold points searched under different limits.  ``aim``: a ``flight.Aim`` or None.
-  Only the search's program unrolls RK4's stages, and only on the platforms
-  of ``UNROLL_STAGES_ON``: the trajectory's, run once per result, compiled for
-  43 s instead of 11 s on the 2-core CPU when it unrolled them.
+  ``unroll``: RK4's stages written out (``sim.rollout``'s ``unroll_stages``),
+  for the search's program only and only on the platforms of
+  ``UNROLL_STAGES_ON`` (``Problem`` decides): the trajectory's, run once per
+  result, compiled for 43 s instead of 11 s on the 2-core CPU unrolled.
   """
-  unroll = model.dynamics == "chain" and not with_trajectory and jax.default_backend() in UNROLL_STAGES_ON
 
   def one(x, load_limits):
     traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=unroll, loads=components)
@@ -327,7 +327,8 @@ class Problem:
     # The search computes the limited components only: what XLA drops costs nothing (docs/loads.md, "Speed").
     self._components = tuple(n for n in loads.NAMES if n in (load_limits or {}))
     args = (model, self.n_steps, self.dt, integrator, cost)
-    self._eval = _evaluator(*args, self._components, aim, with_trajectory=False)
+    unroll = model.dynamics == "chain" and jax.default_backend() in UNROLL_STAGES_ON
+    self._eval = _evaluator(*args, self._components, aim, with_trajectory=False, unroll=unroll)
     # The optimum's trajectory always has all its loads: every result reports them.
     self._rollout = _evaluator(*args, True, aim, with_trajectory=True)
     self._value_and_grad = _gradient_evaluator(*args, self._components, aim)
