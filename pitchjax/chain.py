@@ -38,8 +38,12 @@ import numpy as np
 # Zero and one of the model's constants are Python floats, folded at trace time.
 
 
+def _is_zero(a) -> bool:
+  return isinstance(a, float) and a == 0.0
+
+
 def _mul(a, b):
-  if (isinstance(a, float) and a == 0.0) or (isinstance(b, float) and b == 0.0):
+  if _is_zero(a) or _is_zero(b):
     return 0.0
   if isinstance(a, float) and a == 1.0:
     return b
@@ -49,7 +53,7 @@ def _mul(a, b):
 
 
 def _add(*terms):
-  terms = [t for t in terms if not (isinstance(t, float) and t == 0.0)]
+  terms = [t for t in terms if not _is_zero(t)]
   if not terms:
     return 0.0
   out = terms[0]
@@ -115,7 +119,8 @@ def _hinge(axis, angle):
 
 
 class Tree(NamedTuple):
-  """The MJCF's bodies and hinges as Python floats (static: a rollout closes over it).
+  """The MJCF's bodies and hinges as Python floats (static: a rollout closes over it), or after ``scaled`` some
+  of them traced scalars.
 
   Bodies are in MuJoCo's order (world first, parents before children); each
   hinge is ``(body, dof, axis, pos, qpos0)`` in the body's frame.
@@ -169,6 +174,22 @@ def tree(m: mujoco.MjModel, site: int) -> Tree:
     site_body=int(m.site_bodyid[site]),
     site_pos=_const(m.site_pos[site]),
   )
+
+
+def scaled(tr: Tree, factors) -> Tree:
+  """``tr`` with each body's values multiplied by its factors (``pitchjax.model``'s per-body factors: ``pos``, a
+  3-tuple for its offset in its parent; ``frame``, for every position in its own frame; ``mass``; ``inertia``).
+
+  A factor may be a traced scalar; a constant that is zero stays the Python
+  float 0.0, so the traced dynamics drop the same terms as ``tr``'s.
+  """
+  pos = tuple(tuple(map(_mul, p, f.pos)) for p, f in zip(tr.pos, factors, strict=True))
+  com = tuple(_scale(c, f.frame) for c, f in zip(tr.com, factors, strict=True))
+  mass = tuple(_mul(m, f.mass) for m, f in zip(tr.mass, factors, strict=True))
+  inertia = tuple(tuple(_scale(row, f.inertia) for row in i) for i, f in zip(tr.inertia, factors, strict=True))
+  hinges = tuple((b, dof, axis, _scale(jpos, factors[b].frame), ref) for b, dof, axis, jpos, ref in tr.hinges)
+  site_pos = _scale(tr.site_pos, factors[tr.site_body].frame)
+  return tr._replace(pos=pos, com=com, mass=mass, inertia=inertia, hinges=hinges, site_pos=site_pos)
 
 
 def _motion(tr: Tree, q, qdot, with_acceleration: bool):
@@ -315,7 +336,7 @@ def _body_terms(tr: Tree, kinematics, bodies=None) -> dict:
   rot, org, w, v, dw, dv, motion, _ = kinematics
   terms = {}
   for b in range(1, len(tr.parent)):
-    if tr.mass[b] == 0.0 or (bodies is not None and b not in bodies):
+    if _is_zero(tr.mass[b]) or (bodies is not None and b not in bodies):
       continue
     dofs = sorted(_ancestors(tr, b))
     c, vc = _point(rot, org, w, v, b, tr.com[b])

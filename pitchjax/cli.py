@@ -1,11 +1,13 @@
 """The ``pitchjax`` command line, thin over the library.
 
-    pitchjax simulate [--timings paper | FILE.json] [--json OUT.json]
+    pitchjax simulate [--timings paper | FILE.json] [--json OUT.json] [--athlete FILE]
     pitchjax optimize [--method M] [--seed N] [--preset matlab|default] [--out DIR] [--plots] ...
     pitchjax render RESULT.json [--out pitch.gif|pitch.png] [--camera side|behind] [--backend B] [--flight-frames N]
     pitchjax loads RESULT.json
     pitchjax tradeoff [--component elbow_varus] [--limits 40,60,...] [--seed N] [--out DIR]
 
+Every command takes ``--athlete FILE`` (a TOML or JSON athlete, ``pitchjax.athlete``);
+render and loads use a saved result's athlete unless given one.
 Bad input (options, files, timings) is one line on stderr and exit code 2.
 Compiled programs are kept between runs in JAX's persistent compilation cache,
 ``$XDG_CACHE_HOME/pitchjax/jax`` (``~/.cache/pitchjax/jax``), unless a cache is
@@ -138,7 +140,25 @@ def _parser():
   t.add_argument("--seed", type=int, default=0, help="the first search's PRNG seed")
   t.add_argument("--seeds", type=int, default=1, help="searches per limit (seeds --seed, --seed + 1, ...); the best")
   t.add_argument("--out", metavar="DIR", default=None, help="write DIR/front.md, front.json and front.png")
+  for p in (s, o, r, ld, t):
+    p.add_argument(
+      "--athlete",
+      metavar="FILE",
+      default=None,
+      help="a TOML or JSON athlete (height, mass, segments; docs/athletes.md); default: the paper's average male",
+    )
   return parser
+
+
+def _model(args, saved=None):
+  """The arm: ``--athlete``'s, else the one a saved result (or checkpoint) records, else the paper's."""
+  athlete = args.athlete
+  if athlete is None and saved is not None:
+    athlete = results.saved_athlete(saved)
+  model = model_lib.load_model(athlete=athlete)
+  if not model.athlete.is_reference:
+    print(f"athlete: {model.athlete.label}")
+  return model
 
 
 # The load limits the command line takes (Python's Config.load_limits takes any component).
@@ -160,11 +180,12 @@ def _simulate(args):
     timings = timings_lib.load(args.timings)
   if args.json is not None:
     _check_file_folder(args.json, "--json")
-  model = model_lib.load_model()
+  model = _model(args)
   traj = sim.simulate(model, timings, duration=args.duration, dt=args.dt, integrator=args.integrator, loads=True)
   report = results.release_report(traj, timings) | {
     "joint_loads": results.load_report(traj),
     "flight": results.flight_report(model, traj),
+    "athlete": model.athlete.to_dict(),
   }
   print(results.release_table(report, args.timings))
   print()
@@ -254,13 +275,14 @@ def _optimize(args):
     overrides["load_limits"] = limits
   state = None
   if args.resume is not None:
-    if overrides or args.preset != "default" or args.out not in (None, args.resume):
+    if overrides or args.preset != "default" or args.out not in (None, args.resume) or args.athlete is not None:
       raise ValueError("--resume DIR goes on with the run's own options: give it alone (with --plots if wanted)")
     args.out = args.resume
     state = _read_checkpoint(args.resume)
     config = solve.checkpoint_config(state)
   else:
     config = solve.preset(args.preset, **overrides)  # validates before anything compiles
+  model = _model(args, None if args.resume is None else os.path.join(args.resume, _CHECKPOINT))
   if args.plots and args.out is None:
     raise ValueError("--plots writes next to result.json: give --out DIR")
   with contextlib.ExitStack() as stack:
@@ -271,7 +293,6 @@ def _optimize(args):
     bar = _ProgressBar(config.cost)
     save = None if args.out is None else functools.partial(results.write_json, os.path.join(args.out, _CHECKPOINT))
     try:
-      model = model_lib.load_model()
       print(_plan(model, config))
       result = solve.optimize(model, None if state else config, progress=bar, checkpoint=save, resume=state)
     except KeyboardInterrupt:
@@ -295,7 +316,10 @@ def _optimize(args):
         model, result.timings, duration=config.duration, dt=config.dt, integrator=config.integrator, validate=False
       )
       pitch = flight.pitch(model, result.trajectory)
-      paths = plots.save_all(args.out, result.trajectory, result.timings, result.history, sens, config.cost, pitch)
+      t_max = model_lib.joint_t_max(model.params)
+      paths = plots.save_all(
+        args.out, result.trajectory, result.timings, result.history, sens, config.cost, pitch, t_max=t_max
+      )
       print(f"wrote {', '.join(p.name for p in paths)}")
 
 
@@ -416,7 +440,7 @@ def _render(args):
   _check_file_folder(args.out, "--out")
   timings = timings_lib.load(args.result)
   sim_config = results.simulation_config(args.result)
-  model = model_lib.load_model()
+  model = _model(args, args.result)
   if args.flight_frames < 0:
     raise ValueError(f"--flight-frames must be >= 0, got {args.flight_frames}")
   traj = sim.simulate(model, timings, validate=False, **sim_config)
@@ -437,7 +461,7 @@ def _render(args):
 def _loads(args):
   timings = timings_lib.load(args.result)
   traj = sim.simulate(
-    model_lib.load_model(), timings, validate=False, loads=True, **results.simulation_config(args.result)
+    _model(args, args.result), timings, validate=False, loads=True, **results.simulation_config(args.result)
   )
   print(results.loads_table(results.load_report(traj), args.result))
 
@@ -450,7 +474,7 @@ def _tradeoff(args):
   config = solve.preset("default", seed=args.seed)
   if args.out is not None:
     results.check_writable(args.out, "--out")
-  model = model_lib.load_model()
+  model = _model(args)
 
   bar = _FrontProgress()
   try:
@@ -466,7 +490,7 @@ def _tradeoff(args):
       f"tighter limit's optimum): {front.failures}"
     )
   print("\n".join(lines))
-  lines += ["", *studies.front_story(front, results.active_constraints)]
+  lines += ["", *studies.front_story(front, functools.partial(results.active_constraints, model=model))]
   if args.out is not None:
     results.write_atomic(os.path.join(args.out, "front.md"), "\n".join(lines) + "\n")
     doc = {

@@ -1,10 +1,13 @@
-"""The pitching arm: the MJCF loaded once, name maps, the MTG set and the initial state.
+"""The pitching arm: the MJCF loaded once, name maps, the MTG set, the initial state and the athlete.
 
-``load_model`` reads ``assets/pitcher.xml`` on the host, checks that it has the
+``load_model`` reads ``assets/pitcher.xml`` on the host (for an athlete, edited
+with ``mujoco.MjSpec`` first: ``pitchjax.athlete``), checks that it has the
 joints and the ball this package relies on, puts it on the device with
 ``mjx.put_model(m, impl="jax")`` and reads its tree for ``pitchjax.chain``.
 The paper's numbers come from ``pitchjax.paper``; this module turns them into
-the arrays the simulator uses.
+the arrays the simulator uses.  ``scaled`` changes a loaded model's parameters
+(``PARAMETERS``) by factors that may be traced: what the parameter sensitivity
+differentiates.
 """
 
 import contextlib
@@ -13,12 +16,14 @@ import functools
 import importlib.resources
 import io
 import pathlib
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from pitchjax import athlete as athlete_lib
 from pitchjax import chain, mtg, paper
 
 # mujoco-mjx prints "Failed to import warp" to stdout when its optional Warp
@@ -44,6 +49,41 @@ Q0 = np.deg2rad(paper.Q0_DEG)
 QDOT0 = np.deg2rad(paper.QDOT0_DEG)
 
 BALL_SITE = "ball"
+
+# Table III's coefficients of the passive law, per joint (mtg.passive_torque).
+PASSIVE_COEFFICIENTS = ("k1", "k2", "k3", "k4", "theta1", "theta2")
+
+# What ``scaled`` can change, each by a factor on the loaded model's value: the
+# trunk's height above the ground, each segment's length (every position in its
+# frame), mass and inertia (its tensor), each MTG's T_max and omega_max, each
+# joint's passive coefficients, the passive damping c1, each joint's initial
+# velocity (Table II).  The segments are the MJCF's bodies of those names.
+PARAMETERS = (
+  "height",
+  *(f"{s}.{f}" for s in athlete_lib.SEGMENTS for f in athlete_lib.SEGMENT_FIELDS),
+  *(f"{m}.{f}" for m in MTGS for f in ("t_max", "omega_max")),
+  *(f"{j}.{c}" for j in JOINTS for c in PASSIVE_COEFFICIENTS),
+  "c1",
+  *(f"{j}.qdot0" for j in JOINTS),
+)
+# Factors that act on several parameters at once (an athlete's strength rule).
+GROUPS = {
+  "t_max": tuple(f"{m}.t_max" for m in MTGS),
+  "omega_max": tuple(f"{m}.omega_max" for m in MTGS),
+  "passive_torque": (*(f"{j}.{c}" for j in JOINTS for c in ("k1", "k3")), "c1"),
+}
+
+# Where a segment's length is read in the MJCF (Table I's lengths): the offset of
+# the body it carries along its long axis (the trunk's is y, the arm's z), and
+# for the hand, the far end of its geom.
+_LENGTH = {
+  "trunk": ("body", "upper_arm", 1),
+  "upper_arm": ("body", "forearm", 2),
+  "forearm": ("body", "hand", 2),
+  "hand": ("geom", "hand", 2),
+}
+# The axis of Table I's moment of inertia: the trunk's long axis, the arm's transverse.
+_INERTIA_AXIS = {"trunk": 1, "upper_arm": 0, "forearm": 0, "hand": 0}
 
 # How a rollout computes the forward dynamics: "chain", the tree's dynamics written
 # out for XLA to fuse (pitchjax.chain), or "mjx", MJX's stages (docs/speed.md).
@@ -80,6 +120,12 @@ def mtg_params(dtype=None) -> mtg.Params:
   return mtg.Params(*(jnp.asarray(v, dtype=dtype) for v in values))
 
 
+def joint_t_max(params: mtg.Params) -> jax.Array:
+  """(5,) each joint's torque limit (N m): the largest T_max of its MTGs, the paper's per-joint values (section II.B)
+  for its MTG set, an athlete's for his."""
+  return jnp.max(params.mtg_to_joint * params.t_max[None, :], axis=1)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Model:
   """A loaded pitching arm.  Hashed by identity: compiled rollouts are cached per model.
@@ -94,6 +140,7 @@ class Model:
     path: where the MJCF was read from.
     dynamics: how a rollout computes the forward dynamics, one of ``DYNAMICS``.
     tree: the MJCF's bodies and hinges for ``pitchjax.chain``.
+    athlete: whose arm this is (``pitchjax.athlete``).
   """
 
   mj_model: mujoco.MjModel
@@ -105,37 +152,60 @@ class Model:
   path: pathlib.Path
   dynamics: str
   tree: chain.Tree
+  athlete: athlete_lib.Athlete = athlete_lib.Athlete()
 
 
-def load_model(path=None, *, dynamics: str = "chain") -> Model:
+def load_model(
+  path=None,
+  *,
+  dynamics: str = "chain",
+  athlete: athlete_lib.Athlete | str | pathlib.Path | None = None,
+  height: float | None = None,
+  mass: float | None = None,
+) -> Model:
   """Loads the MJCF once on the host and puts it on the device.
 
-  A second call with the same file (unchanged) and the same ``jax_enable_x64``
-  setting returns the same model.
+  A second call with the same file (unchanged), athlete and
+  ``jax_enable_x64`` setting returns the same model.
 
   Args:
-    path: an MJCF file; by default the packaged ``assets/pitcher.xml``.
+    path: an MJCF file; by default the packaged ``assets/pitcher.xml``, the
+      paper's average male (the reference an athlete is scaled from).
     dynamics: ``"chain"`` (the default: ``pitchjax.chain``, the tree's dynamics
       as one fused expression) or ``"mjx"`` (MJX's stages); the two agree to
       round-off (``tests/test_chain.py``).
+    athlete: a ``pitchjax.athlete.Athlete``, or a TOML or JSON file of one:
+      the MJCF is scaled to it with ``mujoco.MjSpec`` and its MTGs with it.
+    height, mass: body height (m) and mass (kg) of an athlete otherwise the
+      reference's (instead of ``athlete``).
 
   Returns:
     The model.
 
   Raises:
-    ValueError: an unknown ``dynamics``; or the file is missing, not valid
-      MJCF, lacks the joints (in order, all hinges) or the ``ball`` site this
-      package relies on, or has what ``pitchjax.sim``'s dynamics leave out
-      (actuators, tendons, constraints, contacts, passive forces).
+    ValueError: an unknown ``dynamics``; a bad athlete, or one given twice; or
+      the file is missing, not valid MJCF, lacks the joints (in order, all
+      hinges) or the ``ball`` site this package relies on, or has what
+      ``pitchjax.sim``'s dynamics leave out (actuators, tendons, constraints,
+      contacts, passive forces).
   """
   if dynamics not in DYNAMICS:
     raise ValueError(f"dynamics must be one of {DYNAMICS}, got {dynamics!r}")
+  if isinstance(athlete, (str, pathlib.Path)):
+    athlete = athlete_lib.from_file(athlete)
+  if height is not None or mass is not None:
+    if athlete is not None:
+      raise ValueError("give an athlete or a height and mass, not both")
+    reference = athlete_lib.Athlete()
+    athlete = athlete_lib.Athlete(
+      height=reference.height if height is None else height, mass=reference.mass if mass is None else mass
+    )
   path = pathlib.Path(path).resolve() if path is not None else default_path()
   if not path.is_file():
     raise ValueError(f"no MJCF file at {path}")
   # Cached on what decides the result, so that a second call reuses the model
   # and with it every rollout already compiled for it.
-  return _load(path, path.stat().st_mtime_ns, jax.config.jax_enable_x64, dynamics)
+  return _load(path, path.stat().st_mtime_ns, jax.config.jax_enable_x64, dynamics, athlete)
 
 
 def _unsupported(m: mujoco.MjModel) -> list[str]:
@@ -158,7 +228,7 @@ def _unsupported(m: mujoco.MjModel) -> list[str]:
 
 
 @functools.lru_cache(maxsize=16)
-def _load(path: pathlib.Path, mtime_ns: int, x64: bool, dynamics: str) -> Model:
+def _load(path: pathlib.Path, mtime_ns: int, x64: bool, dynamics: str, athlete) -> Model:
   del mtime_ns, x64  # cache keys only
   try:
     m = mujoco.MjModel.from_xml_path(str(path))
@@ -172,5 +242,140 @@ def _load(path: pathlib.Path, mtime_ns: int, x64: bool, dynamics: str) -> Model:
     raise ValueError(f"{path}: no site named {BALL_SITE!r}")
   if unsupported := _unsupported(m):
     raise ValueError(f"{path}: pitchjax's dynamics leave out {', '.join(unsupported)}; the MJCF must have none")
+  params, qdot0 = mtg_params(), QDOT0
+  if athlete is not None:
+    factors = athlete.factors(segment_values(m))
+    m = _build(path, _body_factors(m, factors))
+    params, qdot0 = _scaled_mtgs(params, qdot0, factors)
+  else:
+    athlete = athlete_lib.Athlete()
   mx = mjx.put_model(m, impl="jax")
-  return Model(m, mx, mtg_params(), Q0, QDOT0, ball, path, dynamics, chain.tree(m, ball))
+  return Model(m, mx, params, Q0, qdot0, ball, path, dynamics, chain.tree(m, ball), athlete)
+
+
+def segment_values(m: mujoco.MjModel) -> dict:
+  """Per ``(segment, field)`` of ``pitchjax.athlete``, the model's value: Table I's length (m), mass (kg) and moment
+  of inertia (kg m^2) for the MJCF ``m``."""
+  out = {}
+  for s in athlete_lib.SEGMENTS:
+    kind, name, axis = _LENGTH[s]
+    if kind == "body":
+      length = m.body(name).pos[axis]
+    else:
+      length = m.geom(name).pos[axis] + m.geom(name).size[axis]
+    body = m.body(s)
+    out |= {
+      (s, "length"): float(length),
+      (s, "mass"): float(body.mass[0]),
+      (s, "inertia"): float(body.inertia[_INERTIA_AXIS[s]]),
+    }
+  return out
+
+
+def _factor(factors: dict, name: str):
+  """The factor on parameter ``name``: its own times its groups' (1.0 where none is given)."""
+  out = factors.get(name, 1.0)
+  for group, members in GROUPS.items():
+    if name in members and group in factors:
+      out = out * factors[group]
+  return out
+
+
+def check_factors(factors: dict) -> None:
+  """Raises ValueError naming a key of ``factors`` that is neither a parameter nor a group."""
+  for name in factors:
+    if name not in PARAMETERS and name not in GROUPS:
+      raise ValueError(f"unknown parameter {name!r}; the parameters are {PARAMETERS} and the groups {tuple(GROUPS)}")
+
+
+class _BodyFactors(NamedTuple):
+  """How one body's values scale: its offset in its parent (per component), the positions in its own frame, its
+  mass and its inertia."""
+
+  pos: tuple
+  frame: object
+  mass: object
+  inertia: object
+
+
+def _body_factors(m: mujoco.MjModel, factors: dict) -> tuple:
+  """Per body of ``m``, the ``_BodyFactors`` that ``factors`` (``PARAMETERS`` and ``GROUPS`` named) imply."""
+  check_factors(factors)
+  names = [m.body(b).name for b in range(m.nbody)]
+  out = []
+  for b, name in enumerate(names):
+    parent = names[m.body_parentid[b]] if b else None
+    if parent == "world":
+      pos = (_factor(factors, "height"),) * 3
+    elif parent in athlete_lib.SEGMENTS:
+      lam = _factor(factors, f"{parent}.length")
+      # A body that is no segment (the ball) moves along its parent's long axis only.
+      axis = _LENGTH[parent][2]
+      pos = tuple(lam if name in athlete_lib.SEGMENTS or i == axis else 1.0 for i in range(3))
+    else:
+      pos = (1.0,) * 3
+    if name in athlete_lib.SEGMENTS:
+      frame, mass, inertia = (_factor(factors, f"{name}.{f}") for f in athlete_lib.SEGMENT_FIELDS)
+    else:
+      frame = mass = inertia = 1.0
+    out.append(_BodyFactors(pos, frame, mass, inertia))
+  return tuple(out)
+
+
+def _build(path: pathlib.Path, body_factors: tuple) -> mujoco.MjModel:
+  """The MJCF at ``path`` with each body scaled by its ``_BodyFactors``, edited with ``mujoco.MjSpec``."""
+  spec = mujoco.MjSpec.from_file(str(path))
+  for body, f in zip(spec.bodies, body_factors, strict=True):
+    body.pos = body.pos * np.asarray(f.pos)
+    body.ipos = body.ipos * f.frame
+    body.mass = body.mass * f.mass
+    body.inertia = body.inertia * f.inertia
+    for element in (*body.geoms, *body.joints, *body.sites):
+      element.pos = element.pos * f.frame
+    for geom in body.geoms:
+      geom.fromto = geom.fromto * f.frame
+      geom.size = geom.size * f.frame
+  return spec.compile()
+
+
+def _scaled_mtgs(params: mtg.Params, qdot0, factors: dict):
+  """The MTG set and the initial velocities with ``factors`` applied."""
+
+  def stack(names):  # host floats stay NumPy (float64); traced factors make an array of the trace's
+    values = [_factor(factors, n) for n in names]
+    return np.array(values) if all(isinstance(v, float) for v in values) else jnp.stack(values)
+
+  params = params._replace(
+    t_max=params.t_max * stack([f"{k}.t_max" for k in MTGS]),
+    omega_max=params.omega_max * stack([f"{k}.omega_max" for k in MTGS]),
+    passive=params.passive
+    * stack([f"{j}.{c}" for j in JOINTS for c in PASSIVE_COEFFICIENTS]).reshape(params.passive.shape),
+    c1=params.c1 * _factor(factors, "c1"),
+  )
+  return params, qdot0 * stack([f"{j}.qdot0" for j in JOINTS])
+
+
+def scaled(model: Model, factors: dict) -> Model:
+  """``model`` with its parameters multiplied by ``factors``, which may be traced (the chain dynamics only).
+
+  The same scaling as an athlete's MJCF (``load_model(athlete=...)``), applied
+  to the loaded arrays instead of the file: the chain's constants that are
+  zero stay zero (``pitchjax.chain.scaled``), so the rollout keeps its form.
+
+  Args:
+    model: the arm, with ``dynamics="chain"``.
+    factors: per ``PARAMETERS`` or ``GROUPS`` name, a scalar factor (a float or
+      a traced scalar); the others are 1.
+
+  Returns:
+    A model to pass to ``pitchjax.sim.rollout`` within the same trace (it is
+    not cached: every compiled program of its own).
+
+  Raises:
+    ValueError: an unknown name, or MJX's dynamics.
+  """
+  if model.dynamics != "chain":
+    raise ValueError("scaled needs the chain dynamics (load_model(dynamics='chain'))")
+  tree = chain.scaled(model.tree, _body_factors(model.mj_model, factors))
+  params, qdot0 = _scaled_mtgs(model.params, model.qdot0, factors)
+  return dataclasses.replace(model, tree=tree, params=params, qdot0=qdot0)

@@ -104,7 +104,7 @@ def evaluate_trajectory(
   q_deg = jnp.rad2deg(traj.q)
   rom_deg = jnp.asarray(paper.ROM_DEG, q_deg.dtype)
   rom_violation = jnp.max(jnp.maximum(q_deg - rom_deg[:, 1], 0) + jnp.maximum(rom_deg[:, 0] - q_deg, 0), axis=0)
-  t_max = jnp.asarray(model_lib.JOINT_T_MAX, traj.mtg_peak.dtype)
+  t_max = model_lib.joint_t_max(model.params).astype(traj.mtg_peak.dtype)
   torque_violation = jnp.max(jnp.maximum(traj.mtg_peak - t_max, 0), axis=0)
   timing_violation = 1e3 * jnp.maximum(x[:N_MTG] - x[N_MTG:], 0)
   if load_limits is None:

@@ -14,6 +14,11 @@ and are converted once, where they are used.  Joint order is
 ``pitchjax.model.JOINTS``; MTG order is Table IV's, ``pitchjax.model.MTGS``.
 """
 
+# Section II.A: the average male whose segments Table I gives (de Leva 1996):
+# body height (m) and mass (kg).  pitchjax.athlete scales the arm from them.
+REFERENCE_HEIGHT = 1.741
+REFERENCE_MASS = 73.0
+
 # Section III.A: the simulated arm acceleration phase (s).
 DURATION = 0.06
 

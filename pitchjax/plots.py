@@ -120,8 +120,11 @@ def activation_chart(
   return fig
 
 
-def net_torques(traj: sim.Trajectory, title="Net MTG torque at each joint"):
+def net_torques(traj: sim.Trajectory, title="Net MTG torque at each joint", t_max=model_lib.JOINT_T_MAX):
   """A panel per joint: each step's peak |net MTG torque| (the torque limits' reading) under the joint's T_max.
+
+  ``t_max``: (5,) the limits drawn (N m), the paper's unless an athlete's
+  (``pitchjax.model.joint_t_max``).
 
   The peak is over every point the integrator evaluates the torque
   (``Trajectory.mtg_peak``), drawn as a step over each step's span, so that
@@ -130,7 +133,7 @@ def net_torques(traj: sim.Trajectory, title="Net MTG torque at each joint"):
   t, peak = _ms(traj.time), np.asarray(traj.mtg_peak, dtype=float)
 
   def draw(ax, j):
-    limit = model_lib.JOINT_T_MAX[j]
+    limit = float(t_max[j])
     ax.stairs(peak[:, j], t, color="k", baseline=None, label="peak in each step")
     ax.axhline(limit, color="tab:red", ls="--", label="T_max (paper III.A)")
     ax.set_ylim(0, 1.1 * max(limit, peak[:, j].max()))
@@ -310,12 +313,14 @@ def save_all(
   sens=None,
   cost="neg_vx",
   pitch: flight_lib.Pitch | None = None,
+  t_max=model_lib.JOINT_T_MAX,
 ):
   """Writes the ``FIGURES`` that apply as PNGs and returns their paths.
 
   Convergence needs ``history`` (``Result.history`` or its JSON), sensitivity ``sens``,
   the joint loads a trajectory that has them (``simulate(..., loads=True)``), the
-  flight ``pitch`` (``flight.pitch`` of ``traj``).
+  flight ``pitch`` (``flight.pitch`` of ``traj``); ``t_max``: the torque limits
+  (``net_torques``).
   """
   folder = pathlib.Path(folder)
   figures = {
@@ -324,7 +329,7 @@ def save_all(
     "activation": activation_chart(
       timings, float(traj.time[-1]), reference=timings_lib.paper_timings(), reference_label="paper, Table IV"
     ),
-    "net_torques": net_torques(traj),
+    "net_torques": net_torques(traj, t_max=t_max),
   }
   if traj.loads is not None:
     figures["joint_loads"] = joint_loads(traj)

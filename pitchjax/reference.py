@@ -4,7 +4,9 @@ An independent check of ``pitchjax.sim`` (tests) and the baseline a user would
 write without this package (benchmarks): ``mujoco.mj_step`` for Euler, and
 ``mujoco.mj_forward`` at each RK4 stage, on the same MJCF and the same time
 grid (regular steps split at every switch), with the torques of
-``pitchjax.mtg`` rewritten here in plain NumPy from the paper's equations.
+``pitchjax.mtg`` rewritten here in plain NumPy from the paper's equations; the
+numbers (T_max, omega_max, Table III, c1) are the model's (an athlete's are
+scaled: ``pitchjax.athlete``).
 """
 
 import copy
@@ -14,13 +16,10 @@ import mujoco
 import numpy as np
 
 from pitchjax import loads, paper
-from pitchjax.model import JOINT_OMEGA_MAX, JOINT_T_MAX, JOINTS, MTG_JOINT, MTG_SIGN, Model
+from pitchjax.model import JOINTS, MTG_JOINT, MTG_SIGN, Model
 
 _JOINT = np.array([JOINTS.index(j) for j in MTG_JOINT])
 _SIGN = np.array(MTG_SIGN)
-_T_MAX = np.take(JOINT_T_MAX, _JOINT)
-_OMEGA_MAX = np.take(JOINT_OMEGA_MAX, _JOINT)
-_PASSIVE = np.array(paper.PASSIVE)
 
 
 def _activation(t0, h, t_on, t_off):
@@ -44,15 +43,16 @@ def _force_velocity(w, w_max):
   return out
 
 
-def torques(t0, dt, q, qdot, x):
+def torques(model: Model, t0, dt, q, qdot, x):
   """Generalized torque (5,) over the step [t0, t0 + dt] for timing vector x (14,), and the net MTG torque (5,)."""
+  p = model.params
   t_on, t_off = x[:7], x[7:]
-  fv = _force_velocity(_SIGN * qdot[_JOINT], _OMEGA_MAX)
-  active = _SIGN * _T_MAX * _activation(t0, dt, t_on, t_off) * fv
+  fv = _force_velocity(_SIGN * qdot[_JOINT], np.asarray(p.omega_max, dtype=float))
+  active = _SIGN * np.asarray(p.t_max, dtype=float) * _activation(t0, dt, t_on, t_off) * fv
   net = np.zeros(len(JOINTS))
   np.add.at(net, _JOINT, active)
-  k1, k2, k3, k4, th1, th2 = _PASSIVE.T
-  return net + k1 * np.exp(-k2 * (q - th1)) - k3 * np.exp(-k4 * (th2 - q)) - paper.DAMPING_C1 * qdot, net
+  k1, k2, k3, k4, th1, th2 = np.asarray(p.passive, dtype=float).T
+  return net + k1 * np.exp(-k2 * (q - th1)) - k3 * np.exp(-k4 * (th2 - q)) - float(p.c1) * qdot, net
 
 
 class Rollout(NamedTuple):
@@ -109,7 +109,7 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
   qs, vs, peaks, load_peaks = [d.qpos.copy()], [d.qvel.copy()], [], []
   for t, h in zip(time[:-1], np.diff(time), strict=True):
     if integrator == "euler":
-      d.qfrc_applied[:], net = torques(t, h, d.qpos, d.qvel, x)
+      d.qfrc_applied[:], net = torques(model, t, h, d.qpos, d.qvel, x)
       peak = np.abs(net)
       if with_loads:
         mujoco.mj_forward(m, d)
@@ -123,7 +123,7 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
       load_peak = np.zeros(loads.SIZE)
       for c, w in ((0.0, 1 / 6), (0.5, 1 / 3), (0.5, 1 / 3), (1.0, 1 / 6)):
         d.qpos[:], d.qvel[:] = q + c * h * dq, v + c * h * dv
-        d.qfrc_applied[:], net = torques(t, h, d.qpos, d.qvel, x)
+        d.qfrc_applied[:], net = torques(model, t, h, d.qpos, d.qvel, x)
         peak = np.maximum(peak, np.abs(net))
         mujoco.mj_forward(m, d)
         if with_loads:

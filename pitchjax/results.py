@@ -13,6 +13,7 @@ import time
 import jax
 import numpy as np
 
+from pitchjax import athlete as athlete_lib
 from pitchjax import devices, flight, literature, loads, objective, paper, sim, solve
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
@@ -220,7 +221,7 @@ def result_document(result: solve.Result, model: model_lib.Model | None = None) 
       "timing_violation_ms": np.asarray(ev.timing, dtype=float).tolist(),
       "load_violation": dict(zip(loads.NAMES, np.asarray(ev.load, dtype=float).tolist(), strict=True)),
       "aim_violation_cm": float(np.asarray(ev.aim, dtype=float)[0]),
-      "active": active_constraints(result),
+      "active": active_constraints(result, model),
     },
     "joint_loads": load_report(result.trajectory),
     "interrupted": result.interrupted,
@@ -234,12 +235,14 @@ def result_document(result: solve.Result, model: model_lib.Model | None = None) 
     ],
     "config": dataclasses.asdict(result.config),
     "dynamics": result.dynamics,
+    **({} if model is None else {"athlete": model.athlete.to_dict()}),
     "environment": environment(),
   }
 
 
-def active_constraints(result: solve.Result, margin_deg=0.5, margin_nm=1.0) -> list[str]:
-  """The constraints within a margin of binding at the optimum: ROM limits, joint torque limits, bounds."""
+def active_constraints(result: solve.Result, model: model_lib.Model | None = None, margin_deg=0.5, margin_nm=1.0):
+  """The names of the constraints within a margin of binding at the optimum: ROM limits, joint torque limits (the
+  ``model``'s, the paper's if None), load limits, bounds."""
   out, traj = [], result.trajectory
   q = np.rad2deg(np.asarray(traj.q, dtype=float))
   for j, name in enumerate(model_lib.JOINTS):
@@ -249,9 +252,10 @@ def active_constraints(result: solve.Result, margin_deg=0.5, margin_nm=1.0) -> l
     if hi - q[:, j].max() < margin_deg:
       out.append(f"ROM {name} <= {hi} deg")
   peak = np.asarray(traj.mtg_peak, dtype=float).max(axis=0)
+  t_max = model_lib.JOINT_T_MAX if model is None else np.asarray(model_lib.joint_t_max(model.params), dtype=float)
   for j, name in enumerate(model_lib.JOINTS):
-    if model_lib.JOINT_T_MAX[j] - peak[j] < margin_nm:
-      out.append(f"|torque {name}| <= {model_lib.JOINT_T_MAX[j]:g} N m")
+    if t_max[j] - peak[j] < margin_nm:
+      out.append(f"|torque {name}| <= {t_max[j]:g} N m")
   load_peak = np.asarray(traj.load_peak, dtype=float).max(axis=0)
   for name, limit in (result.config.load_limits or {}).items():
     if limit - load_peak[loads.NAMES.index(name)] < margin_nm:
@@ -281,6 +285,16 @@ def simulation_config(path) -> dict:
   """
   config = json.loads(pathlib.Path(path).read_text()).get("config") or {}
   return {k: config[k] for k in ("duration", "dt", "integrator") if k in config}
+
+
+def saved_athlete(path) -> athlete_lib.Athlete | None:
+  """The athlete a saved result (or checkpoint) was made for; None for bare timings or a result from before athletes.
+
+  Raises:
+    ValueError: a recorded athlete that is not valid.
+  """
+  doc = json.loads(pathlib.Path(path).read_text())
+  return athlete_lib.from_dict(doc["athlete"]) if isinstance(doc, dict) and "athlete" in doc else None
 
 
 def release_table(report: dict, source: str) -> str:

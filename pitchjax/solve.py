@@ -631,6 +631,7 @@ class _Run:
     self.checkpoint(
       {
         "config": dataclasses.asdict(self.config),
+        "athlete": self.problem.model.athlete.to_dict(),
         "rollouts": self.rollouts,
         "gradients": self.gradients,
         "wall_time": self.elapsed(),
