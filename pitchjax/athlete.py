@@ -119,7 +119,7 @@ class Athlete:
     """
     lam, mu = self.height / paper.REFERENCE_HEIGHT, self.mass / paper.REFERENCE_MASS
     given = {(s, f): v for s, f, v in self.segments}
-    out = {"height": lam}
+    out = {"hip_height": lam}
     for s in SEGMENTS:
       length = given[s, "length"] / reference[s, "length"] if (s, "length") in given else lam
       mass = given[s, "mass"] / reference[s, "mass"] if (s, "mass") in given else mu

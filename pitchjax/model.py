@@ -54,12 +54,12 @@ BALL_SITE = "ball"
 PASSIVE_COEFFICIENTS = ("k1", "k2", "k3", "k4", "theta1", "theta2")
 
 # What ``scaled`` can change, each by a factor on the loaded model's value: the
-# trunk's height above the ground, each segment's length (every position in its
-# frame), mass and inertia (its tensor), each MTG's T_max and omega_max, each
-# joint's passive coefficients, the passive damping c1, each joint's initial
-# velocity (Table II).  The segments are the MJCF's bodies of those names.
+# trunk's height above the ground (its hips', which moves the release point),
+# each segment's length (every position in its frame), mass and inertia (its
+# tensor), each MTG's T_max and omega_max, each joint's passive coefficients,
+# the passive damping c1, each joint's initial velocity (Table II).  The segments are the MJCF's bodies of those names.
 PARAMETERS = (
-  "height",
+  "hip_height",
   *(f"{s}.{f}" for s in athlete_lib.SEGMENTS for f in athlete_lib.SEGMENT_FIELDS),
   *(f"{m}.{f}" for m in MTGS for f in ("t_max", "omega_max")),
   *(f"{j}.{c}" for j in JOINTS for c in PASSIVE_COEFFICIENTS),
@@ -272,6 +272,44 @@ def segment_values(m: mujoco.MjModel) -> dict:
   return out
 
 
+_UNITS = {
+  "length": "m",
+  "mass": "kg",
+  "inertia": "kg m^2",
+  "t_max": "N m",
+  "omega_max": "rad/s",
+  "k1": "N m",
+  "k2": "1/rad",
+  "k3": "N m",
+  "k4": "1/rad",
+  "theta1": "rad",
+  "theta2": "rad",
+  "qdot0": "rad/s",
+}
+
+
+def parameter_value(model: Model, name: str) -> float:
+  """The loaded model's value of parameter ``name`` (``PARAMETERS``; SI, ``parameter_unit``)."""
+  field = name.rsplit(".", 1)[-1]
+  owner = name.rsplit(".", 1)[0]
+  if name == "hip_height":
+    return float(model.mj_model.body("trunk").pos[1])
+  if name == "c1":
+    return float(model.params.c1)
+  if field in athlete_lib.SEGMENT_FIELDS:
+    return segment_values(model.mj_model)[owner, field]
+  if field in ("t_max", "omega_max"):
+    return float(getattr(model.params, field)[MTGS.index(owner)])
+  if field == "qdot0":
+    return float(model.qdot0[JOINTS.index(owner)])
+  return float(model.params.passive[JOINTS.index(owner), PASSIVE_COEFFICIENTS.index(field)])
+
+
+def parameter_unit(name: str) -> str:
+  """The unit of parameter ``name``'s value."""
+  return {"hip_height": "m", "c1": "N m s/rad"}.get(name) or _UNITS[name.rsplit(".", 1)[-1]]
+
+
 def _factor(factors: dict, name: str):
   """The factor on parameter ``name``: its own times its groups' (1.0 where none is given)."""
   out = factors.get(name, 1.0)
@@ -306,7 +344,7 @@ def _body_factors(m: mujoco.MjModel, factors: dict) -> tuple:
   for b, name in enumerate(names):
     parent = names[m.body_parentid[b]] if b else None
     if parent == "world":
-      pos = (_factor(factors, "height"),) * 3
+      pos = (_factor(factors, "hip_height"),) * 3
     elif parent in athlete_lib.SEGMENTS:
       lam = _factor(factors, f"{parent}.length")
       # A body that is no segment (the ball) moves along its parent's long axis only.

@@ -271,6 +271,26 @@ def sensitivity(s, title="Sensitivity of the ball to each timing"):
   return fig
 
 
+def tornado(s, top: int = 15, title="What each model parameter is worth: d v_x per 1 % change"):
+  """The ``top`` parameters of a ``sensitivity.ParameterSensitivity`` by magnitude, both readings side by side
+  (fixed timings; re-optimized, the envelope theorem's), largest on top (m/s per 1 %)."""
+  key = np.abs(s.fixed) if s.optimum is None else np.maximum(np.abs(s.fixed), np.abs(s.optimum))
+  order = np.argsort(-key)[:top]
+  rows = np.arange(len(order))
+  fig, ax = plt.subplots(figsize=(8, 0.32 * len(order) + 1.5), constrained_layout=True)
+  ax.barh(rows - 0.2, np.asarray(s.fixed)[order], height=0.4, label="fixed timings")
+  if s.optimum is not None:
+    ax.barh(rows + 0.2, np.asarray(s.optimum)[order], height=0.4, label="timings re-optimized (envelope)")
+  ax.axvline(0, color="k", lw=0.8)
+  ax.set_yticks(rows, [s.names[i] for i in order])
+  ax.invert_yaxis()
+  ax.set_xlabel("change of v_x (m/s) for +1 % of the parameter")
+  ax.grid(axis="x", alpha=0.3)
+  ax.legend(fontsize="small", loc="lower right")
+  ax.set_title(title)
+  return fig
+
+
 def flight(p: flight_lib.Pitch, title=None):
   """The ball's flight to the plate of one pitch (``flight.pitch`` of one rollout): from behind the catcher, with
   the zone and the plate, and from the side, each beside the spinless flight."""

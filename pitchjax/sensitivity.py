@@ -1,4 +1,7 @@
-"""Which timing matters most: the gradient of the ball's velocity with respect to the 14 timings.
+"""Which timing, and which model parameter, matters most: derivatives of the ball's velocity.
+
+``sensitivity``: with respect to the 14 timings.  ``parameters``: with respect
+to the model's parameters (``pitchjax.model.PARAMETERS``), read two ways (below).
 
 At a solution, ``sensitivity`` differentiates the release ball speed and the
 velocity toward the batter through the rollout (``pitchjax.sim.rollout``).
@@ -8,6 +11,21 @@ a bound, on another switch (t_on == t_off) or on a point of the regular grid
 (there by about RK4's error).  At an optimum the gradient of a timing at a
 bound or on an active constraint need not vanish: its sign says which way the
 bound holds the optimum back.
+
+``parameters`` differentiates v_x with respect to a relative change of each
+parameter (``pitchjax.model.scaled``), in forward mode through the same
+rollout, and reads it twice:
+
+* at fixed timings, the plain derivative: what the parameter does to this pitch;
+* at an optimum, where the timings would re-optimize: by the envelope theorem,
+  the derivative of the Lagrangian ``v_x - sum_i lambda_i g_i`` over the
+  constraints ``g_i <= 0`` that are active there (the range of motion and the
+  joints' torque limits, whose limit moves with T_max), with the multipliers
+  from the optimum's stationarity in the timings that are not at a bound,
+  ``grad v_x = sum_i lambda_i grad g_i`` solved by least squares.  The
+  timings' bounds and order do not depend on the parameters, so their
+  multipliers drop out.  It is first-order and holds while the active set
+  stays (``benchmarks/sensitivity.py`` checks it against re-optimizing).
 """
 
 import functools
@@ -17,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pitchjax import model as model_lib
 from pitchjax import paper, sim
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
@@ -88,3 +107,147 @@ def sensitivity(
   dtype = model.params.t_max.dtype
   jac = np.asarray(_jacobian(model, n_steps, dt, integrator)(jnp.asarray(x, dtype), jnp.asarray(width, dtype)))
   return Sensitivity(speed=1e-3 * jac[0], vx=1e-3 * jac[1])
+
+
+# When a constraint counts as active at an optimum: within these margins of its
+# limit (as ``pitchjax.results.active_constraints`` reads them), and a timing
+# within this of a bound (s).
+ACTIVE_MARGIN_DEG = 0.5
+ACTIVE_MARGIN_NM = 1.0
+_AT_BOUND = 1e-6
+
+
+class ParameterSensitivity(NamedTuple):
+  """v_x's derivatives with respect to the model's parameters, per 1 % of each.
+
+  Attributes:
+    names: the parameters (``pitchjax.model.PARAMETERS``).
+    fixed: (P,) d v_x per 1 % at fixed timings (m/s).
+    optimum: (P,) the same with the timings re-optimizing (the envelope
+      theorem; m/s), or None where not asked for.
+    active: the names of the constraints active at the optimum (``constraint_names``).
+    multipliers: (A,) their multipliers (m/s per deg or N m; >= 0 at a KKT point).
+    residual: the stationarity's least-squares residual over ``|grad v_x|`` in
+      the free timings (0 at an exact KKT point).
+    vx: v_x at the timings (m/s).
+  """
+
+  names: tuple
+  fixed: np.ndarray
+  optimum: np.ndarray | None
+  active: tuple
+  multipliers: np.ndarray
+  residual: float
+  vx: float
+
+
+def constraint_names() -> tuple:
+  """The constraint functions ``parameters`` reads at an optimum, in ``_outputs``' order (after v_x)."""
+  rom = [
+    (f"ROM {j} <= {hi} deg", f"ROM {j} >= {lo} deg")
+    for j, (lo, hi) in zip(model_lib.JOINTS, paper.ROM_DEG, strict=True)
+  ]
+  return (*(n for pair in rom for n in pair), *(f"|torque {j}| <= T_max" for j in model_lib.JOINTS))
+
+
+def _outputs(model: Model, x, n_steps, dt, integrator):
+  """v_x at release, then every constraint function g (<= 0 where met; deg, N m), as one (1 + 15,) vector."""
+  traj = sim.rollout(model, x, n_steps, dt, integrator)
+  q = jnp.rad2deg(traj.q)
+  rom = jnp.asarray(paper.ROM_DEG, q.dtype)
+  over = jnp.stack([q.max(axis=0) - rom[:, 1], rom[:, 0] - q.min(axis=0)], axis=1).reshape(-1)
+  torque = traj.mtg_peak.max(axis=0) - model_lib.joint_t_max(model.params).astype(q.dtype)
+  return jnp.concatenate([traj.ball_vel[-1, :1], over, torque])
+
+
+@functools.cache
+def _parameter_jacobian(model, names: tuple, n_steps, dt, integrator):
+  """Jitted: the outputs and their Jacobians with respect to the timings and the parameters' relative changes."""
+
+  def outputs(x, p):
+    factors = {n: 1.0 + p[i] for i, n in enumerate(names)}
+    return _outputs(model_lib.scaled(model, factors), x, n_steps, dt, integrator)
+
+  def both(x, p):
+    return outputs(x, p), jax.jacfwd(outputs, argnums=(0, 1))(x, p)
+
+  return jax.jit(both)
+
+
+def parameters(
+  model: Model,
+  timings,
+  *,
+  names: tuple | None = None,
+  at_optimum: bool = True,
+  duration: float = paper.DURATION,
+  dt: float = sim.DEFAULT_DT,
+  integrator: str = sim.DEFAULT_INTEGRATOR,
+) -> ParameterSensitivity:
+  """v_x's derivatives per 1 % of each model parameter, at fixed timings and (if ``at_optimum``) re-optimized.
+
+  Args:
+    model: the arm (the chain dynamics).
+    timings: a ``Timings`` or a (14,) array (s), for the second reading an
+      optimum (feasible; its active constraints are read off it).
+    names: the parameters (``pitchjax.model.PARAMETERS``); by default every
+      one whose value is not 0 (a relative change of 0 is none).
+    at_optimum: also the envelope reading.
+    duration, dt, integrator: the simulation, as for ``pitchjax.simulate``.
+
+  Returns:
+    The derivatives (m/s per 1 %).
+
+  Raises:
+    ValueError: an unknown parameter, MJX's dynamics, bad timings or simulation settings.
+  """
+  if names is None:
+    names = tuple(n for n in model_lib.PARAMETERS if model_lib.parameter_value(model, n) != 0)
+  names = tuple(names)
+  model_lib.check_factors(dict.fromkeys(names, 1.0))
+  if model.dynamics != "chain":
+    raise ValueError("parameters needs the chain dynamics (load_model(dynamics='chain'))")
+  if integrator not in sim.INTEGRATORS:
+    raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
+  x = np.asarray(timings_lib.as_array(timings), dtype=float)
+  if x.shape != (timings_lib.SIZE,):
+    raise ValueError(f"one timing vector of {timings_lib.SIZE} numbers, got shape {x.shape}")
+  n_steps, dt = sim.steps(duration, dt)
+  dtype = model.params.t_max.dtype
+  fn = _parameter_jacobian(model, names, n_steps, dt, integrator)
+  out, (jx, jp) = fn(jnp.asarray(x, dtype), jnp.zeros(len(names), dtype))
+  out, jx, jp = (np.asarray(a, dtype=float) for a in (out, jx, jp))
+  fixed = 0.01 * jp[0]
+  if not at_optimum:
+    return ParameterSensitivity(names, fixed, None, (), np.zeros(0), 0.0, float(out[0]))
+  g = out[1:]
+  n_rom = 2 * len(model_lib.JOINTS)
+  margin = np.where(np.arange(g.size) < n_rom, ACTIVE_MARGIN_DEG, ACTIVE_MARGIN_NM)
+  active = np.flatnonzero(g > -margin)
+  free = (x > _AT_BOUND) & (x < duration - _AT_BOUND)
+  free[: timings_lib.N_MTG] &= x[: timings_lib.N_MTG] < x[timings_lib.N_MTG :] - _AT_BOUND  # an MTG never on
+  free[timings_lib.N_MTG :] &= x[: timings_lib.N_MTG] < x[timings_lib.N_MTG :] - _AT_BOUND
+  a = jx[1:][active][:, free].T  # (free timings, active constraints)
+  b = jx[0][free]
+  lam = np.linalg.lstsq(a, b, rcond=None)[0] if active.size else np.zeros(0)
+  residual = float(np.linalg.norm(a @ lam - b) / max(np.linalg.norm(b), 1e-300)) if b.size else 0.0
+  optimum = fixed - 0.01 * lam @ jp[1:][active]
+  all_names = constraint_names()
+  return ParameterSensitivity(names, fixed, optimum, tuple(all_names[i] for i in active), lam, residual, float(out[0]))
+
+
+def parameter_table(s: ParameterSensitivity, model: Model, top: int | None = None) -> list[str]:
+  """A markdown table of ``s``, ranked by the larger of its two readings' magnitudes (the ``top`` first)."""
+  key = np.abs(s.fixed) if s.optimum is None else np.maximum(np.abs(s.fixed), np.abs(s.optimum))
+  order = np.argsort(-key)[:top]
+  lines = [
+    "| rank | parameter | value | d v_x per 1 %, fixed timings (m/s) | d v_x per 1 %, re-optimized (m/s) |",
+    "| --- | --- | --- | --- | --- |",
+  ]
+  for rank, i in enumerate(order, 1):
+    opt = "" if s.optimum is None else f"{s.optimum[i]:+.4f}"
+    value = model_lib.parameter_value(model, s.names[i])
+    lines.append(
+      f"| {rank} | {s.names[i]} | {value:.4g} {model_lib.parameter_unit(s.names[i])} | {s.fixed[i]:+.4f} | {opt} |"
+    )
+  return lines

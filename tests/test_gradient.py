@@ -109,3 +109,27 @@ def test_the_crossing_point_s_gradient_matches_central_differences(x64, random_x
   got = np.asarray(jax.jit(jax.jacfwd(crossing))(jnp.asarray(x))).T  # (14, 2): per timing
   fd = _fd(arm, x, 0.0, lambda p, t: flight.pitch(arm, t).flight.pos[:, -1, 1:])
   assert np.linalg.norm(got - fd) <= _FD_RTOL_EXACT * np.linalg.norm(fd)
+
+
+def test_parameter_sensitivity_matches_central_differences(x64, random_x):
+  # The fixed-timings reading against central differences of the same traced
+  # scaling (tests/test_athlete.py checks that scaling against the MJCF that
+  # MjSpec builds); the envelope reading is checked against re-optimizing in
+  # benchmarks/sensitivity.py (minutes of searches).
+  arm = pitchjax.load_model()
+  names = ("forearm.mass", "upper_arm.length", "IR.t_max", "c1", "trunk_rotation.qdot0")
+  s = sensitivity.parameters(arm, random_x[0], names=names, at_optimum=False)
+  assert s.optimum is None and s.fixed.shape == (len(names),)
+  n_steps, dt = sim.steps(paper.DURATION, sim.DEFAULT_DT)
+  fn = sensitivity._parameter_jacobian(arm, names, n_steps, dt, sim.DEFAULT_INTEGRATOR)
+  h, x = 1e-6, jnp.asarray(random_x[0])
+  fd = [0.01 * (fn(x, h * e)[0][0] - fn(x, -h * e)[0][0]) / (2 * h) for e in jnp.eye(len(names))]
+  np.testing.assert_allclose(s.fixed, fd, rtol=_FD_RTOL_EXACT, atol=1e-9)
+  assert np.all(np.abs(s.fixed) > 1e-4)  # each moves the ball: the test compares something
+
+
+def test_parameter_sensitivity_refuses_unknown_parameters_and_mjx(arm, paper_x):
+  with pytest.raises(ValueError, match="unknown parameter 'forearm.color'"):
+    sensitivity.parameters(arm, paper_x, names=("forearm.color",))
+  with pytest.raises(ValueError, match="chain"):
+    sensitivity.parameters(pitchjax.load_model(dynamics="mjx"), paper_x)
