@@ -10,15 +10,17 @@ the tornado figure.  Then:
   +-``--step`` (``pitchjax.model.scaled`` with host floats, every rollout
   compiled anew), not the traced program the derivative came from;
 * the re-optimized reading of the same parameters against re-optimizing at
-  +-2 %: pattern search from the optimum on the changed model (the local
-  optimum the envelope theorem speaks of), and with ``--full`` the default
-  search from scratch as well (minutes each on a CPU).
+  +-2 %: pattern search from the optimum on the changed model with a first
+  mesh of about 1 ms (the local optimum the envelope theorem speaks of), and
+  with ``--full`` the default search from scratch as well (minutes each on a
+  CPU).
 
     python benchmarks/sensitivity.py [--check H_FLX.t_max,trunk_rotation.qdot0,forearm.mass] [--full]
         [--out benchmarks/results/sensitivity.md]
 """
 
 import argparse
+import dataclasses
 import pathlib
 import time
 
@@ -30,6 +32,9 @@ from pitchjax import plots, results, sensitivity, sim, solve, timings
 
 _RESULTS = pathlib.Path(__file__).parent / "results"
 _REOPTIMIZE = 0.02  # the issue's +-2 %
+# The local re-optimization's first mesh: 1/64 of each timing's scale (about 1 ms), so that pattern search
+# climbs to the optimum nearest the old one; MATLAB's mesh of 1 (16 ms) walks off to another basin.
+_LOCAL_MESH = 1 / 64
 
 
 def _vx_central(name, x, step):
@@ -49,7 +54,8 @@ def _reoptimized(arm, name, x, full: bool):
   for sign in (-1, 1):
     changed = model_lib.scaled(arm, {name: 1.0 + sign * _REOPTIMIZE})
     config = solve.preset("default")
-    (local,) = solve.SideBySide(changed, [config]).polish({0: x}, "patternsearch")
+    local_config = dataclasses.replace(config, initial_mesh_size=_LOCAL_MESH)
+    (local,) = solve.SideBySide(changed, [local_config]).polish({0: x}, "patternsearch")
     out["local", sign] = float(local.trajectory.ball_vel[-1, 0])
     if full:
       out["full", sign] = float(solve.optimize(changed, config).trajectory.ball_vel[-1, 0])

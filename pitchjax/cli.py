@@ -5,6 +5,7 @@
     pitchjax render RESULT.json [--out pitch.gif|pitch.png] [--camera side|behind] [--backend B] [--flight-frames N]
     pitchjax loads RESULT.json
     pitchjax tradeoff [--component elbow_varus] [--limits 40,60,...] [--seed N] [--out DIR]
+    pitchjax sweep SPEC.toml --out DIR [--coordinator HOST:PORT --num-processes N --process-id I]
 
 Every command takes ``--athlete FILE`` (a TOML or JSON athlete, ``pitchjax.athlete``);
 render and loads use a saved result's athlete unless given one.
@@ -28,7 +29,7 @@ import time
 import jax
 import numpy as np
 
-from pitchjax import flight, loads, objective, paper, plots, render, results, sensitivity, sim, solve, studies
+from pitchjax import flight, loads, objective, paper, plots, render, results, sensitivity, sim, solve, studies, sweeps
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
 from pitchjax.optim import gradient
@@ -140,6 +141,12 @@ def _parser():
   t.add_argument("--seed", type=int, default=0, help="the first search's PRNG seed")
   t.add_argument("--seeds", type=int, default=1, help="searches per limit (seeds --seed, --seed + 1, ...); the best")
   t.add_argument("--out", metavar="DIR", default=None, help="write DIR/front.md, front.json and front.png")
+  w = sub.add_parser("sweep", help="one optimization per variant of a study spec (pitchjax.sweeps), resumable")
+  w.add_argument("spec", metavar="SPEC", help="a TOML or JSON sweep spec (docs/athletes.md, Sweeps)")
+  w.add_argument("--out", metavar="DIR", required=True, help="DIR/sweep.csv and DIR/variants/NAME/result.json")
+  w.add_argument("--coordinator", metavar="HOST:PORT", default=None, help="JAX's multi-process coordinator")
+  w.add_argument("--num-processes", type=int, default=None, help="with --coordinator: the processes in all")
+  w.add_argument("--process-id", type=int, default=None, help="with --coordinator: this process's index")
   for p in (s, o, r, ld, t):
     p.add_argument(
       "--athlete",
@@ -512,6 +519,42 @@ def _tradeoff(args):
     print(f"wrote front.md, front.json and front.png to {args.out}")
 
 
+class _SweepProgress(_StatusLine):
+  """A sweep's progress: variants done, and the running search's iteration."""
+
+  def __init__(self):
+    super().__init__()
+    self.done, self.total = 0, None
+
+  def variant(self, done, total, variant, row):
+    self.done, self.total = done, total
+    self.show("variant", f"[sweep] {done}/{total} variants done; {variant.name}: v_x {row['vx']:.3f} m/s", True)
+
+  def search(self, stage, iteration, best, rollouts, elapsed):
+    line = f"[sweep {self.done}/{self.total or '?'} done] [{stage}] iteration {iteration:5d}  {rollouts:8d} rollouts"
+    self.show("search", line, False)
+
+
+def _sweep(args):
+  spec = sweeps.load_spec(args.spec)
+  sweeps.variants(spec)  # checked before the runtime starts
+  distributed = (args.coordinator, args.num_processes, args.process_id)
+  if any(v is not None for v in distributed):
+    if any(v is None for v in distributed):
+      raise ValueError("--coordinator, --num-processes and --process-id go together")
+    if not (args.num_processes >= 1 and 0 <= args.process_id < args.num_processes):
+      raise ValueError(f"--process-id must be in [0, {args.num_processes}), got {args.process_id}")
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")  # the end's barrier, between CPU processes
+    jax.distributed.initialize(args.coordinator, num_processes=args.num_processes, process_id=args.process_id)
+  bar = _SweepProgress()
+  try:
+    rows = sweeps.run(spec, args.out, progress=bar.variant, search_progress=bar.search)
+  finally:
+    bar.close()
+  if jax.process_index() == 0:
+    print(f"{len(rows)} variants; wrote {os.path.join(args.out, 'sweep.csv')}")
+
+
 def _use_compilation_cache():
   """Points JAX's persistent compilation cache at pitchjax's, unless the user has chosen one.
 
@@ -529,9 +572,15 @@ def main(argv=None) -> int:
   """Runs the command line; returns the exit code (2 for bad input)."""
   try:
     args = _parser().parse_args(argv)
-    {"simulate": _simulate, "optimize": _optimize, "render": _render, "loads": _loads, "tradeoff": _tradeoff}[
-      args.command
-    ](args)
+    commands = {
+      "simulate": _simulate,
+      "optimize": _optimize,
+      "render": _render,
+      "loads": _loads,
+      "tradeoff": _tradeoff,
+      "sweep": _sweep,
+    }
+    commands[args.command](args)
   except (_UsageError, ValueError) as e:
     print(f"pitchjax: error: {e}", file=sys.stderr)
     return 2

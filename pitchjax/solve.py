@@ -62,6 +62,8 @@ class Config:
       t_on <= t_off (rounded up to whole swarms, so at least one; counted in
       the rollouts), MATLAB's ``InitialSwarmMatrix``.
     complete_poll: poll all 2N points and take the best, instead of the first improving one.
+    initial_mesh_size: pattern search's first mesh, in units of each timing's
+      scale (MATLAB's ``InitialMeshSize``, 1); smaller keeps a polish local.
     polish: how many swarms' ends pattern search polishes, one after another,
       the best first and one per basin (``_Run._polish_starts``); MATLAB's
       hybrid function polishes one, the best.
@@ -100,6 +102,7 @@ class Config:
   parallel_swarms: int | None = None
   initial_sample: int = 0
   complete_poll: bool = False
+  initial_mesh_size: float = pattern_search.DEFAULTS.initial_mesh_size
   polish: int = 1
   optimizer: str = "adam"
   starts: int = 8
@@ -122,7 +125,7 @@ class Config:
       raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
     if self.optimizer not in gradient.OPTIMIZERS:
       raise ValueError(f"optimizer must be one of {gradient.OPTIMIZERS}, got {self.optimizer!r}")
-    for name in ("function_tolerance", "learning_rate", "width"):
+    for name in ("function_tolerance", "learning_rate", "width", "initial_mesh_size"):
       v = getattr(self, name)
       if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be a positive number, got {v!r}")
@@ -742,7 +745,8 @@ class _Run:
     return x[np.argsort(np.asarray(ev.cost), kind="stable")[: c.swarm_size]], _argmin(x, walled)
 
   def pattern_search(self, x, f, name="patternsearch"):
-    c, p = self.config, pattern_search.DEFAULTS
+    c = self.config
+    p = pattern_search.DEFAULTS._replace(initial_mesh_size=c.initial_mesh_size)
     start = self._mark(name)
     max_iterations, max_evaluations = pattern_search.default_limits(timings_lib.SIZE)
     state = pattern_search.init(x, f, self.problem.lower, self.problem.upper, p)

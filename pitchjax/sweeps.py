@@ -1,0 +1,311 @@
+"""Sweeps: one optimization per variant of a study, resumable, over one process or many.
+
+A sweep is a spec (a TOML or JSON file, or a dict) of variants, each a
+configuration of the search and an athlete:
+
+    name = "height"
+    preset = "default"            # solve.preset's name
+    [config]                      # its overrides, for every variant
+    restarts = 4
+    [athlete]                     # the athlete every variant starts from
+    height = 1.741
+    [grid]                        # every combination of these is a variant
+    height = [1.70, 1.80, 1.90]   # athlete keys (pitchjax.athlete), Config fields, or bmi
+    bmi = [24.1]                  # body-mass index (kg/m^2): the mass from the height
+
+or ``variants = [{...}, ...]``, a list of such tables (each may name itself).
+``run`` optimizes every variant and writes, under its folder,
+``variants/NAME/result.json`` and ``trajectory.npz`` per variant and
+``sweep.csv``, one row per variant.  A variant whose result is there already is
+read back, not run again, so an interrupted sweep goes on where it stopped.
+
+Variants that differ only in their seeds and load limits (same athlete, same
+configuration otherwise) run side by side (``solve.SideBySide``: one batch a
+generation for all of them); the others one after another, since each needs
+programs of its own (another athlete's model, another duration's step count).
+
+Across processes (several hosts, or one host's cores): JAX's multi-process
+runtime (``jax.distributed.initialize``, one call per process with the same
+coordinator), each process taking every ``process_count``-th group of
+variants, a barrier at the end, then process 0 writes the table from the
+result files; so the folder must be one that every process sees (a shared
+file system on a cluster).  The variants are independent searches, so nothing
+but the barrier passes between the processes (docs/athletes.md, "Sweeps").
+"""
+
+import csv
+import dataclasses
+import io
+import itertools
+import json
+import pathlib
+import re
+import tomllib
+from collections.abc import Callable
+
+import jax
+import numpy as np
+
+from pitchjax import athlete as athlete_lib
+from pitchjax import model as model_lib
+from pitchjax import results, solve
+
+_SPEC_KEYS = ("name", "preset", "config", "athlete", "grid", "variants")
+_ATHLETE_KEYS = ("height", "mass", "t_max_scale", "omega_max_scale")
+_CONFIG_KEYS = tuple(f.name for f in dataclasses.fields(solve.Config))
+# Side by side: variants whose configurations differ in these only (SideBySide's rule).
+_SIDE_BY_SIDE = ("seed", "load_limits")
+
+
+@dataclasses.dataclass(frozen=True)
+class Variant:
+  """One search of a sweep.
+
+  Attributes:
+    name: its folder's name, unique in the sweep.
+    values: what it sets, as the spec gave it (the table's columns).
+    config: the search.
+    athlete: the arm.
+  """
+
+  name: str
+  values: dict
+  config: solve.Config
+  athlete: athlete_lib.Athlete
+
+
+def load_spec(path) -> dict:
+  """A sweep spec from a TOML or JSON file.
+
+  Raises:
+    ValueError: no such file, or one that does not parse.
+  """
+  path = pathlib.Path(path)
+  try:
+    text = path.read_text()
+  except OSError as e:
+    raise ValueError(f"cannot read sweep spec {path}: {e.strerror}") from None
+  try:
+    return json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
+  except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
+    raise ValueError(f"sweep spec {path} does not parse: {e}") from None
+
+
+def variants(spec: dict) -> list[Variant]:
+  """The variants of ``spec``, checked (every configuration and athlete) before any search.
+
+  Raises:
+    ValueError: an unknown key, a bad value (named), no variants, or two with one name.
+  """
+  if not isinstance(spec, dict):
+    raise ValueError(f"a sweep spec is a table of keys, got {type(spec).__name__}")
+  for key in spec:
+    if key not in _SPEC_KEYS:
+      raise ValueError(f"unknown sweep key {key!r}; the keys are {_SPEC_KEYS}")
+  if ("grid" in spec) == ("variants" in spec):
+    raise ValueError("a sweep spec has either a [grid] or a list of variants")
+  if "grid" in spec:
+    grid = spec["grid"]
+    if not isinstance(grid, dict) or not grid:
+      raise ValueError("[grid] must be a table of lists")
+    lists = {k: v if isinstance(v, list) else [v] for k, v in grid.items()}
+    rows = [dict(zip(lists, combo, strict=True)) for combo in itertools.product(*lists.values())]
+  else:
+    rows = spec["variants"]
+    if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
+      raise ValueError("variants must be a non-empty list of tables")
+  base_config, base_athlete = spec.get("config", {}), spec.get("athlete", {})
+  out = []
+  for row in rows:
+    row = dict(row)
+    name = row.pop("name", None) or _name(row)
+    athlete_keys = {k: row[k] for k in row if k in _ATHLETE_KEYS or k == "bmi"}
+    unknown = [k for k in row if k not in athlete_keys and k not in _CONFIG_KEYS]
+    if unknown:
+      raise ValueError(f"unknown variant key {unknown[0]!r}: an athlete key {_ATHLETE_KEYS}, bmi, or a Config field")
+    config = solve.preset(spec.get("preset", "default"), **base_config, **{k: row[k] for k in row if k in _CONFIG_KEYS})
+    out.append(Variant(name, row, config, _athlete(base_athlete | athlete_keys, name)))
+  names = [v.name for v in out]
+  if len(set(names)) != len(names):
+    raise ValueError(f"two variants named {next(n for n in names if names.count(n) > 1)!r}")
+  return out
+
+
+def _athlete(doc: dict, name: str) -> athlete_lib.Athlete:
+  """The variant's athlete: ``doc`` (athlete keys), ``bmi`` turned into the mass at its height."""
+  doc = dict(doc)
+  if "bmi" in doc:
+    bmi = doc.pop("bmi")
+    if "mass" in doc:
+      raise ValueError(f"variant {name}: give bmi or mass, not both")
+    if not (isinstance(bmi, (int, float)) and 10 <= bmi <= 50):
+      raise ValueError(f"variant {name}: bmi must be a number in [10, 50] kg/m^2, got {bmi!r}")
+    doc["mass"] = bmi * doc.get("height", athlete_lib.Athlete().height) ** 2
+  return athlete_lib.from_dict(doc, name=name)
+
+
+def _name(values: dict) -> str:
+  """A folder name from a variant's values: ``key=value`` joined by ``,``, other characters made ``_``."""
+  text = ",".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in values.items()) or "variant"
+  return re.sub(r"[^A-Za-z0-9_.=,+-]", "_", text)
+
+
+def _groups(vs: list[Variant]) -> list[list[int]]:
+  """The variants' indices, grouped by what they share (the athlete, the configuration but seeds and load limits),
+  in the order they first come; a group of one where its method cannot run side by side."""
+  groups: dict = {}
+  for i, v in enumerate(vs):
+    shared = dataclasses.replace(v.config, **dict.fromkeys(_SIDE_BY_SIDE)) if v.config.load_limits else v.config
+    shared = dataclasses.replace(shared, seed=0)
+    key = (v.athlete, shared) if not v.config.method.endswith("gradient") else i
+    groups.setdefault(key, []).append(i)
+  return list(groups.values())
+
+
+def _model(v: Variant) -> model_lib.Model:
+  """The variant's arm: the packaged one for the paper's athlete (its compiled programs shared), else MjSpec's."""
+  return model_lib.load_model(athlete=None if v.athlete.is_reference else v.athlete)
+
+
+def run(
+  spec: dict,
+  out,
+  *,
+  progress: Callable | None = None,
+  search_progress: Callable | None = None,
+) -> list[dict]:
+  """Optimizes every variant of ``spec`` not yet in ``out``; the table's rows, in the variants' order.
+
+  Args:
+    spec: a sweep spec (``load_spec``).
+    out: the sweep's folder (made if missing; shared by every process).
+    progress: called after each variant this process finishes (or finds
+      done) as ``progress(done, total, variant, row)``.
+    search_progress: passed to each search run alone (``solve.optimize``'s ``progress``).
+
+  Returns:
+    Per variant, the row of ``sweep.csv`` (``row``).
+
+  Raises:
+    ValueError: a bad spec, before any search.
+  """
+  vs = variants(spec)
+  out = pathlib.Path(out)
+  folder = out / "variants"
+  folder.mkdir(parents=True, exist_ok=True)
+  results.check_writable(folder, "the sweep's folder")
+  groups = _groups(vs)
+  mine = [g for k, g in enumerate(groups) if k % jax.process_count() == jax.process_index()]
+  done = 0
+  for group in mine:
+    todo = [i for i in group if _read(folder, vs[i]) is None]
+    if todo:
+      _optimize_group(folder, [vs[i] for i in todo], search_progress)
+    for i in group:
+      done += 1
+      if progress is not None:
+        progress(done, sum(map(len, mine)), vs[i], row(vs[i], _read(folder, vs[i])))
+  if jax.process_count() > 1:
+    from jax.experimental import multihost_utils  # noqa: PLC0415 (multi-process runs only)
+
+    multihost_utils.sync_global_devices("pitchjax sweep done")
+  rows = [row(v, _read(folder, v)) for v in vs]
+  if jax.process_index() == 0:
+    results.write_atomic(out / "sweep.csv", table(rows))
+  return rows
+
+
+def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) -> None:
+  """Runs the searches of one group (side by side if several) and writes each variant's result."""
+  model = _model(vs[0])
+  if len(vs) == 1:
+    found = [solve.optimize(model, vs[0].config, progress=search_progress)]
+  else:
+    found = solve.SideBySide(model, [v.config for v in vs]).run()
+  for v, result in zip(vs, found, strict=True):
+    doc = results.result_document(result, model) | _record(v)
+    where = folder / v.name
+    where.mkdir(exist_ok=True)
+    results.write_atomic(where / "trajectory.npz", results.trajectory_npz(result.trajectory))
+    results.write_json(where / "result.json", doc)  # last: its presence marks the variant done
+
+
+def _read(folder: pathlib.Path, v: Variant) -> dict | None:
+  """The variant's saved result, if it was run with this very variant (else None: it runs again)."""
+  path = folder / v.name / "result.json"
+  if not path.is_file():
+    return None
+  doc = json.loads(path.read_text())
+  recorded = {k: doc.get(k) for k in ("variant", "config", "athlete")}
+  return doc if recorded == _as_json(_record(v)) else None
+
+
+def _record(v: Variant) -> dict:
+  """What a variant's result file records of it, to tell on resuming whether it is the same variant."""
+  return {
+    "variant": {"name": v.name, "values": v.values},
+    "config": dataclasses.asdict(v.config),
+    "athlete": v.athlete.to_dict(),
+  }
+
+
+def _as_json(doc: dict) -> dict:
+  """``doc`` as it reads back from a JSON file (tuples as lists)."""
+  return json.loads(json.dumps(doc))
+
+
+# The table's columns after the variant's name and values.
+COLUMNS = (
+  "vx",
+  "ball_speed",
+  "feasible",
+  *(f"release_{j}_deg" for j in model_lib.JOINTS),
+  "elbow_varus_peak",
+  "shoulder_proximal_force_peak",
+  "height",
+  "mass",
+  "n_rollouts",
+  "wall_time",
+)
+
+
+def row(v: Variant, doc: dict) -> dict:
+  """A variant's row: its name, its values, and ``COLUMNS`` read from its result document."""
+  angles = doc["release_angles_deg"]
+  loads = doc["joint_loads"]
+  return {
+    "name": v.name,
+    **{k: val for k, val in v.values.items()},
+    "vx": doc["ball_velocity"][0],
+    "ball_speed": doc["ball_speed"],
+    "feasible": doc["feasible"],
+    **{f"release_{j}_deg": angles[j] for j in model_lib.JOINTS},
+    "elbow_varus_peak": loads["elbow_varus"]["peak"],
+    "shoulder_proximal_force_peak": loads["shoulder_proximal_force"]["peak"],
+    "height": v.athlete.height,
+    "mass": v.athlete.mass,
+    "n_rollouts": doc["n_rollouts"],
+    "wall_time": doc["wall_time"],
+  }
+
+
+def table(rows: list[dict]) -> str:
+  """The rows as CSV, the columns in their first appearance's order (every variant's values, then ``COLUMNS``)."""
+  fields = list(dict.fromkeys(k for r in rows for k in r if k not in COLUMNS)) + list(COLUMNS)
+  buf = io.StringIO()
+  writer = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
+  writer.writeheader()
+  for r in rows:
+    writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+  return buf.getvalue()
+
+
+def read_table(path) -> list[dict]:
+  """``sweep.csv`` back as rows of strings (numbers as written)."""
+  with open(path, newline="") as f:
+    return list(csv.DictReader(f))
+
+
+def column(rows: list[dict], key: str) -> np.ndarray:
+  """One column of ``read_table``'s rows as floats."""
+  return np.array([float(r[key]) for r in rows])
