@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pitchjax import flight as flight_lib
-from pitchjax import literature, loads, objective, paper, sim
+from pitchjax import literature, loads, objective, paper, sim, sweeps
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
 
@@ -288,6 +288,35 @@ def tornado(s, top: int = 15, title="What each model parameter is worth: d v_x p
   ax.grid(axis="x", alpha=0.3)
   ax.legend(fontsize="small", loc="lower right")
   ax.set_title(title)
+  return fig
+
+
+def sweep(rows, x: str, panels, title: str, x_label: str, marks=()):
+  """A sweep's results (``pitchjax.sweeps.read_table``'s rows) against one of its columns, a panel per group.
+
+  Args:
+    rows: the sweep's rows.
+    x: the column on the horizontal axis.
+    panels: per panel, ``(y label, columns)``: the columns drawn in it.
+    title: the figure's title.
+    x_label: the horizontal axis's label.
+    marks: ``(x value, label)`` pairs drawn as vertical lines (the paper's choice, say).
+  """
+  order = np.argsort(sweeps.column(rows, x))
+  xs = sweeps.column(rows, x)[order]
+  fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.6 * len(panels)), sharex=True, constrained_layout=True)
+  for ax, (label, columns) in zip(np.atleast_1d(axes), panels, strict=True):
+    for c in columns:
+      ax.plot(xs, sweeps.column(rows, c)[order], "o-", ms=3, label=c.replace("release_", "").replace("_deg", ""))
+    for value, text in marks:
+      ax.axvline(value, color="k", ls=":", lw=1)
+      ax.annotate(text, (value, 1), xycoords=("data", "axes fraction"), fontsize="small", va="top")
+    ax.set_ylabel(label)
+    ax.grid(alpha=0.3)
+    if len(columns) > 1:
+      ax.legend(fontsize="small")
+  np.atleast_1d(axes)[-1].set_xlabel(x_label)
+  fig.suptitle(title)
   return fig
 
 

@@ -123,3 +123,26 @@ def test_render_follows_the_flight_to_the_plate(arm, paper_traj, backend):
   assert orange[-1] > orange[-2] > 0  # the flight's path grows to the plate
   with pytest.raises(ValueError, match="flight_frames"):
     render.render(arm, paper_traj, backend="matplotlib", pitch=pitch, flight_frames=0)
+
+
+def test_tornado_ranks_the_largest_on_top():
+  s = sensitivity.ParameterSensitivity(
+    names=("a", "b", "c"),
+    fixed=np.array([0.01, -0.05, 0.02]),
+    optimum=np.array([0.01, -0.04, 0.03]),
+    active=(),
+    multipliers=np.zeros(0),
+    residual=0.0,
+    vx=27.0,
+  )
+  ax = plots.tornado(s, top=2).axes[0]
+  assert [t.get_text() for t in ax.get_yticklabels()] == ["b", "c"]  # |-0.05|, then max(0.02, 0.03)
+  fixed, optimum = ax.containers
+  assert [bar.get_width() for bar in fixed] == [-0.05, 0.02] and [bar.get_width() for bar in optimum] == [-0.04, 0.03]
+
+
+def test_sweep_draws_each_column_against_the_sorted_x():
+  rows = [{"name": n, "duration": d, "vx": v} for n, d, v in (("b", "0.07", "3"), ("a", "0.05", "1"))]
+  fig = plots.sweep(rows, "duration", [("v_x", ["vx"])], "t", "duration (s)", marks=[(0.06, "paper")])
+  (line,) = [ln for ln in fig.axes[0].get_lines() if ln.get_marker() == "o"]
+  assert list(line.get_xdata()) == [0.05, 0.07] and list(line.get_ydata()) == [1.0, 3.0]
