@@ -32,11 +32,10 @@ import argparse
 import time
 
 import jax
-import jax.numpy as jnp
 import mujoco
 
 import pitchjax
-from pitchjax import devices, flight, loads, objective, reference, results, timings
+from pitchjax import athlete, devices, flight, model, objective, reference, results, timings
 from pitchjax.optim import pso
 
 _STAGES = {"euler": 1, "rk4": 4}
@@ -81,15 +80,14 @@ def _switch_steps_cost(arm, batch):
 def _stages_cost(arm, batch) -> str:
   """The line that says what RK4's stages written out cost against scanned: the search's program, chain."""
   problem = objective.Problem(arm)
-  x, _ = devices.shard(jnp.asarray(timings.random_valid(batch, batch), arm.params.t_max.dtype))
-  limits, _ = devices.shard(jnp.full((batch, loads.SIZE), jnp.inf, x.dtype))
+  *inputs, _ = problem._inputs(timings.random_valid(batch, batch), None)  # the batch as Problem.eval shards it
   runs, compiles = [], []
   for unroll in (True, False):
     args = (arm, problem.n_steps, problem.dt, problem.integrator, problem.cost, (), None, False, unroll)
     t0 = time.perf_counter()
-    compiled = objective._evaluator.__wrapped__(*args).lower(x, limits).compile()
+    compiled = objective._evaluator.__wrapped__(*args).lower(*inputs).compile()
     compiles.append(time.perf_counter() - t0)
-    runs.append(lambda compiled=compiled: jax.block_until_ready(compiled(x, limits)))
+    runs.append(lambda compiled=compiled: jax.block_until_ready(compiled(*inputs)))
   unrolled, scanned = results.best_interleaved(runs, 5)
   return (
     f"RK4's four stages (chain, batch {batch}, the search's program, best of 5 each, interleaved): written out "
@@ -101,13 +99,17 @@ def _stages_cost(arm, batch) -> str:
 
 
 def _constraint_costs(arm, batch) -> list[str]:
-  """The lines that say what a load limit and the strike objective cost per rollout, against the plain objective."""
-  plain, limited, strike = (
+  """The lines that say what a load limit, the strike objective and athletes side by side cost per rollout, against
+  the plain objective."""
+  # What an athlete changes (pitchjax.athlete): every segment, the hips, T_max and the passive torques.
+  athlete_parameters = tuple(sorted(athlete.Athlete(height=1.9, mass=95.0).factors(model.segment_values(arm.mj_model))))
+  plain, limited, strike, athletes = (
     objective.Problem(arm),
     objective.Problem(arm, load_limits={"elbow_varus": 100.0}),
     objective.Problem(arm, aim=flight.Aim()),
+    objective.Problem(arm, parameters=athlete_parameters),
   )
-  plain_s, limited_s, strike_s = _interleaved((plain, limited, strike), batch)
+  plain_s, limited_s, strike_s, athletes_s = _interleaved((plain, limited, strike, athletes), batch)
   return [
     f"A load constraint (chain, batch {batch}, best of 5 each, interleaved): the objective with a "
     f"limit on the elbow's varus moment (computed at every evaluation, after the scan: docs/loads.md), "
@@ -115,6 +117,10 @@ def _constraint_costs(arm, batch) -> list[str]:
     "",
     f"The strike objective (same run): the ball's flight to the plate after every rollout ({flight.N_STEPS} "
     f"RK4 steps in x: docs/flight.md), {strike_s * 1e3:.2f} ms: {strike_s / plain_s:.3f}x per rollout.",
+    "",
+    f"Athletes side by side (same run): every row scaling the model by its own factors on the "
+    f"{len(athlete_parameters)} parameters an athlete changes (`Problem(parameters=...)`, docs/athletes.md), "
+    f"{athletes_s * 1e3:.2f} ms: {athletes_s / plain_s:.3f}x per rollout.",
   ]
 
 

@@ -215,7 +215,9 @@ UNROLL_STAGES_ON = ("gpu",)
 
 
 @functools.cache
-def _evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim, with_trajectory: bool, unroll=False):
+def _evaluator(
+  model, n_steps, dt, integrator, cost, components: tuple, aim, with_trajectory: bool, unroll=False, parameters=()
+):
   """The jitted batch of Evaluations (and Trajectories) with the wall's cost, closing over the model; one per
   configuration (``Problem`` applies a penalty on the host).
 
@@ -230,11 +232,13 @@ def _evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim, wit
   for the search's program only and only on the platforms of
   ``UNROLL_STAGES_ON`` (``Problem`` decides): the trajectory's, run once per
   result, compiled for 43 s instead of 11 s on the 2-core CPU unrolled.
+  ``parameters``: the names each row's factors (B, P) scale (``Problem``), () for none.
   """
 
-  def one(x, load_limits):
-    traj = sim.rollout(model, x, n_steps, dt, integrator, unroll_stages=unroll, loads=components)
-    ev = evaluate_trajectory(model, x, traj, cost, None, load_limits if components else None, aim)
+  def one(x, load_limits, factors):
+    m = model_lib.scaled(model, dict(zip(parameters, factors, strict=True))) if parameters else model
+    traj = sim.rollout(m, x, n_steps, dt, integrator, unroll_stages=unroll, loads=components)
+    ev = evaluate_trajectory(m, x, traj, cost, None, load_limits if components else None, aim)
     return (ev, traj) if with_trajectory else ev
 
   return jax.jit(jax.vmap(one))
@@ -307,8 +311,15 @@ class Problem:
     penalty=None,
     load_limits: dict | None = None,
     aim: flight.Aim | None = None,
+    parameters: tuple = (),
   ):
-    """``load_limits``: ``{component: limit}`` (``pitchjax.loads.NAMES``; N, N m), bounds on each one's magnitude."""
+    """``load_limits``: ``{component: limit}`` (``pitchjax.loads.NAMES``; N, N m), bounds on each one's magnitude.
+
+    ``parameters``: names of ``pitchjax.model.PARAMETERS`` (or its groups) that
+    each row of a batch may scale by its own factors (``eval``'s ``factors``,
+    ``pitchjax.model.scaled``), so that one batch holds several athletes; ()
+    for the model as loaded.
+    """
     if cost not in COSTS:
       raise ValueError(f"cost must be one of {COSTS}, got {cost!r}")
     check_penalty(penalty)
@@ -326,15 +337,23 @@ class Problem:
     self.upper = np.full(2 * N_MTG, duration)
     # The search computes the limited components only: what XLA drops costs nothing (docs/loads.md, "Speed").
     self._components = tuple(n for n in loads.NAMES if n in (load_limits or {}))
+    self.parameters = tuple(parameters)
+    if self.parameters:
+      model_lib.check_factors(dict.fromkeys(self.parameters, 1.0))
+      if model.dynamics != "chain":
+        raise ValueError("parameters scaled per row need the chain dynamics (load_model(dynamics='chain'))")
     args = (model, self.n_steps, self.dt, integrator, cost)
     unroll = model.dynamics == "chain" and jax.default_backend() in UNROLL_STAGES_ON
-    self._eval = _evaluator(*args, self._components, aim, with_trajectory=False, unroll=unroll)
+    self._eval = _evaluator(
+      *args, self._components, aim, with_trajectory=False, unroll=unroll, parameters=self.parameters
+    )
     # The optimum's trajectory always has all its loads: every result reports them.
-    self._rollout = _evaluator(*args, True, aim, with_trajectory=True)
+    self._rollout = _evaluator(*args, True, aim, with_trajectory=True, parameters=self.parameters)
     self._value_and_grad = _gradient_evaluator(*args, self._components, aim)
 
-  def _inputs(self, x, load_limits):
-    """The sharded batch and its (B, 12) limits: ``load_limits`` (12,) or (B, 12) if given, else the problem's."""
+  def _inputs(self, x, load_limits, factors=None):
+    """The sharded batch, its (B, 12) limits (``load_limits`` (12,) or (B, 12) if given, else the problem's) and its
+    (B, P) factors on ``parameters`` (``factors`` (P,) or (B, P) if given, else 1)."""
     dtype = self.model.params.t_max.dtype
     x = jnp.asarray(x, dtype)
     if load_limits is not None and self.load_limits is None:
@@ -344,18 +363,23 @@ class Problem:
     computed = np.isin(loads.NAMES, self._components)
     if np.any(np.isfinite(limits[:, ~computed])):
       raise ValueError(f"this problem limits {', '.join(self._components)} only; make one that limits the others too")
-    (flat, limits), b = devices.shard((x, jnp.asarray(limits, dtype)))
-    return flat, limits, b
+    size = len(self.parameters)
+    if factors is not None and np.shape(factors)[-1:] != (size,):
+      raise ValueError(f"factors for the problem's {size} parameters {self.parameters}, got shape {np.shape(factors)}")
+    factors = np.broadcast_to(np.ones(size) if factors is None else factors, (x.shape[0], size))
+    (flat, limits, factors), b = devices.shard((x, jnp.asarray(limits, dtype), jnp.asarray(factors, dtype)))
+    return flat, limits, factors, b
 
-  def eval(self, x, load_limits=None) -> Evaluation:
-    """Evaluates a batch (B, 14) of timing vectors (s); ``load_limits``, (12,) or (B, 12), replace the problem's."""
-    flat, limits, b = self._inputs(x, load_limits)
-    return self._penalized(devices.unpad(self._eval(flat, limits), b))
+  def eval(self, x, load_limits=None, factors=None) -> Evaluation:
+    """Evaluates a batch (B, 14) of timing vectors (s); ``load_limits``, (12,) or (B, 12), replace the problem's;
+    ``factors``, (P,) or (B, P), scale its ``parameters``."""
+    *inputs, b = self._inputs(x, load_limits, factors)
+    return self._penalized(devices.unpad(self._eval(*inputs), b))
 
-  def rollout(self, x, load_limits=None) -> tuple[Evaluation, sim.Trajectory]:
+  def rollout(self, x, load_limits=None, factors=None) -> tuple[Evaluation, sim.Trajectory]:
     """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (a program of its own)."""
-    flat, limits, b = self._inputs(x, load_limits)
-    ev, traj = devices.unpad(self._rollout(flat, limits), b)
+    *inputs, b = self._inputs(x, load_limits, factors)
+    ev, traj = devices.unpad(self._rollout(*inputs), b)
     return self._penalized(ev), traj
 
   def _penalized(self, ev: Evaluation) -> Evaluation:
@@ -374,6 +398,6 @@ class Problem:
       smoothed model's cost with the PSO's feasibility wall, ``value`` the
       ``penalized_cost`` that is differentiated.
     """
-    flat, limits, b = self._inputs(x, None)
+    flat, limits, _, b = self._inputs(x, None)
     (value, ev), grad = self._value_and_grad(flat, limits, jnp.asarray(width, flat.dtype))
     return devices.unpad((value, ev, grad), b)

@@ -300,9 +300,11 @@ def _send(work, evaluation):
 class SideBySide:
   """Several searches run as one: every batch evaluated holds the pending points of them all.
 
-  The searches may differ in their seeds and load limits only (each point is
+  The searches may differ in their seeds and load limits (each point is
   evaluated under its own search's limits), as the levels of a speed-load
-  front do (``pitchjax.studies.tradeoff``).  Each goes through the stages it
+  front do (``pitchjax.studies.tradeoff``), and in the model's parameters
+  (``factors``: each point's rollout scales the model by its own search's,
+  ``pitchjax.model.scaled``), as the athletes of a sweep do (``pitchjax.sweeps``).  Each goes through the stages it
   would go through alone and ends where it would, up to round-off (a point's
   rollout does not depend on what else is in its batch, but XLA's may differ
   in the last bit between batch shapes).  On a GPU a batch of thousands takes
@@ -315,13 +317,16 @@ class SideBySide:
     first, second = runs.run()
   """
 
-  def __init__(self, model: Model, configs: list[Config], progress: Callable | None = None):
+  def __init__(
+    self, model: Model, configs: list[Config], progress: Callable | None = None, factors: list[dict] | None = None
+  ):
     """``progress``: called after every batch as ``progress(searches done, searches, rollouts, seconds)``, the
-    rollouts and seconds since the searches were made.
+    rollouts and seconds since the searches were made.  ``factors``: per search, ``{parameter: factor}`` on
+    ``model`` (``pitchjax.model.PARAMETERS`` or its groups; the chain dynamics), or None: the model as it is.
 
     Raises:
-      ValueError: no configurations, a gradient method, or configurations that differ in more than
-        their seeds and load limits.
+      ValueError: no configurations, a gradient method, configurations that differ in more than
+        their seeds and load limits, or factors not one per configuration.
     """
     configs = list(configs)
     if not configs:
@@ -337,9 +342,16 @@ class SideBySide:
     for c in configs:
       for name, v in (c.load_limits or {}).items():
         union[name] = max(v, union.get(name, v))
-    self.problem = objective_of(model, dataclasses.replace(configs[0], load_limits=union or None))
+    factors = [{}] * len(configs) if factors is None else list(factors)
+    if len(factors) != len(configs):
+      raise ValueError(f"one factors table per configuration: {len(configs)} configurations, {len(factors)} tables")
+    parameters = tuple(sorted({n for f in factors for n in f}))
+    config = dataclasses.replace(configs[0], load_limits=union or None)
+    self.problem = objective_of(model, config, parameters)
     # Each search's limits (12,), every row of a batch its own search's; None: nothing limited.
     self.limits = [loads.limit_vector(c.load_limits) for c in configs] if union else [None] * len(configs)
+    # And its factors (P,) on the problem's parameters (1 where it gives none).
+    self.factors = [np.array([f.get(n, 1.0) for n in parameters]) for f in factors]
     self.runs = [_Run(self.problem, c, None, None, None) for c in configs]
     self.progress, self.start = progress, time.perf_counter()
 
@@ -371,7 +383,10 @@ class SideBySide:
       limits = None
       if self.problem.load_limits is not None:
         limits = np.concatenate([np.broadcast_to(self.limits[i], (len(pending[i]), loads.SIZE)) for i in order])
-      ev = _evaluate_in_parts(self.problem, x, limits)
+      factors = np.concatenate(
+        [np.broadcast_to(self.factors[i], (len(pending[i]), self.factors[i].size)) for i in order]
+      )
+      ev = _evaluate_in_parts(self.problem, x, limits, factors)
       at = 0
       for i in order:
         n = len(pending[i])
@@ -384,24 +399,26 @@ class SideBySide:
       if self.progress is not None:
         rollouts = sum(r.rollouts for r in self.runs)
         self.progress(len(works) - len(pending), len(works), rollouts, time.perf_counter() - self.start)
-    runs = zip(self.runs, self.limits, strict=True)
-    return [r.result(self.problem.rollout(r.best_x[None], limits)) for r, limits in runs]
+    runs = zip(self.runs, self.limits, self.factors, strict=True)
+    return [r.result(self.problem.rollout(r.best_x[None], limits, factors)) for r, limits, factors in runs]
 
 
-def _evaluate_in_parts(problem, x, limits, largest=8192):
-  """``problem.eval(x, limits)`` in parts of at most ``largest`` rows, as even as can be.
+def _evaluate_in_parts(problem, x, limits, factors, largest=8192):
+  """``problem.eval(x, limits, factors)`` in parts of at most ``largest`` rows, as even as can be.
 
   Side by side, the batch's size changes from one call to the next; each part
   is padded to one of a few sizes (``devices.padded_size``), so few programs
   are compiled.
   """
   bounds = np.linspace(0, len(x), -(-len(x) // largest) + 1).astype(int)
-  parts = [problem.eval(x[i:j], None if limits is None else limits[i:j]) for i, j in itertools.pairwise(bounds)]
+  parts = [
+    problem.eval(x[i:j], None if limits is None else limits[i:j], factors[i:j]) for i, j in itertools.pairwise(bounds)
+  ]
   return jax.tree.map(lambda *a: np.concatenate([np.asarray(b) for b in a]), *parts)
 
 
-def objective_of(model: Model, config: Config) -> objective.Problem:
-  """The batch objective a run of ``config`` searches."""
+def objective_of(model: Model, config: Config, parameters: tuple = ()) -> objective.Problem:
+  """The batch objective a run of ``config`` searches (``parameters``: ``objective.Problem``'s)."""
   return objective.Problem(
     model,
     duration=config.duration,
@@ -411,6 +428,7 @@ def objective_of(model: Model, config: Config) -> objective.Problem:
     penalty=config.penalty,
     load_limits=config.load_limits,
     aim=aim_of(config),
+    parameters=parameters,
   )
 
 

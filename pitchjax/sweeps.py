@@ -19,10 +19,11 @@ or ``variants = [{...}, ...]``, a list of such tables (each may name itself).
 ``sweep.csv``, one row per variant.  A variant whose result is there already is
 read back, not run again, so an interrupted sweep goes on where it stopped.
 
-Variants that differ only in their seeds and load limits (same athlete, same
-configuration otherwise) run side by side (``solve.SideBySide``: one batch a
-generation for all of them); the others one after another, since each needs
-programs of its own (another athlete's model, another duration's step count).
+Variants that differ only in their athletes, seeds and load limits run side by
+side (``solve.SideBySide``: one batch a generation for all of them, each
+athlete's rows scaling the paper's model by his factors, ``pitchjax.model.scaled``);
+the others (another duration's step count, another objective) one group after
+another, since each needs programs of its own.
 
 Across processes (several hosts, or one host's cores): JAX's multi-process
 runtime (``jax.distributed.initialize``, one call per process with the same
@@ -53,8 +54,6 @@ from pitchjax import results, solve
 _SPEC_KEYS = ("name", "preset", "config", "athlete", "grid", "variants")
 _ATHLETE_KEYS = ("height", "mass", "t_max_scale", "omega_max_scale")
 _CONFIG_KEYS = tuple(f.name for f in dataclasses.fields(solve.Config))
-# Side by side: variants whose configurations differ in these only (SideBySide's rule).
-_SIDE_BY_SIDE = ("seed", "load_limits")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,19 +150,18 @@ def _name(values: dict) -> str:
 
 
 def _groups(vs: list[Variant]) -> list[list[int]]:
-  """The variants' indices, grouped by what they share (the athlete, the configuration but seeds and load limits),
-  in the order they first come; a group of one where its method cannot run side by side."""
+  """The variants' indices, grouped by what a side-by-side run shares (the configuration but seeds and load
+  limits), in the order they first come; a group of one where its method cannot run side by side."""
   groups: dict = {}
   for i, v in enumerate(vs):
-    shared = dataclasses.replace(v.config, **dict.fromkeys(_SIDE_BY_SIDE)) if v.config.load_limits else v.config
-    shared = dataclasses.replace(shared, seed=0)
-    key = (v.athlete, shared) if not v.config.method.endswith("gradient") else i
+    gradient = v.config.method.endswith("gradient")
+    key = i if gradient else dataclasses.replace(v.config, seed=0, load_limits=None)
     groups.setdefault(key, []).append(i)
   return list(groups.values())
 
 
 def _model(v: Variant) -> model_lib.Model:
-  """The variant's arm: the packaged one for the paper's athlete (its compiled programs shared), else MjSpec's."""
+  """The variant's arm: the packaged one for the paper's athlete, else MjSpec's (what its result records)."""
   return model_lib.load_model(athlete=None if v.athlete.is_reference else v.athlete)
 
 
@@ -216,14 +214,17 @@ def run(
 
 
 def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) -> None:
-  """Runs the searches of one group (side by side if several) and writes each variant's result."""
-  model = _model(vs[0])
+  """Runs the searches of one group (side by side if several, each athlete as factors on the paper's arm) and
+  writes each variant's result."""
   if len(vs) == 1:
-    found = [solve.optimize(model, vs[0].config, progress=search_progress)]
+    found = [solve.optimize(_model(vs[0]), vs[0].config, progress=search_progress)]
   else:
-    found = solve.SideBySide(model, [v.config for v in vs]).run()
+    reference = model_lib.load_model()
+    values = model_lib.segment_values(reference.mj_model)
+    factors = [v.athlete.factors(values) for v in vs]
+    found = solve.SideBySide(reference, [v.config for v in vs], factors=factors).run()
   for v, result in zip(vs, found, strict=True):
-    doc = results.result_document(result, model) | _record(v)
+    doc = results.result_document(result, _model(v)) | _record(v)
     where = folder / v.name
     where.mkdir(exist_ok=True)
     results.write_atomic(where / "trajectory.npz", results.trajectory_npz(result.trajectory))

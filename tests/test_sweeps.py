@@ -1,15 +1,18 @@
 """Sweeps (``pitchjax.sweeps``): the spec's checks, resuming, and two processes giving one process's table."""
 
+import json
 import os
 import socket
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
-from pitchjax import cli, sweeps
+import pitchjax
+from pitchjax import athlete, cli, reference, sim, sweeps
 
-# A sweep of four tiny searches: two groups (penalties) of two seeds side by side.
+# A sweep of four tiny searches: two groups (penalties), each of two athletes side by side.
 _TINY = """
 name = "tiny"
 preset = "matlab"
@@ -19,8 +22,13 @@ swarm_size = 8
 max_iterations = 3
 [grid]
 penalty = [0.3, 1.0]
-seed = [0, 1]
+height = [1.741, 1.9]
+bmi = 24.08
 """
+
+# float32 rollouts against MuJoCo C's in float64 on the same grid: the ball's
+# speed to about 1e-5 relative (tests/test_sim.py); 1e-4 leaves a margin.
+_TOL_VS_C = 1e-4
 
 
 def _free_port() -> int:
@@ -35,13 +43,16 @@ def test_a_sweep_resumes_and_two_processes_write_one_processs_table(tmp_path):
   spec.write_text(_TINY)
   one = tmp_path / "one"
   rows = sweeps.run(sweeps.load_spec(spec), one)
-  assert [r["name"] for r in rows] == [
-    "penalty=0.3,seed=0",
-    "penalty=0.3,seed=1",
-    "penalty=1,seed=0",
-    "penalty=1,seed=1",
-  ]
-  assert rows[0]["vx"] != rows[1]["vx"]  # the seeds differ: the rows are each its own search's
+  names = ["penalty=0.3,height=1.741,bmi=24.08", "penalty=0.3,height=1.9,bmi=24.08"]
+  assert [r["name"] for r in rows][:2] == names and rows[1]["mass"] == pytest.approx(24.08 * 1.9**2)
+  # Side by side, the taller athlete's rows scaled the paper's arm: his optimum, stepped by MuJoCo C on the
+  # MJCF that MjSpec builds for him, throws the ball as fast.
+  doc = json.loads((one / "variants" / names[1] / "result.json").read_text())
+  tall = pitchjax.load_model(athlete=athlete.from_dict(doc["athlete"]))
+  x = np.concatenate([doc["timings"]["t_on"], doc["timings"]["t_off"]])
+  n, dt = sim.steps(pitchjax.paper.DURATION, sim.DEFAULT_DT)
+  c = reference.rollout(tall, x, n, dt, "rk4")
+  assert rows[1]["vx"] == pytest.approx(c.ball_vel[0], rel=_TOL_VS_C) and rows[0]["vx"] != rows[1]["vx"]
   # Resumed: every variant is read back, none run again.
   stamps = {p: p.stat().st_mtime_ns for p in one.glob("variants/*/result.json")}
   assert len(stamps) == 4 and sweeps.run(sweeps.load_spec(spec), one) == rows
