@@ -32,10 +32,11 @@ import argparse
 import time
 
 import jax
+import jax.numpy as jnp
 import mujoco
 
 import pitchjax
-from pitchjax import athlete, devices, flight, model, objective, reference, results, timings
+from pitchjax import athlete, devices, flight, model, objective, reference, results, solve, timings
 from pitchjax.optim import pso
 
 _STAGES = {"euler": 1, "rk4": 4}
@@ -54,6 +55,21 @@ def _generation_time(problem, swarm_size, repeats=20):
 
   generation()  # compiles
   return results.best_of(generation, repeats)
+
+
+def _device_generation_time(problem, swarm_size, repeats=5):
+  """Wall time of one PSO generation in the device loop (``Config.search_loop="device"``): a call of
+  ``solve.DEVICE_CHUNK`` generations inside ``lax.while_loop``, divided by them."""
+  state = jax.tree.map(lambda a: a[None], pso.init(jax.random.key(0), problem.lower, problem.upper, swarm_size, 10**6))
+  carry = (jax.random.split(jax.random.key(1), 1), state, jnp.full(1, pso.RUNNING))
+  carry += (state.x[:, 0], jnp.full(1, jnp.inf, state.best_f.dtype))
+  loop = solve._device_loop(problem.device_costs(), pso.DEFAULTS, 10**6)  # no stall: every call runs the chunk
+
+  def chunk():
+    jax.block_until_ready(loop(*carry, solve.DEVICE_CHUNK))
+
+  chunk()  # compiles
+  return results.best_of(chunk, repeats) / solve.DEVICE_CHUNK
 
 
 def _interleaved(problems, batch, repeats=5):
@@ -168,6 +184,8 @@ def main():
       rows.append((dynamics, b, compile_s, run_s))
       print(rows[-1], flush=True)
     generations[dynamics] = _generation_time(problem, args.swarm)
+    if dynamics == "chain":
+      generations["chain, the loop on the device"] = _device_generation_time(problem, args.swarm)
 
   lines = [
     "# Throughput (benchmarks/throughput.py)",
@@ -191,6 +209,10 @@ def main():
   lines += [""] + [
     f"One PSO generation of a swarm of {args.swarm} (ask, rollouts, tell), {dynamics}: {g * 1e3:.2f} ms."
     for dynamics, g in generations.items()
+  ]
+  lines += [
+    f"(The loop on the device: `Config.search_loop='device'`, {solve.DEVICE_CHUNK} generations a call inside "
+    "`lax.while_loop`, the time of a call over them.)"
   ]
   if args.no_extras:
     results.write_table(args.out, lines)

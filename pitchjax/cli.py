@@ -97,6 +97,12 @@ def _parser():
     "--polish", type=int, default=None, help="pattern search from the best N swarms' ends (default: the preset's)"
   )
   o.add_argument("--budget", type=int, default=None, help="the most rollouts of the whole run (default: the preset's)")
+  o.add_argument(
+    "--search-loop",
+    choices=solve.SEARCH_LOOPS,
+    default=None,
+    help="host: a generation a round trip; device: the swarms' generations inside lax.while_loop (default: host)",
+  )
   for flag, name in _LOAD_FLAGS.items():
     unit = loads.COMPONENTS[name].unit
     o.add_argument(flag, type=float, default=None, metavar=unit.replace(" ", "_"), help=f"limit |{name}| ({unit})")
@@ -271,6 +277,7 @@ def _optimize(args):
       "penalty": args.penalty,
       "polish": args.polish,
       "budget": args.budget,
+      "search_loop": args.search_loop,
       "objective": args.objective,
       "target": args.target,
       "target_tolerance": args.target_tolerance,

@@ -169,6 +169,26 @@ def penalized_cost(ev: Evaluation, cost: str = "neg_vx", weight: float = PENALTY
   return _raw_cost(ev.ball_velocity[..., 0], cost, xp) + weight * _violation(ev)
 
 
+@functools.cache
+def _device_costs(evaluate, cost: str, penalty, limits: tuple | None, n_parameters: int):
+  """``Problem.device_costs``'s function, for the problem's jitted evaluator and settings."""
+
+  def costs(x):
+    b, dtype = x.shape[0], x.dtype
+    bounds = (
+      jnp.full((b, loads.SIZE), jnp.inf, dtype)
+      if limits is None
+      else jnp.broadcast_to(jnp.asarray(limits, dtype), (b, loads.SIZE))
+    )
+    ev = evaluate(x, bounds, jnp.ones((b, n_parameters), dtype))
+    if penalty is None:
+      return ev.cost, ev.cost
+    value = penalized_cost(ev, cost, penalty)
+    return jnp.where(jnp.isfinite(ev.cost) & jnp.isfinite(value), value, jnp.inf), ev.cost
+
+  return costs
+
+
 def _with_penalty(ev: Evaluation, cost: str, penalty: float) -> Evaluation:
   """Evaluated points (the wall's ``Evaluation``) with the exact penalty's cost instead, on the host.
 
@@ -381,6 +401,16 @@ class Problem:
     *inputs, b = self._inputs(x, load_limits, factors)
     ev, traj = devices.unpad(self._rollout(*inputs), b)
     return self._penalized(ev), traj
+
+  def device_costs(self):
+    """A traceable function of a batch (B, 14) to its search cost and the paper's (walled) cost, (B,) each, for a
+    search loop on the device: no sharding, no host work; the problem's own limits, the model as loaded.
+
+    The same function for problems of the same settings (a key of them caches it), so that a loop built on it
+    compiles once.
+    """
+    limits = None if self.load_limits is None else tuple(self.load_limits.tolist())
+    return _device_costs(self._eval, self.cost, self.penalty, limits, len(self.parameters))
 
   def _penalized(self, ev: Evaluation) -> Evaluation:
     return ev if self.penalty is None else _with_penalty(ev, self.cost, self.penalty)

@@ -18,6 +18,7 @@ method's result is judged by the same objective.
 """
 
 import dataclasses
+import functools
 import itertools
 import time
 from collections.abc import Callable
@@ -33,6 +34,13 @@ from pitchjax.optim import gradient, pattern_search, pso
 
 METHODS = ("pso", "patternsearch", "pso+patternsearch", "gradient", "pso+gradient")
 PRESETS = ("matlab", "default")
+# How a run drives its swarms: "host", each generation a round trip (its batch through Problem.eval, which a
+# driver may share: SideBySide), or "device", the generations inside a lax.while_loop on the device, DEVICE_CHUNK
+# at a time, the host seeing progress (and the budget) between chunks (docs/speed.md, "The search loop on the
+# device").
+SEARCH_LOOPS = ("host", "device")
+DEVICE_CHUNK = 25
+
 _PSO_REASONS = {pso.MAX_ITERATIONS: "max iterations", pso.STALLED: "stall: relative change below FunctionTolerance"}
 _PS_REASONS = {
   pattern_search.MESH_TOLERANCE: "mesh size below MeshTolerance",
@@ -64,6 +72,9 @@ class Config:
     complete_poll: poll all 2N points and take the best, instead of the first improving one.
     initial_mesh_size: pattern search's first mesh, in units of each timing's
       scale (MATLAB's ``InitialMeshSize``, 1); smaller keeps a polish local.
+    search_loop: ``"host"`` or ``"device"`` (``SEARCH_LOOPS``): where the
+      swarms' generations loop; on the device every restart's swarm runs at
+      once (``parallel_swarms`` aside).
     polish: how many swarms' ends pattern search polishes, one after another,
       the best first and one per basin (``_Run._polish_starts``); MATLAB's
       hybrid function polishes one, the best.
@@ -103,6 +114,7 @@ class Config:
   initial_sample: int = 0
   complete_poll: bool = False
   initial_mesh_size: float = pattern_search.DEFAULTS.initial_mesh_size
+  search_loop: str = "host"
   polish: int = 1
   optimizer: str = "adam"
   starts: int = 8
@@ -123,6 +135,8 @@ class Config:
   def __post_init__(self):
     if self.method not in METHODS:
       raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+    if self.search_loop not in SEARCH_LOOPS:
+      raise ValueError(f"search_loop must be one of {SEARCH_LOOPS}, got {self.search_loop!r}")
     if self.optimizer not in gradient.OPTIMIZERS:
       raise ValueError(f"optimizer must be one of {gradient.OPTIMIZERS}, got {self.optimizer!r}")
     for name in ("function_tolerance", "learning_rate", "width", "initial_mesh_size"):
@@ -334,6 +348,8 @@ class SideBySide:
     for c in configs:
       if c.method.endswith("gradient"):
         raise ValueError(f"side by side runs swarms and pattern searches only, not {c.method!r}")
+      if c.search_loop != "host":
+        raise ValueError("side by side, every batch goes through the host: search_loop must be 'host'")
       if dataclasses.replace(c, seed=0, load_limits=None) != dataclasses.replace(configs[0], seed=0, load_limits=None):
         raise ValueError("searches side by side may differ in their seeds and load limits only")
     # One problem for all: it computes every component limited anywhere (the loosest limit stands in as
@@ -517,6 +533,40 @@ _tell = jax.jit(jax.vmap(pso.tell, in_axes=(0, 0, 0, None)))
 _exit_flag = jax.jit(jax.vmap(pso.exit_flag, in_axes=(0, None, None)))
 
 
+@functools.cache
+def _device_loop(costs, p: pso.Params, max_stall: int):
+  """Jitted: up to ``n`` PSO generations of a stack of swarms inside ``lax.while_loop``, ending early once every
+  swarm has stopped; the keys, states, exit flags, each swarm's best point by the paper's cost and its cost, and the
+  generations run.  ``costs``: ``objective.Problem.device_costs()``."""
+
+  def generation(carry):
+    keys, state, flags, end_x, end_f, done = carry
+    keys, k = _split(keys)
+    x, asked = jax.vmap(pso.ask, in_axes=(0, 0, None))(k, state, p)
+    search, walled = (c.reshape(x.shape[:2]) for c in costs(x.reshape(-1, x.shape[-1])))
+    told = jax.vmap(pso.tell, in_axes=(0, 0, 0, None))(asked, x, search, p)
+    running = flags == pso.RUNNING
+    # A swarm that has stopped keeps its state (its rows were evaluated all the same).
+    state = jax.tree.map(
+      lambda new, old: jnp.where(running.reshape((-1,) + (1,) * (new.ndim - 1)), new, old), told, state
+    )
+    best = jnp.argmin(walled, axis=1)
+    f = jnp.take_along_axis(walled, best[:, None], axis=1)[:, 0]
+    better = running & (f < end_f)
+    end_x = jnp.where(better[:, None], x[jnp.arange(x.shape[0]), best], end_x)
+    end_f = jnp.where(better, f, end_f)
+    flags = jnp.where(running, jax.vmap(pso.exit_flag, in_axes=(0, None, None))(state, max_stall, p), flags)
+    return keys, state, flags, end_x, end_f, done + 1
+
+  def loop(keys, state, flags, end_x, end_f, n):
+    def more(carry):
+      return jnp.any(carry[2] == pso.RUNNING) & (carry[-1] < n)
+
+    return jax.lax.while_loop(more, generation, (keys, state, flags, end_x, end_f, jnp.asarray(0)))
+
+  return jax.jit(loop)
+
+
 class _OutOfBudget(Exception):
   """The next batch would take the run past ``Config.budget``."""
 
@@ -694,19 +744,15 @@ class _Run:
     """
     c = self.config
     p = pso.DEFAULTS._replace(function_tolerance=c.function_tolerance)
-    names = [f"pso {r + 1}/{c.restarts}" if c.restarts > 1 else "pso" for r in range(c.restarts)]
+    names = self._swarm_names()
     pending = [r for r in range(c.restarts) if names[r] not in self.finished]
+    if c.search_loop == "device":
+      return (yield from self._pso_on_device(key, pending, p))
     parallel = min(len(pending), parallel_swarms(c))
     sample = _sample_size(c)
 
     def start(r):
-      """Swarm r's (key, state), its start mark and its end so far (the sample's best)."""
-      # A third key only for the sample: a uniform swarm draws what it always drew (same seed, same run).
-      keys = jax.random.split(jax.random.fold_in(key, r), 3 if c.initial_sample else 2)
-      mark = self._mark(names[r])
-      initial, end = (yield from self._best_of_sample(keys[2], r)) if c.initial_sample else (None, (None, np.inf))
-      init = pso.init(keys[1], self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p, initial)
-      return (keys[0], init), mark, end
+      return (yield from self._swarm_start(key, r, p))
 
     slots = pending[:parallel]  # the restart each slot runs, None once it has no more to run
     queue = pending[parallel:]
@@ -751,6 +797,65 @@ class _Run:
       done = sum(n in self.finished for n in names)
       label = f"pso, {done}/{c.restarts} swarms done" if c.restarts > 1 else None
       self._record("pso", generation, self.best_f, label)
+    return min((self.finished[n] for n in names), key=lambda xf: xf[1])
+
+  def _swarm_names(self):
+    c = self.config
+    return [f"pso {r + 1}/{c.restarts}" if c.restarts > 1 else "pso" for r in range(c.restarts)]
+
+  def _swarm_start(self, key, r, p):
+    """Swarm r's (key, state), its start mark and its end so far (the sample's best)."""
+    c = self.config
+    # A third key only for the sample: a uniform swarm draws what it always drew (same seed, same run).
+    keys = jax.random.split(jax.random.fold_in(key, r), 3 if c.initial_sample else 2)
+    mark = self._mark(self._swarm_names()[r])
+    initial, end = (yield from self._best_of_sample(keys[2], r)) if c.initial_sample else (None, (None, np.inf))
+    init = pso.init(keys[1], self.problem.lower, self.problem.upper, c.swarm_size, c.max_iterations, p, initial)
+    return (keys[0], init), mark, end
+
+  def _pso_on_device(self, key, pending, p):
+    """The restarts' swarms all at once, their generations looping on the device (``Config.search_loop``).
+
+    The same swarms as the host's loop (each from its own key): the host sees
+    them every ``DEVICE_CHUNK`` generations, for the progress, the budget and
+    the best point; a swarm that has stopped rides along unchanged to the end
+    of the loop (its rows are still evaluated: on a device a batch costs about
+    the same whatever it holds).
+    """
+    c, names = self.config, self._swarm_names()
+    started = []
+    for r in pending:
+      started.append((yield from self._swarm_start(key, r, p)))
+    if started:
+      firsts, starts, ends = (list(a) for a in zip(*started, strict=True))
+      keys, state = jax.tree.map(lambda *a: jnp.stack(a), *firsts)
+      end_x = jnp.stack(
+        [state.x[i, 0] if x is None else jnp.asarray(x, state.x.dtype) for i, (x, _) in enumerate(ends)]
+      )
+      end_f = jnp.asarray([f for _, f in ends], state.best_f.dtype)
+      flags = jnp.full(len(pending), pso.RUNNING)
+      loop = _device_loop(self.problem.device_costs(), p, c.max_stall_iterations)
+      rows, generation = len(pending) * c.swarm_size, -1
+      while np.any(np.asarray(flags) == pso.RUNNING):
+        n = DEVICE_CHUNK
+        if c.budget is not None:
+          n = min(n, (c.budget - self.rollouts) // rows)
+          if n <= 0:
+            raise _OutOfBudget
+        keys, state, flags, end_x, end_f, done = loop(keys, state, flags, end_x, end_f, n)
+        self.rollouts += int(done) * rows
+        generation += int(done)
+        i = int(np.argmin(np.asarray(end_f)))
+        if float(end_f[i]) < self.best_f:
+          self.best_x, self.best_f = np.asarray(end_x[i], self.dtype), float(end_f[i])
+        running = int(np.sum(np.asarray(flags) == pso.RUNNING))
+        label = f"pso, {len(pending) - running}/{c.restarts} swarms done" if c.restarts > 1 else None
+        self._record("pso", generation, self.best_f, label)
+      for i, r in enumerate(pending):
+        iterations, flag = int(state.iteration[i]), int(flags[i])
+        rollouts = _sample_size(c) + c.swarm_size * (iterations + 1)
+        self._stage(names[r], flag, _PSO_REASONS[flag], iterations, starts[i], float(end_f[i]), rollouts)
+        self.finish(names[r], (np.asarray(end_x[i]), float(end_f[i])))
     return min((self.finished[n] for n in names), key=lambda xf: xf[1])
 
   def _best_of_sample(self, key, r):

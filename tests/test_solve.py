@@ -71,6 +71,27 @@ def test_swarms_side_by_side_follow_their_own_paths(arm):
 
 
 @pytest.mark.end_to_end
+def test_the_loop_on_the_device_runs_the_host_loops_swarms(arm):
+  # The same swarms from the same keys, their generations inside lax.while_loop: the same ends, iterations and
+  # rollouts (up to the round-off of another program), chunk after chunk (the stall ends one in its third).
+  config = solve.preset("matlab", method="pso", swarm_size=8, max_iterations=60, restarts=2, initial_sample=16, seed=2)
+  host, device = (solve.optimize(arm, config, parallel_swarms=2, search_loop=loop) for loop in ("host", "device"))
+  for a, b in zip(host.stages, device.stages, strict=True):
+    assert (a["method"], a["iterations"], a["rollouts"], a["exit_flag"]) == (
+      b["method"],
+      b["iterations"],
+      b["rollouts"],
+      b["exit_flag"],
+    )
+    assert b["best_cost"] == pytest.approx(a["best_cost"], rel=1e-5)
+  assert device.n_rollouts == host.n_rollouts and max(s["iterations"] for s in host.stages) > 2 * solve.DEVICE_CHUNK
+  assert [h[0] for h in device.history].count("pso") == -(-max(s["iterations"] + 1 for s in host.stages) // 25)
+  # A budget shortens the last chunk to what it leaves, then ends the run.
+  capped = solve.optimize(arm, config, search_loop="device", budget=2 * 16 + 2 * 8 * 30 + 7)
+  assert capped.budget_spent and capped.n_rollouts == 2 * 16 + 2 * 8 * 30
+
+
+@pytest.mark.end_to_end
 def test_initial_sample_starts_the_swarm_at_its_best(arm):
   r = solve.optimize(
     arm, solve.preset("matlab", initial_sample=20), method="pso", swarm_size=8, max_iterations=2, seed=3
@@ -110,6 +131,8 @@ def test_penalized_swarms_then_pattern_search_from_several_ends(arm):
     ({"penalty": 0.0}, "penalty"),
     ({"budget": 0}, "budget"),
     ({"polish": 0}, "polish"),
+    ({"search_loop": "gpu"}, "search_loop"),
+    ({"initial_mesh_size": 0}, "initial_mesh_size"),
   ],
 )
 def test_bad_configuration(overrides, message):
@@ -147,6 +170,7 @@ def test_searches_side_by_side_end_as_they_would_alone_and_take_warm_starts(arm)
     ([], "at least one"),
     ([solve.Config(method="gradient")], "gradient"),
     ([solve.Config(), solve.Config(swarm_size=10)], "seeds and load limits only"),
+    ([solve.Config(search_loop="device")], "host"),
   ],
 )
 def test_side_by_side_refuses_what_it_cannot_run(arm, configs, message):
