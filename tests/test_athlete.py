@@ -138,6 +138,7 @@ def test_bad_athlete_files_are_one_line_and_exit_2(tmp_path, capsys, text, messa
   assert err.count("\n") == 1 and err.startswith("pitchjax: error:") and message in err
 
 
+@pytest.mark.end_to_end
 def test_simulate_records_the_athlete_and_loads_reads_it_back(tmp_path, capsys):
   (tmp_path / "pro.toml").write_text('name = "pro"\nheight = 1.90\nmass = 95.0\n')
   out = tmp_path / "pro.json"

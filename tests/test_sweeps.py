@@ -41,8 +41,27 @@ def _free_port() -> int:
 def test_a_sweep_resumes_and_two_processes_write_one_processs_table(tmp_path):
   spec = tmp_path / "tiny.toml"
   spec.write_text(_TINY)
-  one = tmp_path / "one"
+  one, two = tmp_path / "one", tmp_path / "two"
+  # One process, and two through JAX's multi-process runtime on this machine, all three at once (their
+  # compiles overlap): each of the two its share of the groups, the same table.
+  cmd = [sys.executable, "-c", "from pitchjax import cli; cli.run()", "sweep", str(spec), "--out"]
+  port = _free_port()
+  distributed = [["--coordinator", f"localhost:{port}", "--num-processes", "2", "--process-id", str(i)] for i in (0, 1)]
+  procs = [
+    subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=os.environ | {"JAX_PLATFORMS": "cpu"})
+    for args in ([*cmd, str(one)], *([*cmd, str(two), *d] for d in distributed))
+  ]
+  for p in procs:
+    output = p.communicate(timeout=600)[0].decode()
+    assert p.returncode == 0, output
+  tables = [sweeps.read_table(d / "sweep.csv") for d in (one, two)]
+  assert len(tables[0]) == 4 and len(list(two.glob("variants/*/result.json"))) == 4
+  for a, b in zip(*tables, strict=True):
+    assert {k: v for k, v in a.items() if k != "wall_time"} == {k: v for k, v in b.items() if k != "wall_time"}
+  # Resumed: every variant is read back, none run again.
+  stamps = {p: p.stat().st_mtime_ns for p in one.glob("variants/*/result.json")}
   rows = sweeps.run(sweeps.load_spec(spec), one)
+  assert {p: p.stat().st_mtime_ns for p in one.glob("variants/*/result.json")} == stamps
   names = ["penalty=0.3,height=1.741,bmi=24.08", "penalty=0.3,height=1.9,bmi=24.08"]
   assert [r["name"] for r in rows][:2] == names and rows[1]["mass"] == pytest.approx(24.08 * 1.9**2)
   # Side by side, the taller athlete's rows scaled the paper's arm: his optimum, stepped by MuJoCo C on the
@@ -53,30 +72,6 @@ def test_a_sweep_resumes_and_two_processes_write_one_processs_table(tmp_path):
   n, dt = sim.steps(pitchjax.paper.DURATION, sim.DEFAULT_DT)
   c = reference.rollout(tall, x, n, dt, "rk4")
   assert rows[1]["vx"] == pytest.approx(c.ball_vel[0], rel=_TOL_VS_C) and rows[0]["vx"] != rows[1]["vx"]
-  # Resumed: every variant is read back, none run again.
-  stamps = {p: p.stat().st_mtime_ns for p in one.glob("variants/*/result.json")}
-  assert len(stamps) == 4 and sweeps.run(sweeps.load_spec(spec), one) == rows
-  assert {p: p.stat().st_mtime_ns for p in one.glob("variants/*/result.json")} == stamps
-  # Two processes, JAX's multi-process runtime on this machine: each its share, the same table.
-  port, two = _free_port(), tmp_path / "two"
-  cmd = [sys.executable, "-c", "from pitchjax import cli; cli.run()", "sweep", str(spec), "--out", str(two)]
-  procs = [
-    subprocess.Popen(
-      [*cmd, "--coordinator", f"localhost:{port}", "--num-processes", "2", "--process-id", str(i)],
-      stdout=subprocess.PIPE,
-      stderr=subprocess.STDOUT,
-      env=os.environ | {"JAX_PLATFORMS": "cpu"},
-    )
-    for i in range(2)
-  ]
-  for p in procs:
-    output = p.communicate(timeout=600)[0].decode()
-    assert p.returncode == 0, output
-  ran = {p.parent.name for p in two.glob("variants/*/result.json")}
-  assert len(ran) == 4
-  by_process = [sweeps.read_table(d / "sweep.csv") for d in (one, two)]
-  for a, b in zip(*by_process, strict=True):
-    assert {k: v for k, v in a.items() if k != "wall_time"} == {k: v for k, v in b.items() if k != "wall_time"}
 
 
 @pytest.mark.parametrize(
