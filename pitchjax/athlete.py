@@ -168,15 +168,24 @@ def from_file(path) -> Athlete:
     ValueError: no such file, a file that does not parse, or a bad athlete.
   """
   path = pathlib.Path(path)
+  return from_dict(read_document(path, "athlete file"), name=path.stem)
+
+
+def read_document(path, what: str) -> dict:
+  """A TOML file, or JSON if its name ends in ``.json``, as a dict (also a sweep's spec: ``pitchjax.sweeps``).
+
+  Raises:
+    ValueError: naming ``what`` and the file: it cannot be read or does not parse.
+  """
+  path = pathlib.Path(path)
   try:
     text = path.read_text()
   except OSError as e:
-    raise ValueError(f"cannot read athlete file {path}: {e.strerror}") from None
+    raise ValueError(f"cannot read {what} {path}: {e.strerror}") from None
   try:
-    doc = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
+    return json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
   except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
-    raise ValueError(f"athlete file {path} does not parse: {e}") from None
-  return from_dict(doc, name=path.stem)
+    raise ValueError(f"{what} {path} does not parse: {e}") from None
 
 
 def _is_number(v) -> bool:

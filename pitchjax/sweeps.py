@@ -41,7 +41,6 @@ import itertools
 import json
 import pathlib
 import re
-import tomllib
 from collections.abc import Callable
 
 import jax
@@ -79,15 +78,7 @@ def load_spec(path) -> dict:
   Raises:
     ValueError: no such file, or one that does not parse.
   """
-  path = pathlib.Path(path)
-  try:
-    text = path.read_text()
-  except OSError as e:
-    raise ValueError(f"cannot read sweep spec {path}: {e.strerror}") from None
-  try:
-    return json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
-  except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
-    raise ValueError(f"sweep spec {path} does not parse: {e}") from None
+  return athlete_lib.read_document(path, "sweep spec")
 
 
 def variants(spec: dict) -> list[Variant]:
