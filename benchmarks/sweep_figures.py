@@ -4,9 +4,10 @@
   duration, beside the paper's 60 ms (section III.A);
 * ``height``: the best v_x, the elbow's varus peak and the shoulder's proximal
   force against body height at constant body-mass index;
-* ``strength``: the best v_x for each scale of the MTGs' T_max and omega_max.
+* ``strength``: the best v_x for each scale of the MTGs' T_max and omega_max
+  (a table only).
 
-Each sweep present under ``--results`` gets ``NAME.png`` and ``NAME.md`` there.
+Each sweep present under ``--results`` gets ``NAME.md`` there, and the first two ``NAME.png``.
 
     python benchmarks/sweep_figures.py [--results benchmarks/results/sweeps]
 """

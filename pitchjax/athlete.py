@@ -15,7 +15,8 @@ of body height and its mass as a fraction of body mass.  An athlete of height
   similarity a muscle's force goes with its cross-section, ``M^(2/3)``, and its
   moment arm with ``M^(1/3)``, so a joint torque goes with ``M`` (Jaric 2002,
   Sports Med 32:615, who recommends normalising torques by ``M^1``).  The
-  passive law's torque scales (k1, k3) and its damping c1 follow the same rule;
+  passive law's torque scales (k1, k3) and its damping c1 scale with ``M`` too
+  (a given ``t_max_scale`` changes the muscles only);
   its stiffness exponents (k2, k4) and angles stay.  The maximum shortening rate
   stays (a muscle's top speed and its moment arm both go with length);
 * the initial state (Table II) and the duration stay the paper's.
@@ -45,7 +46,7 @@ SEGMENT_FIELDS = ("length", "mass", "inertia")
 HEIGHT_RANGE = (1.0, 2.5)
 MASS_RANGE = (30.0, 200.0)
 
-_TOP_KEYS = ("name", "height", "mass", "t_max_scale", "omega_max_scale")
+TOP_KEYS = ("name", "height", "mass", "t_max_scale", "omega_max_scale")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,8 +126,9 @@ class Athlete:
       mass = given[s, "mass"] / reference[s, "mass"] if (s, "mass") in given else mu
       inertia = given[s, "inertia"] / reference[s, "inertia"] if (s, "inertia") in given else mass * length**2
       out |= {f"{s}.length": length, f"{s}.mass": mass, f"{s}.inertia": inertia}
+    # The passive tissues scale with the body (mass), whatever strength is given.
     strength = mu if self.t_max_scale is None else self.t_max_scale
-    out |= {"t_max": strength, "omega_max": self.omega_max_scale, "passive_torque": strength}
+    out |= {"t_max": strength, "omega_max": self.omega_max_scale, "passive_torque": mu}
     return {k: v for k, v in out.items() if v != 1.0}
 
   def to_dict(self) -> dict:
@@ -154,9 +156,9 @@ def from_dict(doc: dict, name: str = "") -> Athlete:
       if not isinstance(value, dict):
         raise ValueError(f"segment {key!r} must be a table of {SEGMENT_FIELDS}, got {value!r}")
       segments += [(key, field, v) for field, v in value.items()]
-    elif key not in _TOP_KEYS:
-      raise ValueError(f"unknown athlete key {key!r}; the keys are {_TOP_KEYS + SEGMENTS}")
-  top = {k: doc[k] for k in _TOP_KEYS if k in doc}
+    elif key not in TOP_KEYS:
+      raise ValueError(f"unknown athlete key {key!r}; the keys are {TOP_KEYS + SEGMENTS}")
+  top = {k: doc[k] for k in TOP_KEYS if k in doc}
   top.setdefault("name", name)
   return Athlete(segments=tuple(segments), **top)
 

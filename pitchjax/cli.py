@@ -7,7 +7,7 @@
     pitchjax tradeoff [--component elbow_varus] [--limits 40,60,...] [--seed N] [--out DIR]
     pitchjax sweep SPEC.toml --out DIR [--coordinator HOST:PORT --num-processes N --process-id I]
 
-Every command takes ``--athlete FILE`` (a TOML or JSON athlete, ``pitchjax.athlete``);
+Every command but sweep takes ``--athlete FILE`` (a TOML or JSON athlete, ``pitchjax.athlete``);
 render and loads use a saved result's athlete unless given one.
 Bad input (options, files, timings) is one line on stderr and exit code 2.
 Compiled programs are kept between runs in JAX's persistent compilation cache,
@@ -549,7 +549,9 @@ def _sweep(args):
   if any(v is not None for v in distributed):
     if any(v is None for v in distributed):
       raise ValueError("--coordinator, --num-processes and --process-id go together")
-    if not (args.num_processes >= 1 and 0 <= args.process_id < args.num_processes):
+    if args.num_processes < 1:
+      raise ValueError(f"--num-processes must be >= 1, got {args.num_processes}")
+    if not 0 <= args.process_id < args.num_processes:
       raise ValueError(f"--process-id must be in [0, {args.num_processes}), got {args.process_id}")
     jax.config.update("jax_cpu_collectives_implementation", "gloo")  # the end's barrier, between CPU processes
     jax.distributed.initialize(args.coordinator, num_processes=args.num_processes, process_id=args.process_id)

@@ -174,8 +174,9 @@ def load_model(
     dynamics: ``"chain"`` (the default: ``pitchjax.chain``, the tree's dynamics
       as one fused expression) or ``"mjx"`` (MJX's stages); the two agree to
       round-off (``tests/test_chain.py``).
-    athlete: a ``pitchjax.athlete.Athlete``, or a TOML or JSON file of one:
-      the MJCF is scaled to it with ``mujoco.MjSpec`` and its MTGs with it.
+    athlete: a ``pitchjax.athlete.Athlete``, a dict of one (``athlete.from_dict``)
+      or a TOML or JSON file of one: the MJCF is scaled to it with
+      ``mujoco.MjSpec`` and its MTGs with it (the paper's athlete: the MJCF as it is).
     height, mass: body height (m) and mass (kg) of an athlete otherwise the
       reference's (instead of ``athlete``).
 
@@ -193,6 +194,10 @@ def load_model(
     raise ValueError(f"dynamics must be one of {DYNAMICS}, got {dynamics!r}")
   if isinstance(athlete, (str, pathlib.Path)):
     athlete = athlete_lib.from_file(athlete)
+  elif isinstance(athlete, dict):
+    athlete = athlete_lib.from_dict(athlete)
+  elif athlete is not None and not isinstance(athlete, athlete_lib.Athlete):
+    raise ValueError(f"athlete must be an Athlete, a dict or a file, got {type(athlete).__name__}")
   if height is not None or mass is not None:
     if athlete is not None:
       raise ValueError("give an athlete or a height and mass, not both")
@@ -200,6 +205,8 @@ def load_model(
     athlete = athlete_lib.Athlete(
       height=reference.height if height is None else height, mass=reference.mass if mass is None else mass
     )
+  if athlete is not None and athlete.is_reference:
+    athlete = None  # the MJCF as it is: the same model, and its compiled programs, as load_model()'s
   path = pathlib.Path(path).resolve() if path is not None else default_path()
   if not path.is_file():
     raise ValueError(f"no MJCF file at {path}")
@@ -244,6 +251,12 @@ def _load(path: pathlib.Path, mtime_ns: int, x64: bool, dynamics: str, athlete) 
     raise ValueError(f"{path}: pitchjax's dynamics leave out {', '.join(unsupported)}; the MJCF must have none")
   params, qdot0 = mtg_params(), QDOT0
   if athlete is not None:
+    missing = [s for s in athlete_lib.SEGMENTS if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, s) < 0]
+    if missing or mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "hand") < 0:
+      raise ValueError(
+        f"{path}: an athlete scales the bodies {athlete_lib.SEGMENTS} and the geom 'hand'; "
+        f"missing: {', '.join(missing) or 'the geom hand'}"
+      )
     factors = athlete.factors(segment_values(m))
     m = _build(path, _body_factors(m, factors))
     params, qdot0 = _scaled_mtgs(params, qdot0, factors)
@@ -407,7 +420,9 @@ def scaled(model: Model, factors: dict) -> Model:
 
   Returns:
     A model to pass to ``pitchjax.sim.rollout`` within the same trace (it is
-    not cached: every compiled program of its own).
+    not cached: every compiled program of its own).  Its ``mj_model``,
+    ``mjx_model`` and ``athlete`` stay the loaded model's: for an athlete's
+    own MJCF (render, MuJoCo C), ``load_model(athlete=...)``.
 
   Raises:
     ValueError: an unknown name, or MJX's dynamics.

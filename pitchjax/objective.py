@@ -181,10 +181,7 @@ def _device_costs(evaluate, cost: str, penalty, limits: tuple | None, n_paramete
       else jnp.broadcast_to(jnp.asarray(limits, dtype), (b, loads.SIZE))
     )
     ev = evaluate(x, bounds, jnp.ones((b, n_parameters), dtype))
-    if penalty is None:
-      return ev.cost, ev.cost
-    value = penalized_cost(ev, cost, penalty)
-    return jnp.where(jnp.isfinite(ev.cost) & jnp.isfinite(value), value, jnp.inf), ev.cost
+    return (ev.cost if penalty is None else _penalty_cost(ev, cost, penalty, jnp)), ev.cost
 
   return costs
 
@@ -196,8 +193,13 @@ def _with_penalty(ev: Evaluation, cost: str, penalty: float) -> Evaluation:
   same terms, so one compiled program serves every penalty.
   """
   ev = Evaluation(*map(np.asarray, ev))
-  value = penalized_cost(ev, cost, penalty, np)
-  return ev._replace(cost=np.where(np.isfinite(ev.cost) & np.isfinite(value), value, np.inf))
+  return ev._replace(cost=_penalty_cost(ev, cost, penalty, np))
+
+
+def _penalty_cost(ev: Evaluation, cost: str, penalty: float, xp):
+  """The exact penalty's cost of the wall's evaluated points (inf where the wall's or its own is not finite)."""
+  value = penalized_cost(ev, cost, penalty, xp)
+  return xp.where(xp.isfinite(ev.cost) & xp.isfinite(value), value, xp.inf)
 
 
 # An optimum sits on its active constraints in the arithmetic that found it;
@@ -428,6 +430,8 @@ class Problem:
       smoothed model's cost with the PSO's feasibility wall, ``value`` the
       ``penalized_cost`` that is differentiated.
     """
+    if self.parameters:
+      raise ValueError("gradients are of the model as loaded: make the problem without parameters")
     flat, limits, _, b = self._inputs(x, None)
     (value, ev), grad = self._value_and_grad(flat, limits, jnp.asarray(width, flat.dtype))
     return devices.unpad((value, ev, grad), b)

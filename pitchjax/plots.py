@@ -16,6 +16,7 @@ import numpy as np
 from pitchjax import flight as flight_lib
 from pitchjax import literature, loads, objective, paper, sim, sweeps
 from pitchjax import model as model_lib
+from pitchjax import sensitivity as sensitivity_lib
 from pitchjax import timings as timings_lib
 
 # What ``save_all`` writes, by file name (without .png).
@@ -274,8 +275,7 @@ def sensitivity(s, title="Sensitivity of the ball to each timing"):
 def tornado(s, top: int = 15, title="What each model parameter is worth: d v_x per 1 % change"):
   """The ``top`` parameters of a ``sensitivity.ParameterSensitivity`` by magnitude, both readings side by side
   (fixed timings; re-optimized, the envelope theorem's), largest on top (m/s per 1 %)."""
-  key = np.abs(s.fixed) if s.optimum is None else np.maximum(np.abs(s.fixed), np.abs(s.optimum))
-  order = np.argsort(-key)[:top]
+  order = sensitivity_lib.ranked(s)[:top]
   rows = np.arange(len(order))
   fig, ax = plt.subplots(figsize=(8, 0.32 * len(order) + 1.5), constrained_layout=True)
   ax.barh(rows - 0.2, np.asarray(s.fixed)[order], height=0.4, label="fixed timings")
@@ -302,6 +302,7 @@ def sweep(rows, x: str, panels, title: str, x_label: str, marks=()):
     x_label: the horizontal axis's label.
     marks: ``(x value, label)`` pairs drawn as vertical lines (the paper's choice, say).
   """
+
   order = np.argsort(sweeps.column(rows, x))
   xs = sweeps.column(rows, x)[order]
   fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.6 * len(panels)), sharex=True, constrained_layout=True)

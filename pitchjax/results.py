@@ -240,7 +240,14 @@ def result_document(result: solve.Result, model: model_lib.Model | None = None) 
   }
 
 
-def active_constraints(result: solve.Result, model: model_lib.Model | None = None, margin_deg=0.5, margin_nm=1.0):
+# A constraint is active at an optimum within these of its limit (deg; N m or N).
+ACTIVE_MARGIN_DEG = 0.5
+ACTIVE_MARGIN_NM = 1.0
+
+
+def active_constraints(
+  result: solve.Result, model: model_lib.Model | None = None, margin_deg=ACTIVE_MARGIN_DEG, margin_nm=ACTIVE_MARGIN_NM
+):
   """The names of the constraints within a margin of binding at the optimum: ROM limits, joint torque limits (the
   ``model``'s, the paper's if None), load limits, bounds."""
   out, traj = [], result.trajectory

@@ -25,7 +25,9 @@ rollout, and reads it twice:
   ``grad v_x = sum_i lambda_i grad g_i`` solved by least squares.  The
   timings' bounds and order do not depend on the parameters, so their
   multipliers drop out.  It is first-order and holds while the active set
-  stays (``benchmarks/sensitivity.py`` checks it against re-optimizing).
+  stays (``benchmarks/sensitivity.py`` checks it against re-optimizing).  Its
+  constraints are the paper's: an optimum under load limits or an aim at the
+  plate has more, which this reading leaves out.
 """
 
 import functools
@@ -36,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from pitchjax import model as model_lib
-from pitchjax import paper, sim
+from pitchjax import paper, results, sim
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
 
@@ -109,11 +111,8 @@ def sensitivity(
   return Sensitivity(speed=1e-3 * jac[0], vx=1e-3 * jac[1])
 
 
-# When a constraint counts as active at an optimum: within these margins of its
-# limit (as ``pitchjax.results.active_constraints`` reads them), and a timing
-# within this of a bound (s).
-ACTIVE_MARGIN_DEG = 0.5
-ACTIVE_MARGIN_NM = 1.0
+# When a timing counts as at a bound (s); a constraint counts as active within
+# ``pitchjax.results``' margins of its limit.
 _AT_BOUND = 1e-6
 
 
@@ -183,6 +182,7 @@ def parameters(
   duration: float = paper.DURATION,
   dt: float = sim.DEFAULT_DT,
   integrator: str = sim.DEFAULT_INTEGRATOR,
+  validate: bool = True,
 ) -> ParameterSensitivity:
   """v_x's derivatives per 1 % of each model parameter, at fixed timings and (if ``at_optimum``) re-optimized.
 
@@ -192,8 +192,12 @@ def parameters(
       optimum (feasible; its active constraints are read off it).
     names: the parameters (``pitchjax.model.PARAMETERS``); by default every
       one whose value is not 0 (a relative change of 0 is none).
-    at_optimum: also the envelope reading.
+    at_optimum: also the envelope reading (the paper's constraints: ROM and
+      torque limits; with fewer free timings than active constraints, the
+      least-squares multipliers of least norm).
     duration, dt, integrator: the simulation, as for ``pitchjax.simulate``.
+    validate: check the timings' values, as for ``sensitivity`` (False for an
+      optimizer's result).
 
   Returns:
     The derivatives (m/s per 1 %).
@@ -204,12 +208,17 @@ def parameters(
   if names is None:
     names = tuple(n for n in model_lib.PARAMETERS if model_lib.parameter_value(model, n) != 0)
   names = tuple(names)
-  model_lib.check_factors(dict.fromkeys(names, 1.0))
+  for n in names:
+    if n not in model_lib.PARAMETERS:
+      raise ValueError(f"unknown parameter {n!r}; the parameters are {model_lib.PARAMETERS}")
   if model.dynamics != "chain":
     raise ValueError("parameters needs the chain dynamics (load_model(dynamics='chain'))")
   if integrator not in sim.INTEGRATORS:
     raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
-  x = np.asarray(timings_lib.as_array(timings), dtype=float)
+  x = timings_lib.as_array(timings)
+  if validate:
+    x = timings_lib.validate(x)
+  x = np.asarray(x, dtype=float)
   if x.shape != (timings_lib.SIZE,):
     raise ValueError(f"one timing vector of {timings_lib.SIZE} numbers, got shape {x.shape}")
   n_steps, dt = sim.steps(duration, dt)
@@ -222,7 +231,7 @@ def parameters(
     return ParameterSensitivity(names, fixed, None, (), np.zeros(0), 0.0, float(out[0]))
   g = out[1:]
   n_rom = 2 * len(model_lib.JOINTS)
-  margin = np.where(np.arange(g.size) < n_rom, ACTIVE_MARGIN_DEG, ACTIVE_MARGIN_NM)
+  margin = np.where(np.arange(g.size) < n_rom, results.ACTIVE_MARGIN_DEG, results.ACTIVE_MARGIN_NM)
   active = np.flatnonzero(g > -margin)
   free = (x > _AT_BOUND) & (x < duration - _AT_BOUND)
   free[: timings_lib.N_MTG] &= x[: timings_lib.N_MTG] < x[timings_lib.N_MTG :] - _AT_BOUND  # an MTG never on
@@ -236,10 +245,15 @@ def parameters(
   return ParameterSensitivity(names, fixed, optimum, tuple(all_names[i] for i in active), lam, residual, float(out[0]))
 
 
-def parameter_table(s: ParameterSensitivity, model: Model, top: int | None = None) -> list[str]:
-  """A markdown table of ``s``, ranked by the larger of its two readings' magnitudes (the ``top`` first)."""
+def ranked(s: ParameterSensitivity) -> np.ndarray:
+  """The parameters' indices, the largest first by the larger of the two readings' magnitudes."""
   key = np.abs(s.fixed) if s.optimum is None else np.maximum(np.abs(s.fixed), np.abs(s.optimum))
-  order = np.argsort(-key)[:top]
+  return np.argsort(-key, kind="stable")
+
+
+def parameter_table(s: ParameterSensitivity, model: Model, top: int | None = None) -> list[str]:
+  """A markdown table of ``s``, ``ranked`` (the ``top`` first)."""
+  order = ranked(s)[:top]
   lines = [
     "| rank | parameter | value | d v_x per 1 %, fixed timings (m/s) | d v_x per 1 %, re-optimized (m/s) |",
     "| --- | --- | --- | --- | --- |",

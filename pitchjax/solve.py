@@ -74,7 +74,7 @@ class Config:
       scale (MATLAB's ``InitialMeshSize``, 1); smaller keeps a polish local.
     search_loop: ``"host"`` or ``"device"`` (``SEARCH_LOOPS``): where the
       swarms' generations loop; on the device every restart's swarm runs at
-      once (``parallel_swarms`` aside).
+      once (``parallel_swarms`` must be None or ``restarts``).
     polish: how many swarms' ends pattern search polishes, one after another,
       the best first and one per basin (``_Run._polish_starts``); MATLAB's
       hybrid function polishes one, the best.
@@ -137,6 +137,8 @@ class Config:
       raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
     if self.search_loop not in SEARCH_LOOPS:
       raise ValueError(f"search_loop must be one of {SEARCH_LOOPS}, got {self.search_loop!r}")
+    if self.search_loop == "device" and self.parallel_swarms is not None and self.parallel_swarms < self.restarts:
+      raise ValueError("the loop on the device runs every restart's swarm at once: parallel_swarms must be None")
     if self.optimizer not in gradient.OPTIMIZERS:
       raise ValueError(f"optimizer must be one of {gradient.OPTIMIZERS}, got {self.optimizer!r}")
     for name in ("function_tolerance", "learning_rate", "width", "initial_mesh_size"):
@@ -288,6 +290,8 @@ def optimize(
     if config is not None or overrides:
       raise ValueError("a resumed run keeps its own configuration: give no config or overrides")
     config = checkpoint_config(resume)
+    if resume.get("athlete", model.athlete.to_dict()) != model.athlete.to_dict():
+      raise ValueError(f"the checkpoint is of another athlete ({resume['athlete']}): load that one's model")
   config = dataclasses.replace(config or preset("default"), **overrides)
   problem = objective_of(model, config)
   run = _Run(problem, config, progress, checkpoint, resume)
@@ -542,9 +546,9 @@ def _device_loop(costs, p: pso.Params, max_stall: int):
   def generation(carry):
     keys, state, flags, end_x, end_f, done = carry
     keys, k = _split(keys)
-    x, asked = jax.vmap(pso.ask, in_axes=(0, 0, None))(k, state, p)
+    x, asked = _ask(k, state, p)
     search, walled = (c.reshape(x.shape[:2]) for c in costs(x.reshape(-1, x.shape[-1])))
-    told = jax.vmap(pso.tell, in_axes=(0, 0, 0, None))(asked, x, search, p)
+    told = _tell(asked, x, search, p)
     running = flags == pso.RUNNING
     # A swarm that has stopped keeps its state (its rows were evaluated all the same).
     state = jax.tree.map(
@@ -555,7 +559,7 @@ def _device_loop(costs, p: pso.Params, max_stall: int):
     better = running & (f < end_f)
     end_x = jnp.where(better[:, None], x[jnp.arange(x.shape[0]), best], end_x)
     end_f = jnp.where(better, f, end_f)
-    flags = jnp.where(running, jax.vmap(pso.exit_flag, in_axes=(0, None, None))(state, max_stall, p), flags)
+    flags = jnp.where(running, _exit_flag(state, max_stall, p), flags)
     return keys, state, flags, end_x, end_f, done + 1
 
   def loop(keys, state, flags, end_x, end_f, n):
@@ -749,17 +753,13 @@ class _Run:
     if c.search_loop == "device":
       return (yield from self._pso_on_device(key, pending, p))
     parallel = min(len(pending), parallel_swarms(c))
-    sample = _sample_size(c)
-
-    def start(r):
-      return (yield from self._swarm_start(key, r, p))
 
     slots = pending[:parallel]  # the restart each slot runs, None once it has no more to run
     queue = pending[parallel:]
     # Per slot: its swarm's start mark and its end, the best point by the paper's cost it has evaluated.
     started = []
     for r in slots:
-      started.append((yield from start(r)))
+      started.append((yield from self._swarm_start(key, r, p)))
     firsts, starts, ends = (list(a) for a in zip(*started, strict=True)) if slots else ([], [], [])
     if slots:
       swarm_keys, state = jax.tree.map(lambda *a: jnp.stack(a), *firsts)
@@ -778,26 +778,22 @@ class _Run:
         ends[i] = min(ends[i], _argmin(points[i], w), key=lambda xf: xf[1])
         if flags[i] == pso.RUNNING:
           continue
-        iterations = int(state.iteration[i])
-        # Its own rollouts (its sample's and its generations'): the batch also held the swarms beside it.
-        self._stage(
-          names[r],
-          int(flags[i]),
-          _PSO_REASONS[flags[i]],
-          iterations,
-          starts[i],
-          ends[i][1],
-          sample + c.swarm_size * (iterations + 1),
-        )
-        self.finish(names[r], ends[i])
+        self._swarm_done(r, int(flags[i]), int(state.iteration[i]), starts[i], ends[i])
         slots[i] = queue.pop(0) if queue else None
         if slots[i] is not None:
-          first, starts[i], ends[i] = yield from start(slots[i])
+          first, starts[i], ends[i] = yield from self._swarm_start(key, slots[i], p)
           swarm_keys, state = jax.tree.map(lambda a, b, i=i: a.at[i].set(b), (swarm_keys, state), first)
       done = sum(n in self.finished for n in names)
       label = f"pso, {done}/{c.restarts} swarms done" if c.restarts > 1 else None
       self._record("pso", generation, self.best_f, label)
     return min((self.finished[n] for n in names), key=lambda xf: xf[1])
+
+  def _swarm_done(self, r, flag, iterations, start, end):
+    """Swarm r's stage, ended with exit flag ``flag`` after ``iterations``, and its unit's end (x, f)."""
+    # Its own rollouts (its sample's and its generations'): the batch also held the swarms beside it.
+    rollouts = _sample_size(self.config) + self.config.swarm_size * (iterations + 1)
+    self._stage(self._swarm_names()[r], flag, _PSO_REASONS[flag], iterations, start, end[1], rollouts)
+    self.finish(self._swarm_names()[r], end)
 
   def _swarm_names(self):
     c = self.config
@@ -848,14 +844,14 @@ class _Run:
         i = int(np.argmin(np.asarray(end_f)))
         if float(end_f[i]) < self.best_f:
           self.best_x, self.best_f = np.asarray(end_x[i], self.dtype), float(end_f[i])
-        running = int(np.sum(np.asarray(flags) == pso.RUNNING))
-        label = f"pso, {len(pending) - running}/{c.restarts} swarms done" if c.restarts > 1 else None
-        self._record("pso", generation, self.best_f, label)
-      for i, r in enumerate(pending):
-        iterations, flag = int(state.iteration[i]), int(flags[i])
-        rollouts = _sample_size(c) + c.swarm_size * (iterations + 1)
-        self._stage(names[r], flag, _PSO_REASONS[flag], iterations, starts[i], float(end_f[i]), rollouts)
-        self.finish(names[r], (np.asarray(end_x[i]), float(end_f[i])))
+        for i, r in enumerate(pending):  # the swarms that stopped in this chunk end their units now
+          if int(flags[i]) != pso.RUNNING and names[r] not in self.finished:
+            end = (np.asarray(end_x[i]), float(end_f[i]))
+            self._swarm_done(r, int(flags[i]), int(state.iteration[i]), starts[i], end)
+        done_swarms = sum(n in self.finished for n in names)
+        self._record(
+          "pso", generation, self.best_f, f"pso, {done_swarms}/{c.restarts} swarms done" if c.restarts > 1 else None
+        )
     return min((self.finished[n] for n in names), key=lambda xf: xf[1])
 
   def _best_of_sample(self, key, r):

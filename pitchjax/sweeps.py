@@ -23,7 +23,8 @@ Variants that differ only in their athletes, seeds and load limits run side by
 side (``solve.SideBySide``: one batch a generation for all of them, each
 athlete's rows scaling the paper's model by his factors, ``pitchjax.model.scaled``);
 the others (another duration's step count, another objective) one group after
-another, since each needs programs of its own.
+another, since each needs programs of its own.  A group side by side is one
+unit: a sweep stopped within it runs it again whole.
 
 Across processes (several hosts, or one host's cores): JAX's multi-process
 runtime (``jax.distributed.initialize``, one call per process with the same
@@ -51,7 +52,8 @@ from pitchjax import model as model_lib
 from pitchjax import results, solve
 
 _SPEC_KEYS = ("name", "preset", "config", "athlete", "grid", "variants")
-_ATHLETE_KEYS = ("height", "mass", "t_max_scale", "omega_max_scale")
+_ATHLETE_KEYS = tuple(k for k in athlete_lib.TOP_KEYS if k != "name")
+_NAME = re.compile(r"[A-Za-z0-9_.=,+-]+")
 _CONFIG_KEYS = tuple(f.name for f in dataclasses.fields(solve.Config))
 
 
@@ -105,15 +107,25 @@ def variants(spec: dict) -> list[Variant]:
     if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
       raise ValueError("variants must be a non-empty list of tables")
   base_config, base_athlete = spec.get("config", {}), spec.get("athlete", {})
+  for key, table in (("config", base_config), ("athlete", base_athlete)):
+    if not isinstance(table, dict):
+      raise ValueError(f"[{key}] must be a table, got {table!r}")
+  for k in base_config:
+    if k not in _CONFIG_KEYS:
+      raise ValueError(f"unknown [config] key {k!r}: a solve.Config field")
   out = []
   for row in rows:
     row = dict(row)
     name = row.pop("name", None) or _name(row)
+    if not (isinstance(name, str) and _NAME.fullmatch(name)):
+      raise ValueError(f"a variant's name is its folder's: letters, digits and _.=,+- only, got {name!r}")
     athlete_keys = {k: row[k] for k in row if k in _ATHLETE_KEYS or k == "bmi"}
     unknown = [k for k in row if k not in athlete_keys and k not in _CONFIG_KEYS]
     if unknown:
       raise ValueError(f"unknown variant key {unknown[0]!r}: an athlete key {_ATHLETE_KEYS}, bmi, or a Config field")
-    config = solve.preset(spec.get("preset", "default"), **base_config, **{k: row[k] for k in row if k in _CONFIG_KEYS})
+    config = solve.preset(
+      spec.get("preset", "default"), **(base_config | {k: row[k] for k in row if k in _CONFIG_KEYS})
+    )
     out.append(Variant(name, row, config, _athlete(base_athlete | athlete_keys, name)))
   names = [v.name for v in out]
   if len(set(names)) != len(names):
@@ -125,12 +137,13 @@ def _athlete(doc: dict, name: str) -> athlete_lib.Athlete:
   """The variant's athlete: ``doc`` (athlete keys), ``bmi`` turned into the mass at its height."""
   doc = dict(doc)
   if "bmi" in doc:
-    bmi = doc.pop("bmi")
+    bmi, height = doc.pop("bmi"), doc.get("height", athlete_lib.Athlete().height)
     if "mass" in doc:
       raise ValueError(f"variant {name}: give bmi or mass, not both")
-    if not (isinstance(bmi, (int, float)) and 10 <= bmi <= 50):
-      raise ValueError(f"variant {name}: bmi must be a number in [10, 50] kg/m^2, got {bmi!r}")
-    doc["mass"] = bmi * doc.get("height", athlete_lib.Athlete().height) ** 2
+    for key, v, (lo, hi) in (("bmi", bmi, (10, 50)), ("height", height, athlete_lib.HEIGHT_RANGE)):
+      if not (isinstance(v, (int, float)) and not isinstance(v, bool) and lo <= v <= hi):
+        raise ValueError(f"variant {name}: {key} must be a number in [{lo}, {hi}], got {v!r}")
+    doc["mass"] = bmi * height**2
   return athlete_lib.from_dict(doc, name=name)
 
 
@@ -142,18 +155,18 @@ def _name(values: dict) -> str:
 
 def _groups(vs: list[Variant]) -> list[list[int]]:
   """The variants' indices, grouped by what a side-by-side run shares (the configuration but seeds and load
-  limits), in the order they first come; a group of one where its method cannot run side by side."""
+  limits), in the order they first come; a group of one where its method or loop cannot run side by side."""
   groups: dict = {}
   for i, v in enumerate(vs):
-    gradient = v.config.method.endswith("gradient")
-    key = i if gradient else dataclasses.replace(v.config, seed=0, load_limits=None)
+    alone = v.config.method.endswith("gradient") or v.config.search_loop != "host"  # what SideBySide refuses
+    key = i if alone else dataclasses.replace(v.config, seed=0, load_limits=None)
     groups.setdefault(key, []).append(i)
   return list(groups.values())
 
 
 def _model(v: Variant) -> model_lib.Model:
-  """The variant's arm: the packaged one for the paper's athlete, else MjSpec's (what its result records)."""
-  return model_lib.load_model(athlete=None if v.athlete.is_reference else v.athlete)
+  """The variant's arm (the packaged one for the paper's athlete, else MjSpec's): what its result records."""
+  return model_lib.load_model(athlete=v.athlete)
 
 
 def run(
@@ -170,7 +183,9 @@ def run(
     out: the sweep's folder (made if missing; shared by every process).
     progress: called after each variant this process finishes (or finds
       done) as ``progress(done, total, variant, row)``.
-    search_progress: passed to each search run alone (``solve.optimize``'s ``progress``).
+    search_progress: a search's progress, ``solve.optimize``'s ``progress``
+      (stage, iteration, best cost, rollouts, seconds); a side-by-side group's
+      comes as the stage ``"side by side, k/n searches done"``, its best cost NaN.
 
   Returns:
     Per variant, the row of ``sweep.csv`` (``row``).
@@ -181,8 +196,7 @@ def run(
   vs = variants(spec)
   out = pathlib.Path(out)
   folder = out / "variants"
-  folder.mkdir(parents=True, exist_ok=True)
-  results.check_writable(folder, "the sweep's folder")
+  results.check_writable(folder, "the sweep's results")  # makes it
   groups = _groups(vs)
   mine = [g for k, g in enumerate(groups) if k % jax.process_count() == jax.process_index()]
   done = 0
@@ -213,7 +227,13 @@ def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) ->
     reference = model_lib.load_model()
     values = model_lib.segment_values(reference.mj_model)
     factors = [v.athlete.factors(values) for v in vs]
-    found = solve.SideBySide(reference, [v.config for v in vs], factors=factors).run()
+    progress = None
+    if search_progress is not None:
+
+      def progress(done, total, rollouts, seconds):
+        search_progress(f"side by side, {done}/{total} searches done", 0, np.nan, rollouts, seconds)
+
+    found = solve.SideBySide(reference, [v.config for v in vs], progress, factors=factors).run()
   for v, result in zip(vs, found, strict=True):
     doc = results.result_document(result, _model(v)) | _record(v)
     where = folder / v.name

@@ -75,7 +75,8 @@ def test_the_loop_on_the_device_runs_the_host_loops_swarms(arm):
   # The same swarms from the same keys, their generations inside lax.while_loop: the same ends, iterations and
   # rollouts (up to the round-off of another program), chunk after chunk (the stall ends one in its third).
   config = solve.preset("matlab", method="pso", swarm_size=8, max_iterations=60, restarts=2, initial_sample=16, seed=2)
-  host, device = (solve.optimize(arm, config, parallel_swarms=2, search_loop=loop) for loop in ("host", "device"))
+  host = solve.optimize(arm, config, parallel_swarms=2)
+  device = solve.optimize(arm, config, search_loop="device")
   for a, b in zip(host.stages, device.stages, strict=True):
     assert (a["method"], a["iterations"], a["rollouts"], a["exit_flag"]) == (
       b["method"],
@@ -85,8 +86,10 @@ def test_the_loop_on_the_device_runs_the_host_loops_swarms(arm):
     )
     assert b["best_cost"] == pytest.approx(a["best_cost"], rel=1e-5)
   assert device.n_rollouts == host.n_rollouts and max(s["iterations"] for s in host.stages) > 2 * solve.DEVICE_CHUNK
-  assert [h[0] for h in device.history].count("pso") == -(-max(s["iterations"] + 1 for s in host.stages) // 25)
-  # A budget shortens the last chunk to what it leaves, then ends the run.
+  chunks = -(-max(s["iterations"] + 1 for s in host.stages) // solve.DEVICE_CHUNK)
+  assert [h[0] for h in device.history].count("pso") == chunks
+  # A budget shortens the last chunk to what it leaves (both swarms still run at generation 30), then ends the run.
+  assert min(s["iterations"] for s in host.stages) > 30
   capped = solve.optimize(arm, config, search_loop="device", budget=2 * 16 + 2 * 8 * 30 + 7)
   assert capped.budget_spent and capped.n_rollouts == 2 * 16 + 2 * 8 * 30
 
@@ -132,6 +135,7 @@ def test_penalized_swarms_then_pattern_search_from_several_ends(arm):
     ({"budget": 0}, "budget"),
     ({"polish": 0}, "polish"),
     ({"search_loop": "gpu"}, "search_loop"),
+    ({"search_loop": "device", "restarts": 2, "parallel_swarms": 1}, "parallel_swarms"),
     ({"initial_mesh_size": 0}, "initial_mesh_size"),
   ],
 )

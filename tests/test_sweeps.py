@@ -87,11 +87,22 @@ def test_a_sweep_resumes_and_two_processes_write_one_processs_table(tmp_path):
     ({"grid": {"swarm_size": [-1]}}, "swarm_size"),
     ({"variants": [{"name": "a"}, {"name": "a", "seed": 1}]}, "two variants named 'a'"),
     ({"variants": []}, "non-empty list"),
+    ({"grid": {"seed": [0]}, "config": {"swarms": 3}}, "unknown \\[config\\] key 'swarms'"),
+    ({"grid": {"seed": [0]}, "config": 3}, "must be a table"),
+    ({"grid": {"bmi": [24], "height": ["tall"]}}, "height must be a number"),
+    ({"variants": [{"name": "../x"}]}, "folder's"),
   ],
 )
 def test_bad_specs_are_refused_before_any_search(spec, message):
   with pytest.raises(ValueError, match=message):
     sweeps.variants(spec)
+
+
+def test_a_grid_overrides_the_base_config_and_loops_on_the_device_alone():
+  vs = sweeps.variants({"config": {"seed": 5, "search_loop": "device"}, "grid": {"seed": [1, 2]}})
+  assert [v.config.seed for v in vs] == [1, 2]
+  assert sweeps._groups(vs) == [[0], [1]]  # SideBySide runs host loops only
+  assert sweeps._groups(sweeps.variants({"grid": {"seed": [1, 2], "height": [1.8, 1.9]}})) == [[0, 1, 2, 3]]
 
 
 def test_bmi_gives_the_mass_at_each_height():
