@@ -12,14 +12,16 @@ rollout, the constraint penalties, the batch split over the local devices),
 with each of ``--dynamics`` (``pitchjax.load_model``'s choice: ``chain``, the
 default, or ``mjx``).  Compile time is reported apart from the steady-state
 time.  Then, for each, one whole PSO generation (ask, the swarm's rollouts,
-tell) of a swarm of ``--swarm``.  Last, what the 14 steps that start at the
+tell) of a swarm of ``--swarm``, and for the chain the same in the loop on
+the device (``Config.search_loop="device"``).  Last, what the 14 steps that start at the
 switches cost: the default rollout against the same program with 14 fewer
 regular steps (as many steps as the regular grid alone), interleaved; RK4's
 stages written out against scanned (``objective.UNROLL_STAGES_ON``); and
 what the constraints beyond the paper's cost: the objective with a limit on
 the elbow's varus moment (which computes every joint load at every
-evaluation), and the strike objective (the ball's flight to the plate at every
-rollout), against the plain one, same batch, interleaved; ``--constraints-only``
+evaluation), the strike objective (the ball's flight to the plate at every
+rollout) and athletes side by side (every row scaling the model by its own
+factors), against the plain one, same batch, interleaved; ``--constraints-only``
 measures just these, ``--no-extras`` none of the three.  Every batch is
 padded to ``devices.padded_size`` (a batch of 1 costs what one of 8 does on
 two CPU devices).
