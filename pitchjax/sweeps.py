@@ -209,13 +209,29 @@ def run(
       if progress is not None:
         progress(done, sum(map(len, mine)), vs[i], row(vs[i], _read(folder, vs[i])))
   if jax.process_count() > 1:
-    from jax.experimental import multihost_utils  # noqa: PLC0415 (multi-process runs only)
-
-    multihost_utils.sync_global_devices("pitchjax sweep done")
+    _barrier("pitchjax sweep done")
   rows = [row(v, _read(folder, v)) for v in vs]
   if jax.process_index() == 0:
     results.write_atomic(out / "sweep.csv", table(rows))
   return rows
+
+
+# How long a process waits at the end for the others (ms): their shares may take hours longer than its own.
+_BARRIER_TIMEOUT_MS = 2**31 - 1
+
+
+def _barrier(name: str) -> None:
+  """Waits until every process of the multi-process runtime has come here.
+
+  The runtime's own barrier (its coordination service), not
+  ``multihost_utils.sync_global_devices``: that one is a collective whose
+  CPU (gloo) context gives up after 30 s, and a process whose share ended 30 s
+  before another's crashed there (seen in the duration sweep).  JAX 0.10 has
+  no public barrier that is not a collective, hence the private client.
+  """
+  from jax._src import distributed  # noqa: PLC0415 (multi-process runs only)
+
+  distributed.global_state.client.wait_at_barrier(name, _BARRIER_TIMEOUT_MS)
 
 
 def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) -> None:
