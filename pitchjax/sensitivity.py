@@ -66,6 +66,23 @@ def _jacobian(model, n_steps, dt, integrator):
   return jax.jit(jax.jacfwd(release))
 
 
+def _settings(timings, validate, duration, dt, integrator):
+  """One timing vector (14,) (s), checked as asked, and the step count and step of the simulation.
+
+  Raises:
+    ValueError: an unknown integrator, bad timings (if ``validate``), not one vector, a bad duration or step.
+  """
+  if integrator not in sim.INTEGRATORS:
+    raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
+  x = timings_lib.as_array(timings)
+  if validate:
+    x = timings_lib.validate(x)
+  x = np.asarray(x, dtype=float)
+  if x.shape != (timings_lib.SIZE,):
+    raise ValueError(f"one timing vector of {timings_lib.SIZE} numbers, got shape {x.shape}")
+  return (x, *sim.steps(duration, dt))
+
+
 def sensitivity(
   model: Model,
   timings,
@@ -98,14 +115,7 @@ def sensitivity(
   """
   if not (np.isfinite(width) and width >= 0):
     raise ValueError(f"width must be a finite number of seconds >= 0, got {width!r}")
-  if integrator not in sim.INTEGRATORS:
-    raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
-  x = timings_lib.as_array(timings)
-  if validate:
-    x = timings_lib.validate(x)
-  if x.shape != (timings_lib.SIZE,):
-    raise ValueError(f"one timing vector of {timings_lib.SIZE} numbers, got shape {x.shape}")
-  n_steps, dt = sim.steps(duration, dt)
+  x, n_steps, dt = _settings(timings, validate, duration, dt, integrator)
   dtype = model.params.t_max.dtype
   jac = np.asarray(_jacobian(model, n_steps, dt, integrator)(jnp.asarray(x, dtype), jnp.asarray(width, dtype)))
   return Sensitivity(speed=1e-3 * jac[0], vx=1e-3 * jac[1])
@@ -213,15 +223,7 @@ def parameters(
       raise ValueError(f"unknown parameter {n!r}; the parameters are {model_lib.PARAMETERS}")
   if model.dynamics != "chain":
     raise ValueError("parameters needs the chain dynamics (load_model(dynamics='chain'))")
-  if integrator not in sim.INTEGRATORS:
-    raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
-  x = timings_lib.as_array(timings)
-  if validate:
-    x = timings_lib.validate(x)
-  x = np.asarray(x, dtype=float)
-  if x.shape != (timings_lib.SIZE,):
-    raise ValueError(f"one timing vector of {timings_lib.SIZE} numbers, got shape {x.shape}")
-  n_steps, dt = sim.steps(duration, dt)
+  x, n_steps, dt = _settings(timings, validate, duration, dt, integrator)
   dtype = model.params.t_max.dtype
   fn = _parameter_jacobian(model, names, n_steps, dt, integrator)
   out, (jx, jp) = fn(jnp.asarray(x, dtype), jnp.zeros(len(names), dtype))
