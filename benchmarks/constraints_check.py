@@ -8,7 +8,11 @@ at 1e-5 s (``pitchjax.reference``, on the same switch-split grid): the peak,
 how long the torque is over its limit, and when.  Also, per optimum, when
 shoulder external rotation peaks (the end of cocking) against IR's onset.
 
-    python benchmarks/constraints_check.py [--timings A.json,B.json] [--out benchmarks/results/constraints_check.md]
+An athlete's optima (``--athlete FILE``, or the one the first timing file
+records) are checked on his arm, his torque limits.
+
+    python benchmarks/constraints_check.py [--timings A.json,B.json] [--athlete FILE]
+        [--out benchmarks/results/constraints_check.md]
 """
 
 import argparse
@@ -51,15 +55,19 @@ def _over(time, peak, limit):
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--timings", help="comma-separated timing or result files (default: see the docstring)")
+  parser.add_argument("--athlete", help="a TOML or JSON athlete (default: the first timing file's, else the paper's)")
   parser.add_argument("--out", default="benchmarks/results/constraints_check.md")
   args = parser.parse_args()
   cases = {p: timings.as_array(timings.load(p)) for p in args.timings.split(",")} if args.timings else _default_runs()
-  arm = pitchjax.load_model()
+  athlete = args.athlete or (results.saved_athlete(args.timings.split(",")[0]) if args.timings else None)
+  arm = pitchjax.load_model(athlete=athlete)
+  t_max = np.asarray(model.joint_t_max(arm.params), dtype=float)
   n_fine = int(round(paper.DURATION / _FINE_DT))
   lines = [
     "# Constraints checked at 1e-5 s (benchmarks/constraints_check.py)",
     "",
     results.header(),
+    f"Athlete: {arm.athlete.label}.",
     f"Rollout: the default ({pitchjax.sim.DEFAULT_INTEGRATOR}, {pitchjax.sim.DEFAULT_DT * 1e3:g} ms steps split at "
     f"the switches), float32. Reference: MuJoCo C, RK4 with the torques at every stage, {n_fine} steps of "
     f"{_FINE_DT:g} s split at the switches, float64. Peak: the largest |net MTG torque| at any evaluation; "
@@ -80,7 +88,7 @@ def main():
       "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for j, joint in enumerate(model.JOINTS):
-      limit = model.JOINT_T_MAX[j]
+      limit = t_max[j]
       over, start = _over(ref.time, ref.mtg_peak[:, j], limit)
       lo, hi = paper.ROM_DEG[j]
       lines.append(
