@@ -13,7 +13,9 @@ with each of ``--dynamics`` (``pitchjax.load_model``'s choice: ``chain``, the
 default, or ``mjx``).  Compile time is reported apart from the steady-state
 time.  Then, for each, one whole PSO generation (ask, the swarm's rollouts,
 tell) of a swarm of ``--swarm``, and for the chain the same in the loop on
-the device (``Config.search_loop="device"``).  Last, what the 14 steps that start at the
+the device (``Config.search_loop="device"``); with ``--pallas``, the chain's
+batches and generations again by the Pallas kernel (``Problem(kernel="pallas")``,
+``pitchjax.kernel``; a GPU's: off one it runs in Pallas's interpreter).  Last, what the 14 steps that start at the
 switches cost: the default rollout against the same program with 14 fewer
 regular steps (as many steps as the regular grid alone), interleaved; RK4's
 stages written out against scanned (``objective.UNROLL_STAGES_ON``); and
@@ -27,7 +29,11 @@ padded to ``devices.padded_size`` (a batch of 1 costs what one of 8 does on
 two CPU devices).
 
     python benchmarks/throughput.py [--batches 1,8,64,512,2048] [--mjx-batches 64,512] [--swarm 100]
-        [--switch-batch 512] [--constraints-only | --no-extras] [--out benchmarks/results/throughput.md]
+        [--switch-batch 512] [--constraints-only | --no-extras] [--pallas] [--out benchmarks/results/throughput.md]
+
+On a GPU (issue 23), the small and the large batch, the generation of 100 both ways, and the kernel:
+
+    python benchmarks/throughput.py --no-extras --pallas --batches 100,100000 --mjx-batches '' --swarm 100
 """
 
 import argparse
@@ -151,6 +157,9 @@ def main():
   parser.add_argument("--switch-batch", type=int, default=512, help="batch of the switch steps' and constraints' cost")
   parser.add_argument("--constraints-only", action="store_true", help="measure only what the constraints cost")
   parser.add_argument("--no-extras", action="store_true", help="the batches and the generation only")
+  parser.add_argument(
+    "--pallas", action="store_true", help="the chain's batches by the Pallas kernel too (off a GPU, its interpreter)"
+  )
   args = parser.parse_args()
   arm = pitchjax.load_model()
   constraints = [] if args.no_extras else _constraint_costs(arm, args.switch_batch)
@@ -172,10 +181,15 @@ def main():
 
   c_bare = results.best_of(bare, 5)
   rows, generations = [], {}
-  for dynamics, batches in (("chain", args.batches), ("mjx", args.mjx_batches)):
+  variants = (
+    ("chain", args.batches, "chain", "xla"),
+    ("chain, Pallas kernel", args.batches if args.pallas else "", "chain", "pallas"),
+    ("mjx", args.mjx_batches, "mjx", "xla"),
+  )
+  for name, batches, dynamics, kernel in variants:
     if not batches:
       continue
-    problem = objective.Problem(pitchjax.load_model(dynamics=dynamics))
+    problem = objective.Problem(pitchjax.load_model(dynamics=dynamics), kernel=kernel)
     for b in map(int, batches.split(",")):
       x = timings.random_valid(b, b)
       t0 = time.perf_counter()
@@ -183,11 +197,11 @@ def main():
       compile_s = time.perf_counter() - t0
       x2 = timings.random_valid(b + 1, b)
       run_s = results.best_of(lambda x2=x2, p=problem: jax.block_until_ready(p.eval(x2)), 3)
-      rows.append((dynamics, b, compile_s, run_s))
+      rows.append((name, b, compile_s, run_s))
       print(rows[-1], flush=True)
-    generations[dynamics] = _generation_time(problem, args.swarm)
+    generations[name] = _generation_time(problem, args.swarm)
     if dynamics == "chain":
-      generations["chain, the loop on the device"] = _device_generation_time(problem, args.swarm)
+      generations[f"{name}, the loop on the device"] = _device_generation_time(problem, args.swarm)
 
   lines = [
     "# Throughput (benchmarks/throughput.py)",
@@ -198,19 +212,19 @@ def main():
     f"Baselines (one core): C + Python torques {1 / c_python:.1f} rollouts/s; "
     f"bare mj_step x {evals}: {1 / c_bare:.0f} rollouts/s ({evals / c_bare:.0f} steps/s).",
     "",
-    "| dynamics | batch | compile (s) | run (ms) | rollouts/s | steps/s | vs C + Python | vs bare mj_step | "
+    "| rollout | batch | compile (s) | run (ms) | rollouts/s | steps/s | vs C + Python | vs bare mj_step | "
     "vs bare mj_step per core |",
     "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
   ]
-  for dynamics, b, compile_s, run_s in rows:
+  for name, b, compile_s, run_s in rows:
     rate = b / run_s
     lines.append(
-      f"| {dynamics} | {b} | {compile_s:.1f} | {run_s * 1e3:.2f} | {rate:.0f} | {rate * n_steps:.0f} | "
+      f"| {name} | {b} | {compile_s:.1f} | {run_s * 1e3:.2f} | {rate:.0f} | {rate * n_steps:.0f} | "
       f"{rate * c_python:.1f}x | {rate * c_bare:.2f}x | {rate * c_bare / devices.available_cores():.2f}x |"
     )
   lines += [""] + [
-    f"One PSO generation of a swarm of {args.swarm} (ask, rollouts, tell), {dynamics}: {g * 1e3:.2f} ms."
-    for dynamics, g in generations.items()
+    f"One PSO generation of a swarm of {args.swarm} (ask, rollouts, tell), {name}: {g * 1e3:.2f} ms."
+    for name, g in generations.items()
   ]
   lines += [
     f"(The loop on the device: `Config.search_loop='device'`, {solve.DEVICE_CHUNK} generations a call inside "

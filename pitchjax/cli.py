@@ -103,6 +103,12 @@ def _parser():
     default=None,
     help="host: a generation a round trip; device: the swarms' generations inside lax.while_loop (default: host)",
   )
+  o.add_argument(
+    "--kernel",
+    choices=objective.KERNELS,
+    default=None,
+    help="xla: the search's rollouts as XLA compiles them; pallas: one Pallas kernel (a GPU's; default: xla)",
+  )
   for flag, name in _LOAD_FLAGS.items():
     unit = loads.COMPONENTS[name].unit
     o.add_argument(flag, type=float, default=None, metavar=unit.replace(" ", "_"), help=f"limit |{name}| ({unit})")
@@ -278,6 +284,7 @@ def _optimize(args):
       "polish": args.polish,
       "budget": args.budget,
       "search_loop": args.search_loop,
+      "kernel": args.kernel,
       "objective": args.objective,
       "target": args.target,
       "target_tolerance": args.target_tolerance,

@@ -46,6 +46,13 @@ def _sharding():
   return len(devices), jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
 
 
+def map_over_batch(f):
+  """``f``, a function of batches (B, ...), run by every device on its share of a batch ``shard`` split
+  (``jax.shard_map``): for a program XLA cannot split itself, such as a Pallas kernel."""
+  _, sharding = _sharding()
+  return jax.shard_map(f, mesh=sharding.mesh, in_specs=sharding.spec, out_specs=sharding.spec, check_vma=False)
+
+
 # The smallest padded batch, per device: a CPU core runs 4 rollouts in about
 # the time of one, a GPU 4096 in about the time of 100, launch-bound below
 # (benchmarks/results/throughput.md, throughput_gpu.md).  Every smaller batch

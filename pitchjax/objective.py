@@ -42,7 +42,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pitchjax import devices, flight, loads, mtg, paper, sim
+from pitchjax import devices, flight, kernel, loads, mtg, paper, sim
 from pitchjax import model as model_lib
 from pitchjax.timings import N_MTG
 
@@ -91,40 +91,55 @@ def evaluate_trajectory(
   load_limits=None,
   aim: flight.Aim | None = None,
 ) -> Evaluation:
-  """The objective for one timing vector (14,) and its (unbatched) trajectory.
+  """The objective for one timing vector (14,) and its (unbatched) trajectory: ``evaluate`` of its summary."""
+  return evaluate(model, x, sim.summarize(traj), cost, penalty, load_limits, aim)
+
+
+def evaluate(
+  model: model_lib.Model,
+  x,
+  summary: sim.Summary,
+  cost: str = "neg_vx",
+  penalty: float | None = None,
+  load_limits=None,
+  aim: flight.Aim | None = None,
+) -> Evaluation:
+  """The objective for one timing vector (14,) and its rollout's (unbatched) ``sim.Summary``.
 
   ``penalty``: None for the paper's wall (an infeasible point costs more than
   any feasible one); a weight for an exact penalty, the raw cost plus this many
   cost units per unit of violation, which lets a search cross infeasible ground.
   ``load_limits``: None, or (12,) bounds on the joint loads' magnitudes (inf:
-  none; ``pitchjax.loads.limit_vector``), for a trajectory with its loads.
+  none; ``pitchjax.loads.limit_vector``), for a rollout with its loads.
   ``aim``: None, or where the ball must cross the plate (``pitchjax.flight.Aim``),
   its miss a constraint in cm.
   """
-  q_deg = jnp.rad2deg(traj.q)
-  rom_deg = jnp.asarray(paper.ROM_DEG, q_deg.dtype)
-  rom_violation = jnp.max(jnp.maximum(q_deg - rom_deg[:, 1], 0) + jnp.maximum(rom_deg[:, 0] - q_deg, 0), axis=0)
-  t_max = model_lib.joint_t_max(model.params).astype(traj.mtg_peak.dtype)
-  torque_violation = jnp.max(jnp.maximum(traj.mtg_peak - t_max, 0), axis=0)
+  s = summary
+  rom_deg = jnp.asarray(paper.ROM_DEG, s.q.dtype)
+  # One joint is past at most one end of its range at a time: the peak of the
+  # violation is the larger of the extremes' excesses.
+  below = jnp.maximum(rom_deg[:, 0] - jnp.rad2deg(s.q_min), 0)
+  rom_violation = jnp.maximum(jnp.maximum(jnp.rad2deg(s.q_max) - rom_deg[:, 1], 0), below)
+  t_max = model_lib.joint_t_max(model.params).astype(s.mtg_peak.dtype)
+  torque_violation = jnp.maximum(s.mtg_peak - t_max, 0)
   timing_violation = 1e3 * jnp.maximum(x[:N_MTG] - x[N_MTG:], 0)
   if load_limits is None:
-    load_violation = jnp.zeros(loads.SIZE, traj.q.dtype)
+    load_violation = jnp.zeros(loads.SIZE, s.q.dtype)
   else:
-    load_violation = jnp.max(jnp.maximum(traj.load_peak - load_limits, 0), axis=0)
+    load_violation = jnp.maximum(s.load_peak - load_limits, 0)
   if aim is None:
-    aim_violation = jnp.zeros(1, traj.q.dtype)
+    aim_violation = jnp.zeros(1, s.q.dtype)
   else:
-    miss = flight.miss(model, traj.q[-1], traj.qdot[-1], traj.ball_pos[-1], traj.ball_vel[-1], aim)
-    aim_violation = 100.0 * miss[None]
+    aim_violation = 100.0 * flight.miss(model, s.q, s.qdot, s.ball_pos, s.ball_vel, aim)[None]
   violation = sum(v.sum() for v in (rom_violation, torque_violation, timing_violation, load_violation, aim_violation))
   feasible = violation == 0
-  raw = _raw_cost(traj.ball_vel[-1, 0], cost)
+  raw = _raw_cost(s.ball_vel[0], cost)
   value = _walled(raw, violation, feasible) if penalty is None else raw + penalty * violation
-  finite = jnp.all(jnp.isfinite(traj.q)) & jnp.all(jnp.isfinite(traj.qdot)) & jnp.isfinite(value)
+  finite = jnp.all(jnp.isfinite(s.q_min) & jnp.isfinite(s.q_max) & jnp.isfinite(s.qdot_peak)) & jnp.isfinite(value)
   value = jnp.where(finite, value, jnp.inf)
   return Evaluation(
     value,
-    traj.ball_vel[-1],
+    s.ball_vel,
     rom_violation,
     torque_violation,
     timing_violation,
@@ -266,6 +281,22 @@ def _evaluator(
   return jax.jit(jax.vmap(one))
 
 
+# How the search's program rolls out: XLA's program of ``sim.rollout`` (the default) or one Pallas kernel
+# (``pitchjax.kernel``; on a GPU, else Pallas's interpreter).
+KERNELS = ("xla", "pallas")
+
+
+@functools.cache
+def _kernel_evaluator(model, n_steps, dt, integrator, cost, aim):
+  """``_evaluator``'s search program (no loads, no factors: its limits and factors are ignored) by the Pallas kernel."""
+  summaries = kernel.summaries(model, n_steps, dt, integrator)
+
+  def batch(x, load_limits, factors):
+    return jax.vmap(lambda xi, si: evaluate(model, xi, si, cost, aim=aim))(x, summaries(x))
+
+  return jax.jit(devices.map_over_batch(batch))
+
+
 # How the gradient methods differentiate: forward mode (``jax.jacfwd``, one
 # tangent per timing) or reverse mode (``jax.value_and_grad``).  Forward, since
 # a rollout has only 14 inputs: measured at a batch of 16 on the 2-core CPU,
@@ -334,6 +365,7 @@ class Problem:
     load_limits: dict | None = None,
     aim: flight.Aim | None = None,
     parameters: tuple = (),
+    kernel: str = "xla",
   ):
     """``load_limits``: ``{component: limit}`` (``pitchjax.loads.NAMES``; N, N m), bounds on each one's magnitude.
 
@@ -341,6 +373,9 @@ class Problem:
     each row of a batch may scale by its own factors (``eval``'s ``factors``,
     ``pitchjax.model.scaled``), so that one batch holds several athletes; ()
     for the model as loaded.
+
+    ``kernel``: how ``eval`` rolls out, one of ``KERNELS``; ``"pallas"`` takes
+    the chain dynamics and no load limits or parameters (``pitchjax.kernel``).
     """
     if cost not in COSTS:
       raise ValueError(f"cost must be one of {COSTS}, got {cost!r}")
@@ -364,11 +399,19 @@ class Problem:
       model_lib.check_factors(dict.fromkeys(self.parameters, 1.0))
       if model.dynamics != "chain":
         raise ValueError("parameters scaled per row need the chain dynamics (load_model(dynamics='chain'))")
+    if kernel not in KERNELS:
+      raise ValueError(f"kernel must be one of {KERNELS}, got {kernel!r}")
+    if kernel == "pallas" and (model.dynamics != "chain" or self._components or self.parameters):
+      raise ValueError("the Pallas kernel takes the chain dynamics, no load limits and no parameters")
+    self.kernel = kernel
     args = (model, self.n_steps, self.dt, integrator, cost)
     unroll = model.dynamics == "chain" and jax.default_backend() in UNROLL_STAGES_ON
-    self._eval = _evaluator(
-      *args, self._components, aim, with_trajectory=False, unroll=unroll, parameters=self.parameters
-    )
+    if kernel == "pallas":
+      self._eval = _kernel_evaluator(*args, aim)
+    else:
+      self._eval = _evaluator(
+        *args, self._components, aim, with_trajectory=False, unroll=unroll, parameters=self.parameters
+      )
     # The optimum's trajectory always has all its loads: every result reports them.
     self._rollout = _evaluator(*args, True, aim, with_trajectory=True, parameters=self.parameters)
     self._value_and_grad = _gradient_evaluator(*args, self._components, aim)

@@ -89,6 +89,47 @@ class Trajectory(NamedTuple):
   load_peak: jax.Array | None = None
 
 
+class Summary(NamedTuple):
+  """What the objective reads of a rollout (``summarize``; ``pitchjax.kernel`` computes it without the trajectory).
+
+  Attributes:
+    q_min, q_max: (..., 5) each joint's extreme angles over the step boundaries (rad).
+    qdot_peak: (..., 5) each joint's largest velocity magnitude there (rad/s).
+    mtg_peak: (..., 5) the net MTG torque's largest magnitude at each joint
+      among all the integrator's evaluations (N m).
+    load_peak: (..., 12) each joint-load component's largest magnitude among
+      them (N, N m), or None for a rollout that computed no loads.
+    q, qdot: (..., 5) the state at the end.
+    ball_pos, ball_vel: (..., 3) the ball's centre at the end (m, m/s).
+  """
+
+  q_min: jax.Array
+  q_max: jax.Array
+  qdot_peak: jax.Array
+  mtg_peak: jax.Array
+  load_peak: jax.Array | None
+  q: jax.Array
+  qdot: jax.Array
+  ball_pos: jax.Array
+  ball_vel: jax.Array
+
+
+def summarize(traj: Trajectory) -> Summary:
+  """A trajectory's ``Summary`` (a NaN anywhere in ``q`` or ``qdot`` makes its extremes NaN)."""
+  load_peak = None if traj.load_peak is None else traj.load_peak.max(axis=-2)
+  return Summary(
+    traj.q.min(axis=-2),
+    traj.q.max(axis=-2),
+    jnp.abs(traj.qdot).max(axis=-2),
+    traj.mtg_peak.max(axis=-2),
+    load_peak,
+    traj.q[..., -1, :],
+    traj.qdot[..., -1, :],
+    traj.ball_pos[..., -1, :],
+    traj.ball_vel[..., -1, :],
+  )
+
+
 def steps(duration, dt) -> tuple[int, float]:
   """The step count and the step that divides ``duration`` evenly, nearest ``dt``.
 
@@ -155,20 +196,67 @@ def rollout(
   Returns:
     The trajectory, unbatched.
   """
-  m, params = model.mjx_model, model.params
+  params = model.params
   dtype = params.t_max.dtype
   t_on, t_off = x[:N_MTG], x[N_MTG:]
-
-  # Inside the scan, the state and torques are tuples of scalars
-  # (``mtg.joint_torques`` says why); they are stacked into arrays after it.
   wanted = loads_lib.NAMES if loads is True else tuple(loads or ())
+  step = step_function(model, integrator, width, t_on, t_off, "unroll" if unroll_stages else "scan", wanted)
+
+  def body(carry, inputs):
+    q, qdot = carry
+    q1, qdot1, *records = step(*inputs, q, qdot)
+    return (q1, qdot1), (q1, qdot1, *records)
+
+  q0, qdot0 = (tuple(_batched_like(jnp.asarray(v, dtype), x) for v in a) for a in (model.q0, model.qdot0))
+  time = time_grid(x, n_steps, n_steps * dt)
+  t0, h = time[:-1], jnp.diff(time)
+  # The exact law's activation over each step depends on the timings alone, not
+  # the state: every step's is computed at once, outside the sequential scan.
+  a = mtg.step_activation(t0[:, None], h[:, None], t_on, t_off, params.t_act, params.t_deact)
+  a = tuple(a[:, k] for k in range(N_MTG))
+  # Rematerialized per step: reverse mode keeps only each step's carry, not
+  # every intermediate of the forward dynamics; the forward pass is unchanged.
+  _, steps = jax.lax.scan(jax.checkpoint(body), (q0, qdot0), (a, t0, h))
+  q, qdot, tau, act, peak, records = steps
+  q, qdot, tau, act, peak = map(_stack, (q, qdot, tau, act, peak))
+  load, load_peak = _step_loads(model, wanted, records, integrator) if wanted else (None, None)
+  # The scan records each step's end; the trajectory starts at the initial state.
+  q, qdot = (jnp.concatenate([_stack(x0)[None], x]) for x0, x in ((q0, q), (qdot0, qdot)))
+  # The ball feeds nothing in the scan: it is computed after it, at every state at once.
+  ball_pos, ball_vel = jax.vmap(functools.partial(ball_state, model))(q, qdot)
+  return Trajectory(time, q, qdot, ball_pos, ball_vel, act, tau, peak, load, load_peak)
+
+
+# How a step runs RK4's four stages: a scan (one copy of the dynamics, each stage's outputs stacked), written out
+# (``rollout``'s ``unroll_stages``), or a fori_loop carrying their sums and peaks (one copy, no per-stage outputs,
+# so no loads: the form a Pallas kernel lowers, ``pitchjax.kernel``).
+STAGES = ("scan", "unroll", "loop")
+
+
+def step_function(model: Model, integrator: str, width, t_on, t_off, stages: str = "scan", wanted=()):
+  """The rollout's step, ``(a, t, h, q, qdot) -> (q1, qdot1, tau, act, peak, records)``, traceable.
+
+  The state, torques and activations are tuples of scalars (``mtg.joint_torques``
+  says why).  ``a``: the 7 exact-law activations of the step ``[t, t + h]``;
+  ``t_on``, ``t_off``: the 7 switch times each, read only by the smoothed law
+  (``width`` > 0).  Returns the state after the step, each joint's and each
+  MTG's torque over it (RK4: its stages' weighted mean), the net MTG torque's
+  largest magnitude at each joint among its evaluations, and per evaluation
+  ``(q, qdot, qacc)`` for the loads, or ``()`` unless ``wanted`` names some.
+  ``stages``: one of ``STAGES`` (RK4's).  ``rollout`` scans the step;
+  ``pitchjax.kernel`` loops it inside a Pallas kernel.
+  """
+  if stages == "loop" and wanted:
+    raise ValueError("RK4's stages in a loop keep no per-stage records: no loads")
+  params = model.params
+  dtype = params.t_max.dtype
 
   def forward(q, qdot, tau):
     if model.dynamics == "chain":
       return chain.forward(model.tree, q, qdot, tau)
     d = mjx.make_data(model.mj_model).replace(qpos=jnp.stack(q), qvel=jnp.stack(qdot), qfrc_applied=jnp.stack(tau))
     with _FULL_FLOAT32:
-      return tuple(_forward(m, d).qacc)
+      return tuple(_forward(model.mjx_model, d).qacc)
 
   def record(q, qdot, qacc):
     """What an evaluation keeps for the loads: its state and accelerations (nothing unless ``loads``)."""
@@ -202,9 +290,21 @@ def rollout(
       k = (vs, qacc)
       return k, (jax.tree.map(lambda x: w * x, (*k, tau, act)), net, record(qs, vs, qacc))
 
-    zero = jax.tree.map(lambda v: _batched_like(jnp.zeros_like(v), v), (q, qdot))
-    if unroll_stages:
-      k, outs = zero, []
+    if stages == "loop":
+
+      def one(i, carry):
+        k, total, peak = carry
+        c = jnp.where(i == 0, 0.0, jnp.where(i == 3, 1.0, 0.5)).astype(dtype)
+        w = jnp.where((i == 0) | (i == 3), 1 / 6, 1 / 3).astype(dtype)
+        k, (weighted, net, _) = stage(k, (c, w))
+        return k, jax.tree.map(jnp.add, total, weighted), tuple(map(jnp.maximum, peak, net))
+
+      zeros = tuple(jnp.zeros_like(q[0]) for _ in q)
+      init = ((zeros, zeros), (zeros, zeros, zeros, (jnp.zeros_like(q[0]),) * N_MTG), zeros)
+      _, mean, peak = jax.lax.fori_loop(0, len(_RK4_W), one, init)
+      records = ()
+    elif stages == "unroll":
+      k, outs = jax.tree.map(jnp.zeros_like, (q, qdot)), []
       for c, w in zip(_RK4_H, _RK4_W, strict=True):
         k, out = stage(k, (c, w))
         outs.append(out)
@@ -215,37 +315,14 @@ def rollout(
       peak = jax.tree.map(lambda *x: functools.reduce(jnp.maximum, x), *nets)
     else:
       coefs = (jnp.asarray(_RK4_H, dtype), jnp.asarray(_RK4_W, dtype))
+      zero = jax.tree.map(lambda v: _batched_like(jnp.zeros_like(v), v), (q, qdot))
       _, (weighted, nets, stacked) = jax.lax.scan(stage, zero, coefs)
       mean = jax.tree.map(lambda x: x.sum(axis=0), weighted)
       peak = jax.tree.map(lambda x: x.max(axis=0), nets)
       records = tuple(jax.tree.map(lambda x, i=i: x[i], stacked) for i in range(len(_RK4_W)))
     return _axpy(q, h, mean[0]), _axpy(qdot, h, mean[1]), mean[2], mean[3], peak, records
 
-  step = {"euler": euler, "rk4": rk4}[integrator]
-
-  def body(carry, inputs):
-    q, qdot = carry
-    q1, qdot1, *records = step(*inputs, q, qdot)
-    return (q1, qdot1), (q1, qdot1, *records)
-
-  q0, qdot0 = (tuple(_batched_like(jnp.asarray(v, dtype), x) for v in a) for a in (model.q0, model.qdot0))
-  time = time_grid(x, n_steps, n_steps * dt)
-  t0, h = time[:-1], jnp.diff(time)
-  # The exact law's activation over each step depends on the timings alone, not
-  # the state: every step's is computed at once, outside the sequential scan.
-  a = mtg.step_activation(t0[:, None], h[:, None], t_on, t_off, params.t_act, params.t_deact)
-  a = tuple(a[:, k] for k in range(N_MTG))
-  # Rematerialized per step: reverse mode keeps only each step's carry, not
-  # every intermediate of the forward dynamics; the forward pass is unchanged.
-  _, steps = jax.lax.scan(jax.checkpoint(body), (q0, qdot0), (a, t0, h))
-  q, qdot, tau, act, peak, records = steps
-  q, qdot, tau, act, peak = map(_stack, (q, qdot, tau, act, peak))
-  load, load_peak = _step_loads(model, wanted, records, integrator) if wanted else (None, None)
-  # The scan records each step's end; the trajectory starts at the initial state.
-  q, qdot = (jnp.concatenate([_stack(x0)[None], x]) for x0, x in ((q0, q), (qdot0, qdot)))
-  # The ball feeds nothing in the scan: it is computed after it, at every state at once.
-  ball_pos, ball_vel = jax.vmap(functools.partial(ball_state, model))(q, qdot)
-  return Trajectory(time, q, qdot, ball_pos, ball_vel, act, tau, peak, load, load_peak)
+  return {"euler": euler, "rk4": rk4}[integrator]
 
 
 def _step_loads(model: Model, wanted: tuple, records, integrator: str):

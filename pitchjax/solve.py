@@ -75,6 +75,8 @@ class Config:
     search_loop: ``"host"`` or ``"device"`` (``SEARCH_LOOPS``): where the
       swarms' generations loop; on the device every restart's swarm runs at
       once (``parallel_swarms`` must be None or ``restarts``).
+    kernel: how the search's batches roll out, ``"xla"`` or ``"pallas"``
+      (``objective.KERNELS``: one Pallas kernel, the chain dynamics, no load limits).
     polish: how many swarms' ends pattern search polishes, one after another,
       the best first and one per basin (``_Run._polish_starts``); MATLAB's
       hybrid function polishes one, the best.
@@ -115,6 +117,7 @@ class Config:
   complete_poll: bool = False
   initial_mesh_size: float = pattern_search.DEFAULTS.initial_mesh_size
   search_loop: str = "host"
+  kernel: str = "xla"
   polish: int = 1
   optimizer: str = "adam"
   starts: int = 8
@@ -139,6 +142,10 @@ class Config:
       raise ValueError(f"search_loop must be one of {SEARCH_LOOPS}, got {self.search_loop!r}")
     if self.search_loop == "device" and self.parallel_swarms is not None and self.parallel_swarms < self.restarts:
       raise ValueError("the loop on the device runs every restart's swarm at once: parallel_swarms must be None")
+    if self.kernel not in objective.KERNELS:
+      raise ValueError(f"kernel must be one of {objective.KERNELS}, got {self.kernel!r}")
+    if self.kernel == "pallas" and self.load_limits:
+      raise ValueError("the Pallas kernel computes no joint loads: no load limits with kernel='pallas'")
     if self.optimizer not in gradient.OPTIMIZERS:
       raise ValueError(f"optimizer must be one of {gradient.OPTIMIZERS}, got {self.optimizer!r}")
     for name in ("function_tolerance", "learning_rate", "width", "initial_mesh_size"):
@@ -449,6 +456,7 @@ def objective_of(model: Model, config: Config, parameters: tuple = ()) -> object
     load_limits=config.load_limits,
     aim=aim_of(config),
     parameters=parameters,
+    kernel=config.kernel,
   )
 
 

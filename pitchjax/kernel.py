@@ -1,0 +1,127 @@
+"""The search's rollout as one Pallas kernel: each block of rollouts runs every step with its state in registers.
+
+``Problem(kernel="pallas")`` evaluates a batch with it instead of XLA's
+program (``objective.KERNELS``).  XLA compiles ``sim.rollout``'s scan into a
+sequence of fused loops over the batch, launched once per step (and per RK4
+stage): on a GPU a small batch's rollout costs those launches, not the
+arithmetic (``benchmarks/results/step_profile_gpu_b100.md``).  Here one
+program per block of ``BLOCK`` rollouts (``jax.experimental.pallas``, Triton
+on a GPU) runs all of them: the state, the extremes and the peaks stay in
+registers, the step loop is a ``fori_loop`` inside the kernel, and what leaves
+it is the rollout's ``sim.Summary``, all the objective reads.
+
+The step is ``sim.step_function``'s, RK4's stages in a loop, with the
+chain's dynamics (``pitchjax.chain``): the same arithmetic as the rollout, the
+MTG set's values folded in as constants (a kernel captures no arrays).  Each
+rollout's step boundaries (``sim.time_grid``, a sort) are computed before it by
+XLA; the exact law's activation of each step inside it, from the boundaries
+and the timings.  No loads, no smoothed law, no per-row factors: the search's
+program of the paper's problem and the strike objective (its flight reads the
+end state only).  Off a GPU it runs in Pallas's interpreter: that is how the
+tests check it against the rollout, not a fast path.
+"""
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.experimental import pallas as pl
+
+from pitchjax import mtg, sim
+from pitchjax.model import Model
+from pitchjax.timings import N_MTG
+
+# Rollouts per program: one per lane of a GPU's warps (4 warps of 32).
+BLOCK = 128
+_N_JOINTS = 5
+# The Summary's rows of the kernel's output, then padding to a power of two (Triton's blocks must be).
+_FIELDS = ("q_min", "q_max", "qdot_peak", "mtg_peak", "q", "qdot")
+_ROWS = 32
+
+
+def _pow2(n: int) -> int:
+  return 1 << (n - 1).bit_length()
+
+
+def _folded(model: Model) -> Model:
+  """``model`` with its MTG set as NumPy constants, which a kernel's trace folds in."""
+  if model.dynamics != "chain":
+    raise ValueError("the Pallas kernel computes the chain dynamics (load_model(dynamics='chain'))")
+  params = jax.tree.map(np.asarray, model.params)
+  return dataclasses.replace(model, params=params)
+
+
+def _kernel(model: Model, n_steps: int, integrator: str, block: int):
+  """The kernel: boundaries (steps + 1 padded, block) and timings (16, block) to the Summary's rows (32, block)."""
+  params = model.params
+  step = sim.step_function(model, integrator, 0.0, None, None, stages="loop")
+  dtype = params.t_max.dtype
+
+  def kernel(time_ref, x_ref, out_ref):
+    t_on = tuple(x_ref[k] for k in range(N_MTG))
+    t_off = tuple(x_ref[N_MTG + k] for k in range(N_MTG))
+
+    def body(i, carry):
+      q, qdot, q_min, q_max, qdot_peak, mtg_peak = carry
+      t0, h = time_ref[i], time_ref[i + 1] - time_ref[i]
+      a = tuple(mtg.step_activation(t0, h, t_on[k], t_off[k], params.t_act, params.t_deact) for k in range(N_MTG))
+      q, qdot, _, _, peak, _ = step(a, t0, h, q, qdot)
+      q_min = tuple(map(jnp.minimum, q_min, q))
+      q_max = tuple(map(jnp.maximum, q_max, q))
+      qdot_peak = tuple(jnp.maximum(p, jnp.abs(v)) for p, v in zip(qdot_peak, qdot, strict=True))
+      mtg_peak = tuple(map(jnp.maximum, mtg_peak, peak))
+      return q, qdot, q_min, q_max, qdot_peak, mtg_peak
+
+    q0 = tuple(jnp.full((block,), v, dtype) for v in model.q0)
+    qdot0 = tuple(jnp.full((block,), v, dtype) for v in model.qdot0)
+    zero = tuple(jnp.zeros((block,), dtype) for _ in range(_N_JOINTS))
+    init = (q0, qdot0, q0, q0, tuple(map(jnp.abs, qdot0)), zero)
+    q, qdot, q_min, q_max, qdot_peak, mtg_peak = jax.lax.fori_loop(0, n_steps, body, init)
+    fields = dict(q_min=q_min, q_max=q_max, qdot_peak=qdot_peak, mtg_peak=mtg_peak, q=q, qdot=qdot)
+    rows = [v for name in _FIELDS for v in fields[name]]
+    for r in range(_ROWS):
+      out_ref[r] = rows[r] if r < len(rows) else jnp.zeros((block,), dtype)
+
+  return kernel
+
+
+@functools.cache
+def summaries(model: Model, n_steps: int, dt: float, integrator: str = sim.DEFAULT_INTEGRATOR, interpret=None):
+  """A traceable function of a batch (B, 14) of timing vectors (s) to their rollouts' ``sim.Summary`` (no loads).
+
+  The same rollout as ``sim.rollout(model, x, n_steps, dt, integrator)``, its
+  ``sim.summarize``; the batch is padded to a multiple of ``BLOCK`` inside.
+  ``interpret``: run in Pallas's interpreter (None: unless on a GPU).
+  """
+  folded = _folded(model)
+  interpret = jax.default_backend() != "gpu" if interpret is None else interpret
+  steps = n_steps + 2 * N_MTG  # sim.time_grid's
+  rows_in = _pow2(steps + 1)
+
+  def run(x):
+    b, dtype = x.shape[0], x.dtype
+    block = min(BLOCK, _pow2(b))
+    padded = -(-b // block) * block
+    xp = jnp.concatenate([x, jnp.repeat(x[-1:], padded - b, axis=0)]) if padded > b else x
+    time = jax.vmap(lambda xi: sim.time_grid(xi, n_steps, n_steps * dt))(xp)
+    time = jnp.concatenate([time, jnp.repeat(time[:, -1:], rows_in - steps - 1, axis=1)], axis=1).T
+    timings = jnp.concatenate([xp, jnp.zeros((padded, 16 - 2 * N_MTG), dtype)], axis=1).T
+    out = pl.pallas_call(
+      _kernel(folded, steps, integrator, block),
+      out_shape=jax.ShapeDtypeStruct((_ROWS, padded), dtype),
+      grid=(padded // block,),
+      in_specs=[
+        pl.BlockSpec((rows_in, block), lambda i: (0, i)),
+        pl.BlockSpec((16, block), lambda i: (0, i)),
+      ],
+      out_specs=pl.BlockSpec((_ROWS, block), lambda i: (0, i)),
+      interpret=interpret,
+    )(time, timings)
+    out = out[:, :b].T
+    fields = {name: out[:, _N_JOINTS * k : _N_JOINTS * (k + 1)] for k, name in enumerate(_FIELDS)}
+    ball_pos, ball_vel = jax.vmap(functools.partial(sim.ball_state, model))(fields["q"], fields["qdot"])
+    return sim.Summary(**fields, load_peak=None, ball_pos=ball_pos, ball_vel=ball_vel)
+
+  return run

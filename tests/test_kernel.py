@@ -1,0 +1,54 @@
+"""The search's rollout as one Pallas kernel (in Pallas's interpreter here), against XLA's rollout."""
+
+import pathlib
+
+import numpy as np
+import pytest
+
+import pitchjax
+from pitchjax import kernel, objective, solve, timings
+
+_ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _points(n_random):
+  """Table IV's timings, the best known optimum (feasible) and random valid ones, (2 + n_random, 14)."""
+  paper = timings.as_array(pitchjax.paper_timings())
+  best = timings.as_array(timings.load(_ROOT / "benchmarks" / "results" / "best_known.json"))
+  return np.concatenate([np.stack([paper, best]), np.asarray(timings.random_valid(3, n_random))])
+
+
+def test_the_kernel_evaluates_as_xlas_rollout_does(x64):
+  arm = pitchjax.load_model()
+  # Two blocks, the second padded, split over the CPU devices; many random points break the ROM and torque limits,
+  # by amounts that read each joint's extremes and peaks.
+  x = _points(kernel.BLOCK + 3)
+  xla, pallas = objective.Problem(arm).eval(x), objective.Problem(arm, kernel="pallas").eval(x)
+  assert bool(pallas.feasible[1]) and not bool(pallas.feasible[0])  # the optimum; Table IV breaks the torque limits
+  for name in ("rom", "torque"):
+    assert np.mean(np.asarray(getattr(pallas, name))[2:].max(axis=1) > 0) > 0.25
+  for name in objective.Evaluation._fields:
+    np.testing.assert_allclose(getattr(pallas, name), getattr(xla, name), rtol=1e-10, atol=1e-10, err_msg=name)
+
+
+@pytest.mark.parametrize(
+  "kwargs, message",
+  [
+    (dict(kernel="triton"), "kernel must be one of"),
+    (dict(kernel="pallas", load_limits={"elbow_varus": 60.0}), "no load limits"),
+    (dict(kernel="pallas", parameters=("t_max",)), "no parameters"),
+  ],
+)
+def test_a_problem_refuses_what_the_kernel_cannot_compute(arm, kwargs, message):
+  with pytest.raises(ValueError, match=message):
+    objective.Problem(arm, **kwargs)
+
+
+def test_the_kernel_needs_the_chain():
+  with pytest.raises(ValueError, match="chain dynamics"):
+    objective.Problem(pitchjax.load_model(dynamics="mjx"), kernel="pallas")
+
+
+def test_a_config_refuses_load_limits_with_the_kernel():
+  with pytest.raises(ValueError, match="no load limits"):
+    solve.Config(kernel="pallas", load_limits={"elbow_varus": 60.0})
