@@ -9,7 +9,7 @@ told, and ``--seed``):
 * ``pitchjax.optimize`` called twice in this process: the first call compiles,
   the second runs compiled programs only (a notebook's second run).
 
-    python benchmarks/default_run.py [--preset default] [--seed 0] [--console-only]
+    python benchmarks/default_run.py [--preset default] [--seed 0] [--kernel xla] [--console-only]
         [--out benchmarks/results/default_run.md]
 """
 
@@ -22,15 +22,15 @@ import tempfile
 import time
 
 import pitchjax
-from pitchjax import results, solve
+from pitchjax import objective, results, solve
 
 
-def _console(preset, seed, cache, out):
+def _console(preset, seed, kernel, cache, out):
   """Runs ``pitchjax optimize`` in a fresh process; its wall time (s) and result document."""
   env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
   env["XDG_CACHE_HOME"] = cache
   t0 = time.perf_counter()
-  cmd = ["optimize", "--preset", preset, "--seed", str(seed), "--out", out]
+  cmd = ["optimize", "--preset", preset, "--seed", str(seed), "--kernel", kernel, "--out", out]
   subprocess.run(
     [sys.executable, "-c", "from pitchjax import cli; cli.run()", *cmd],
     env=env,
@@ -47,13 +47,14 @@ def main():
   parser.add_argument("--preset", choices=solve.PRESETS, default="default")
   parser.add_argument("--seed", type=int, default=0)
   parser.add_argument("--out", default="benchmarks/results/default_run.md")
+  parser.add_argument("--kernel", choices=objective.KERNELS, default="xla", help="how the search's batches roll out")
   parser.add_argument("--console-only", action="store_true", help="only the two console-script runs")
   args = parser.parse_args()
   rows = []
   with tempfile.TemporaryDirectory() as tmp:
     cache = os.path.join(tmp, "cache")
     for label in ("console script, fresh process, empty cache", "console script, fresh process, warm cache"):
-      wall, doc = _console(args.preset, args.seed, cache, os.path.join(tmp, label[-10:].replace(" ", "_")))
+      wall, doc = _console(args.preset, args.seed, args.kernel, cache, os.path.join(tmp, label[-10:].replace(" ", "_")))
       rows.append((label, wall, doc["n_rollouts"], doc["wall_time"], doc["ball_velocity"][0]))
       stages = doc["stages"]
       print(rows[-1], flush=True)
@@ -61,7 +62,7 @@ def main():
   in_process = ("pitchjax.optimize in this process, first call", "pitchjax.optimize in this process, second call")
   for label in () if args.console_only else in_process:
     t0 = time.perf_counter()
-    r = solve.optimize(arm, solve.preset(args.preset, seed=args.seed))
+    r = solve.optimize(arm, solve.preset(args.preset, seed=args.seed, kernel=args.kernel))
     wall = time.perf_counter() - t0
     stages = r.stages
     rows.append((label, wall, r.n_rollouts, r.wall_time, float(r.evaluation.ball_velocity[0])))
@@ -75,7 +76,8 @@ def main():
       "",
       results.header(),
       f"`pitchjax.solve.preset({args.preset!r})` "
-      f"({(solve.DEFAULT if args.preset == 'default' else {}) or 'MATLAB defaults'}), seed {args.seed}. "
+      f"({(solve.DEFAULT if args.preset == 'default' else {}) or 'MATLAB defaults'}), seed {args.seed}, "
+      f"kernel {args.kernel!r}. "
       "Wall: the whole process or call; "
       "in-run: `Result.wall_time` (from the optimizer's start to its end).",
       "",

@@ -349,6 +349,7 @@ class Problem:
       does not compute the loads).
     aim: where the ball must cross the plate (``flight.Aim``), a constraint;
       None for the paper's problem (``OBJECTIVES``' ``"vx"``).
+    kernel: how ``eval`` rolls out, one of ``KERNELS``.
     lower: (14,) lower bounds (s).
     upper: (14,) upper bounds (s).
   """
