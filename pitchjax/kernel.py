@@ -54,7 +54,8 @@ def _folded(model: Model) -> Model:
 
 
 def _kernel(model: Model, n_steps: int, integrator: str, block: int):
-  """The kernel: boundaries (steps + 1 padded, block) and timings (16, block) to the Summary's rows (32, block)."""
+  """The kernel of ``n_steps`` steps: boundaries (n_steps + 1, padded; block) and timings (14, padded; block) to the
+  Summary's rows (32, block)."""
   params = model.params
   step = sim.step_function(model, integrator, 0.0, None, None, stages="loop")
   dtype = params.t_max.dtype
@@ -98,7 +99,7 @@ def summaries(model: Model, n_steps: int, dt: float, integrator: str = sim.DEFAU
   folded = _folded(model)
   interpret = jax.default_backend() != "gpu" if interpret is None else interpret
   steps = n_steps + 2 * N_MTG  # sim.time_grid's
-  rows_in = _pow2(steps + 1)
+  rows_in, cols_in = _pow2(steps + 1), _pow2(2 * N_MTG)
 
   def run(x):
     b, dtype = x.shape[0], x.dtype
@@ -107,14 +108,14 @@ def summaries(model: Model, n_steps: int, dt: float, integrator: str = sim.DEFAU
     xp = jnp.concatenate([x, jnp.repeat(x[-1:], padded - b, axis=0)]) if padded > b else x
     time = jax.vmap(lambda xi: sim.time_grid(xi, n_steps, n_steps * dt))(xp)
     time = jnp.concatenate([time, jnp.repeat(time[:, -1:], rows_in - steps - 1, axis=1)], axis=1).T
-    timings = jnp.concatenate([xp, jnp.zeros((padded, 16 - 2 * N_MTG), dtype)], axis=1).T
+    timings = jnp.concatenate([xp, jnp.zeros((padded, cols_in - 2 * N_MTG), dtype)], axis=1).T
     out = pl.pallas_call(
       _kernel(folded, steps, integrator, block),
       out_shape=jax.ShapeDtypeStruct((_ROWS, padded), dtype),
       grid=(padded // block,),
       in_specs=[
         pl.BlockSpec((rows_in, block), lambda i: (0, i)),
-        pl.BlockSpec((16, block), lambda i: (0, i)),
+        pl.BlockSpec((cols_in, block), lambda i: (0, i)),
       ],
       out_specs=pl.BlockSpec((_ROWS, block), lambda i: (0, i)),
       interpret=interpret,

@@ -115,13 +115,11 @@ def evaluate(
   its miss a constraint in cm.
   """
   s = summary
-  rom_deg = jnp.asarray(paper.ROM_DEG, s.q.dtype)
+  rom, torque = paper_constraints(model, s)
   # One joint is past at most one end of its range at a time: the peak of the
   # violation is the larger of the extremes' excesses.
-  below = jnp.maximum(rom_deg[:, 0] - jnp.rad2deg(s.q_min), 0)
-  rom_violation = jnp.maximum(jnp.maximum(jnp.rad2deg(s.q_max) - rom_deg[:, 1], 0), below)
-  t_max = model_lib.joint_t_max(model.params).astype(s.mtg_peak.dtype)
-  torque_violation = jnp.maximum(s.mtg_peak - t_max, 0)
+  rom_violation = jnp.maximum(rom, 0).max(axis=-1)
+  torque_violation = jnp.maximum(torque, 0)
   timing_violation = 1e3 * jnp.maximum(x[:N_MTG] - x[N_MTG:], 0)
   if load_limits is None:
     load_violation = jnp.zeros(loads.SIZE, s.q.dtype)
@@ -147,6 +145,19 @@ def evaluate(
     aim_violation,
     feasible & finite,
   )
+
+
+def paper_constraints(model: model_lib.Model, summary: sim.Summary):
+  """The paper's constraint functions, ``g <= 0`` where met, of a rollout's ``sim.Summary``.
+
+  Returns:
+    ``(rom, torque)``: (..., 5, 2) each joint's largest angle over its ROM's
+    upper end and its ROM's lower end over its smallest angle (deg); (..., 5)
+    the net MTG torque's peak at each joint over that joint's T_max (N m).
+  """
+  rom_deg = jnp.asarray(paper.ROM_DEG, summary.q.dtype)
+  rom = jnp.stack([jnp.rad2deg(summary.q_max) - rom_deg[:, 1], rom_deg[:, 0] - jnp.rad2deg(summary.q_min)], axis=-1)
+  return rom, summary.mtg_peak - model_lib.joint_t_max(model.params).astype(summary.mtg_peak.dtype)
 
 
 def _walled(raw, violation, feasible, xp=jnp):

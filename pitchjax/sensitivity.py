@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from pitchjax import model as model_lib
-from pitchjax import paper, results, sim
+from pitchjax import objective, paper, results, sim
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
 
@@ -161,12 +161,9 @@ def constraint_names() -> tuple:
 
 def _outputs(model: Model, x, n_steps, dt, integrator):
   """v_x at release, then every constraint function g (<= 0 where met; deg, N m), as one (1 + 15,) vector."""
-  traj = sim.rollout(model, x, n_steps, dt, integrator)
-  q = jnp.rad2deg(traj.q)
-  rom = jnp.asarray(paper.ROM_DEG, q.dtype)
-  over = jnp.stack([q.max(axis=0) - rom[:, 1], rom[:, 0] - q.min(axis=0)], axis=1).reshape(-1)
-  torque = traj.mtg_peak.max(axis=0) - model_lib.joint_t_max(model.params).astype(q.dtype)
-  return jnp.concatenate([traj.ball_vel[-1, :1], over, torque])
+  summary = sim.summarize(sim.rollout(model, x, n_steps, dt, integrator))
+  rom, torque = objective.paper_constraints(model, summary)
+  return jnp.concatenate([summary.ball_vel[:1], rom.reshape(-1), torque])
 
 
 @functools.cache
