@@ -231,17 +231,44 @@ def parameters(
   g = out[1:]
   n_rom = 2 * len(model_lib.JOINTS)
   margin = np.where(np.arange(g.size) < n_rom, results.ACTIVE_MARGIN_DEG, results.ACTIVE_MARGIN_NM)
-  active = np.flatnonzero(g > -margin)
   free = (x > _AT_BOUND) & (x < duration - _AT_BOUND)
   free[: timings_lib.N_MTG] &= x[: timings_lib.N_MTG] < x[timings_lib.N_MTG :] - _AT_BOUND  # an MTG never on
   free[timings_lib.N_MTG :] &= x[: timings_lib.N_MTG] < x[timings_lib.N_MTG :] - _AT_BOUND
-  a = jx[1:][active][:, free].T  # (free timings, active constraints)
-  b = jx[0][free]
+  optimum, active, lam, residual = envelope(jx[0], jp[0], g, jx[1:], jp[1:], free, margin)
+  all_names = constraint_names()
+  return ParameterSensitivity(
+    names, fixed, 0.01 * optimum, tuple(all_names[i] for i in active), lam, residual, float(out[0])
+  )
+
+
+def envelope(f_x, f_p, g, g_x, g_p, free, margin):
+  """The derivative of an optimum's value ``f`` with respect to parameters ``p``, the decisions ``x`` re-optimizing
+  under constraints ``g <= 0`` (the envelope theorem), from the derivatives at the optimum.
+
+  The constraints within ``margin`` of 0 are active; their multipliers solve
+  the stationarity ``f_x = sum_i lambda_i g_x,i`` over the ``free`` decisions
+  by least squares (those at a bound are held there by constraints that do
+  not depend on ``p``); the derivative is ``f_p - sum_i lambda_i g_p,i``.
+
+  Args:
+    f_x: (N,) df/dx.
+    f_p: (P,) df/dp.
+    g: (C,) the constraint functions.
+    g_x: (C, N) their derivatives in x.
+    g_p: (C, P) their derivatives in p.
+    free: (N,) booleans, the decisions not at a bound.
+    margin: (C,) or a scalar, how near 0 a constraint is active.
+
+  Returns:
+    ``(d f / d p (P,), the active constraints' indices (A,), their multipliers (A,), the stationarity's
+    least-squares residual over |f_x| in the free decisions)``.
+  """
+  active = np.flatnonzero(g > -np.asarray(margin))
+  a = g_x[active][:, free].T  # (free decisions, active constraints)
+  b = f_x[free]
   lam = np.linalg.lstsq(a, b, rcond=None)[0] if active.size else np.zeros(0)
   residual = float(np.linalg.norm(a @ lam - b) / max(np.linalg.norm(b), 1e-300)) if b.size else 0.0
-  optimum = fixed - 0.01 * lam @ jp[1:][active]
-  all_names = constraint_names()
-  return ParameterSensitivity(names, fixed, optimum, tuple(all_names[i] for i in active), lam, residual, float(out[0]))
+  return f_p - lam @ g_p[active], active, lam, residual
 
 
 def ranked(s: ParameterSensitivity) -> np.ndarray:

@@ -128,6 +128,23 @@ def test_parameter_sensitivity_matches_central_differences(x64, random_x):
   assert np.all(np.abs(s.fixed) > 1e-4)  # each moves the ball: the test compares something
 
 
+def test_the_envelope_reading_on_a_problem_worked_by_hand():
+  # max f = -(x0 - p)^2 - x1^2 - (x2 - 1)^2 over x0 - c p <= 0 (active), x1 - 5 <= 0 (not), x2 held at its
+  # bound 0 (which p does not move).  By hand, at p = 1, c = 0.5: x0 = c p, f = -(1 - c)^2 p^2 - 1, so
+  # df/dp = -2 (1 - c)^2 p = -0.5, against -1 at fixed x; the multiplier 2 p (1 - c) = 1.
+  p, c = 1.0, 0.5
+  x = np.array([c * p, 0.0, 0.0])
+  f_x, f_p = np.array([-2 * (x[0] - p), -2 * x[1], -2 * (x[2] - 1)]), np.array([2 * (x[0] - p)])
+  g = np.array([x[0] - c * p, x[1] - 5.0])
+  g_x, g_p = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), np.array([[-c], [0.0]])
+  d, active, lam, residual = sensitivity.envelope(f_x, f_p, g, g_x, g_p, np.array([True, True, False]), 1e-6)
+  assert active.tolist() == [0] and residual == pytest.approx(0.0, abs=1e-12)
+  np.testing.assert_allclose(lam, [1.0], rtol=1e-12)
+  np.testing.assert_allclose(d, [-0.5], rtol=1e-12)
+  # The bound's timing counted as free would leave its df/dx unexplained: the residual says so.
+  assert sensitivity.envelope(f_x, f_p, g, g_x, g_p, np.ones(3, bool), 1e-6)[3] > 0.5
+
+
 def test_parameter_sensitivity_refuses_unknown_parameters_and_mjx(arm, paper_x):
   with pytest.raises(ValueError, match="unknown parameter 'forearm.color'"):
     sensitivity.parameters(arm, paper_x, names=("forearm.color",))
