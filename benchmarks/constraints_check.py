@@ -8,11 +8,14 @@ at 1e-5 s (``pitchjax.reference``, on the same switch-split grid): the peak,
 how long the torque is over its limit, and when.  Also, per optimum, when
 shoulder external rotation peaks (the end of cocking) against IR's onset.
 
-An athlete's optima (``--athlete FILE``, or the one the first timing file
-records) are checked on his arm, his torque limits.
+Each result file's optimum is checked on the arm and over the duration its
+run had (the athlete and the duration it records; ``--athlete FILE`` for
+every file instead): an athlete's on his arm, his torque limits.
 
-    python benchmarks/constraints_check.py [--timings A.json,B.json] [--athlete FILE]
+    python benchmarks/constraints_check.py [--timings A.json [B.json ...]] [--athlete FILE]
         [--out benchmarks/results/constraints_check.md]
+
+A sweep's optima: ``--timings DIR/variants/*/result.json``.
 """
 
 import argparse
@@ -29,7 +32,8 @@ _FINE_DT = 1e-5
 
 
 def _default_runs():
-  """The best known, issue 18's, the default's seed 0 (from the robustness log) and the old grid's best known."""
+  """The best known, issue 18's, the default's seed 0 (from the robustness log) and the old grid's best known, as
+  ``{name: timings (14,)}``."""
   rows = [json.loads(line) for line in (_RESULTS / "robustness.jsonl").read_text().splitlines()]
   (seed0,) = [r for r in rows if r["config"] == "p03i2kr10t3k3" and r["seed"] == 0]
 
@@ -44,6 +48,13 @@ def _default_runs():
   }
 
 
+def _case(path, athlete):
+  """A timing or result file's ``(timings (14,), athlete, duration (s))``: what its run had, unless ``athlete``."""
+  doc = json.loads(pathlib.Path(path).read_text())
+  duration = doc.get("config", {}).get("duration", paper.DURATION) if isinstance(doc, dict) else paper.DURATION
+  return timings.as_array(timings.load(path)), athlete or results.saved_athlete(path), duration
+
+
 def _over(time, peak, limit):
   """Total time (ms) the fine rollout's |net MTG torque| is over ``limit``, and the first such time (ms)."""
   over = peak > limit
@@ -54,34 +65,51 @@ def _over(time, peak, limit):
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-  parser.add_argument("--timings", help="comma-separated timing or result files (default: see the docstring)")
-  parser.add_argument("--athlete", help="a TOML or JSON athlete (default: the first timing file's, else the paper's)")
+  parser.add_argument("--timings", nargs="+", help="timing or result files (default: see the docstring)")
+  parser.add_argument(
+    "--athlete", help="a TOML or JSON athlete for every file (default: each file's, else the paper's)"
+  )
   parser.add_argument("--out", default="benchmarks/results/constraints_check.md")
   args = parser.parse_args()
-  cases = {p: timings.as_array(timings.load(p)) for p in args.timings.split(",")} if args.timings else _default_runs()
-  athlete = args.athlete or (results.saved_athlete(args.timings.split(",")[0]) if args.timings else None)
-  arm = pitchjax.load_model(athlete=athlete)
-  t_max = np.asarray(model.joint_t_max(arm.params), dtype=float)
-  n_fine = int(round(paper.DURATION / _FINE_DT))
+  if args.timings:
+    cases = {p: _case(p, args.athlete) for p in args.timings}
+  else:
+    cases = {name: (x, args.athlete, paper.DURATION) for name, x in _default_runs().items()}
   lines = [
     "# Constraints checked at 1e-5 s (benchmarks/constraints_check.py)",
     "",
     results.header(),
-    f"Athlete: {arm.athlete.label}.",
     f"Rollout: the default ({pitchjax.sim.DEFAULT_INTEGRATOR}, {pitchjax.sim.DEFAULT_DT * 1e3:g} ms steps split at "
-    f"the switches), float32. Reference: MuJoCo C, RK4 with the torques at every stage, {n_fine} steps of "
+    f"the switches), float32. Reference: MuJoCo C, RK4 with the torques at every stage, steps of "
     f"{_FINE_DT:g} s split at the switches, float64. Peak: the largest |net MTG torque| at any evaluation; "
     "over: the time the reference's is above T_max.",
+    "",
+    "| optimum | athlete | duration (ms) | v_x (m/s) | reference v_x (m/s) | reference peak over T_max, largest (N m) "
+    "| time over T_max, all joints (ms) | reference past the ROM, largest (deg) |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- |",
   ]
-  for name, x in cases.items():
+  details = []
+  for name, (x, athlete, duration) in cases.items():
+    arm = pitchjax.load_model(athlete=athlete)
+    t_max = np.asarray(model.joint_t_max(arm.params), dtype=float)
+    n_fine = int(round(duration / _FINE_DT))
     x = np.asarray(x, dtype=float)
-    traj = pitchjax.simulate(arm, x, validate=False)
-    ref = reference.rollout(arm, x, n_fine, paper.DURATION / n_fine, "rk4")
+    traj = pitchjax.simulate(arm, x, duration=duration, validate=False)
+    ref = reference.rollout(arm, x, n_fine, duration / n_fine, "rk4")
     peak, ref_peak = np.asarray(traj.mtg_peak).max(axis=0), ref.mtg_peak.max(axis=0)
     q, q_ref = np.rad2deg(np.asarray(traj.q)), np.rad2deg(ref.q)
-    lines += [
+    rom = np.asarray(paper.ROM_DEG)
+    past = max(0.0, float(np.max(np.maximum(q_ref - rom[:, 1], rom[:, 0] - q_ref))))
+    over_all = sum(_over(ref.time, ref.mtg_peak[:, j], t_max[j])[0] for j in range(len(model.JOINTS)))
+    lines.append(
+      f"| {name} | {arm.athlete.label} | {duration * 1e3:g} | {float(traj.ball_vel[-1, 0]):.3f} | "
+      f"{ref.ball_vel[0]:.3f} | {float(np.max(ref_peak - t_max)):+.2f} | {over_all:.2f} | {past:.3f} |"
+    )
+    details += [
       "",
       f"## {name}: v_x {float(traj.ball_vel[-1, 0]):.3f} m/s (reference {ref.ball_vel[0]:.3f})",
+      "",
+      f"Athlete: {arm.athlete.label}; {duration * 1e3:g} ms.",
       "",
       "| joint | T_max (N m) | peak (N m) | reference peak (N m) | over for (ms) | from (ms) "
       "| ROM (deg) | min / max (deg) | reference min / max (deg) |",
@@ -91,7 +119,7 @@ def main():
       limit = t_max[j]
       over, start = _over(ref.time, ref.mtg_peak[:, j], limit)
       lo, hi = paper.ROM_DEG[j]
-      lines.append(
+      details.append(
         f"| {joint} | {limit:g} | {peak[j]:.2f} | {ref_peak[j]:.2f} | {over:.2f} | "
         f"{'' if start is None else f'{start:.2f}'} | {lo:g} .. {hi:g} | {q[:, j].min():.2f} / {q[:, j].max():.2f} | "
         f"{q_ref[:, j].min():.2f} / {q_ref[:, j].max():.2f} |"
@@ -100,7 +128,7 @@ def main():
     peak_er = np.argmax(ref.q[:, rotation])
     t = timings.split(x)
     used = {m: 1e3 * (b - a) for m, a, b in zip(model.MTGS, t.t_on, t.t_off, strict=True)}
-    lines += [
+    details += [
       "",
       f"The shoulder's external rotation peaks ({q_ref[peak_er, rotation]:.1f} deg) at {1e3 * ref.time[peak_er]:.2f} "
       f"ms; IR is on from "
@@ -108,7 +136,7 @@ def main():
       + ", ".join(f"{m} {d:.1f}" for m, d in used.items())
       + ".",
     ]
-  results.write_table(args.out, lines)
+  results.write_table(args.out, lines + details)
 
 
 if __name__ == "__main__":

@@ -220,9 +220,11 @@ def test_ball_velocity_is_derivative_of_position(x64, paper_x):
   arm64 = pitchjax.load_model()
   traj = pitchjax.simulate(arm64, paper_x, dt=paper.DURATION / 480)
   # Differences of the sampled position, second order in the steps (at most 1.25e-4 s;
-  # the boundaries are uneven, and the zero-length steps' repeats are left out).
-  t, i = np.unique(np.asarray(traj.time), return_index=True)
-  fd = np.gradient(np.asarray(traj.ball_pos)[i], t, axis=0)
+  # the boundaries are uneven).  A switch on a grid point makes a step of length 0, or
+  # of round-off (Table IV's timings in float64 sit on this grid): left out.
+  t = np.asarray(traj.time)
+  i = np.flatnonzero(np.concatenate([[True], np.diff(t) > 1e-9]))
+  fd = np.gradient(np.asarray(traj.ball_pos)[i], t[i], axis=0)
   np.testing.assert_allclose(traj.ball_vel[i][1:-1], fd[1:-1], atol=0.05)
 
 
