@@ -292,6 +292,20 @@ def _evaluator(
   return jax.jit(jax.vmap(one))
 
 
+@functools.cache
+def _evaluated_trajectories(model, n_steps, dt, integrator, cost, aim):
+  """``_evaluator``'s program with the trajectories (factors ignored) as two: ``sim.trajectories``, shared with
+  ``sim.simulate``, then the evaluation of its trajectories (a small program of its own)."""
+  rollout = sim.trajectories(model, n_steps, dt, integrator)
+  evaluate = jax.jit(jax.vmap(lambda x, traj, limits: evaluate_trajectory(model, x, traj, cost, None, limits, aim)))
+
+  def run(x, load_limits, factors):
+    traj = rollout(x, jnp.zeros((), x.dtype))
+    return evaluate(x, traj, load_limits), traj
+
+  return run
+
+
 # How the search's program rolls out: XLA's program of ``sim.rollout`` (the default) or one Pallas kernel
 # (``pitchjax.kernel``; on a GPU, else Pallas's interpreter).
 KERNELS = ("xla", "pallas")
@@ -424,8 +438,12 @@ class Problem:
       self._eval = _evaluator(
         *args, self._components, aim, with_trajectory=False, unroll=unroll, parameters=self.parameters
       )
-    # The optimum's trajectory always has all its loads: every result reports them.
-    self._rollout = _evaluator(*args, True, aim, with_trajectory=True, parameters=self.parameters)
+    # The optimum's trajectory always has all its loads: every result reports them.  Without parameters, by
+    # simulate's program (sim.trajectories) and the evaluation of its trajectories apart: one program less.
+    if self.parameters:
+      self._rollout = _evaluator(*args, True, aim, with_trajectory=True, parameters=self.parameters)
+    else:
+      self._rollout = _evaluated_trajectories(*args, aim)
     self._value_and_grad = _gradient_evaluator(*args, self._components, aim)
 
   def _inputs(self, x, load_limits, factors=None):
@@ -454,7 +472,7 @@ class Problem:
     return self._penalized(devices.unpad(self._eval(*inputs), b))
 
   def rollout(self, x, load_limits=None, factors=None) -> tuple[Evaluation, sim.Trajectory]:
-    """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (a program of its own)."""
+    """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (``sim.simulate``'s)."""
     *inputs, b = self._inputs(x, load_limits, factors)
     ev, traj = devices.unpad(self._rollout(*inputs), b)
     return self._penalized(ev), traj

@@ -410,9 +410,11 @@ def _ball(model: Model, d: mjx.Data):
 
 
 @functools.cache
-def _compiled(model: Model, n_steps: int, dt: float, integrator: str, loads: bool):
-  """A jitted, vmapped rollout over a flat batch (B, 14), closing over the model."""
-  fn = functools.partial(rollout, model, n_steps=n_steps, dt=dt, integrator=integrator, loads=loads)
+def trajectories(model: Model, n_steps: int, dt: float, integrator: str):
+  """The jitted, vmapped rollout of a flat batch (B, 14) at a traced width, every joint load with it, closing over
+  the model: the one trajectory program of ``simulate`` (with or without its loads) and
+  ``objective.Problem.rollout``, so that a process compiles it once per configuration."""
+  fn = functools.partial(rollout, model, n_steps=n_steps, dt=dt, integrator=integrator, loads=True)
   return jax.jit(jax.vmap(lambda x, width: fn(x, width=width), in_axes=(0, None)))
 
 
@@ -441,8 +443,8 @@ def simulate(
     validate: check the timings' values (finite, >= 0, t_on <= t_off).  An
       optimizer's candidates may break t_on <= t_off (the objective penalizes
       that), so its results are simulated with ``validate=False``.
-    loads: also compute the joint loads (``Trajectory.loads``, ``pitchjax.loads``),
-      a program of its own.
+    loads: return the joint loads too (``Trajectory.loads``, ``pitchjax.loads``);
+      they are computed either way (``trajectories``: one program for both).
 
   Returns:
     The trajectory, with the timings' batch shape in front of every field.
@@ -464,5 +466,7 @@ def simulate(
   batch = x.shape[:-1]
   dtype = model.params.t_max.dtype
   flat, b = devices.shard(jnp.reshape(jnp.asarray(x, dtype), (-1, timings_lib.SIZE)))
-  traj = _compiled(model, n_steps, dt, integrator, bool(loads))(flat, jnp.asarray(width, dtype))
+  traj = trajectories(model, n_steps, dt, integrator)(flat, jnp.asarray(width, dtype))
+  if not loads:
+    traj = traj._replace(loads=None, load_peak=None)
   return jax.tree.map(lambda a: jnp.reshape(a, batch + a.shape[1:]), devices.unpad(traj, b))

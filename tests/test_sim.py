@@ -188,7 +188,7 @@ def test_timings_pytree_equals_array(arm, paper_x):
 
 def test_no_recompilation_for_new_values(arm, paper_x, random_x):
   pitchjax.simulate(arm, paper_x)
-  fn = sim._compiled(arm, *sim.steps(paper.DURATION, sim.DEFAULT_DT), sim.DEFAULT_INTEGRATOR, False)
+  fn = sim.trajectories(arm, *sim.steps(paper.DURATION, sim.DEFAULT_DT), sim.DEFAULT_INTEGRATOR)
   before = fn._cache_size()
   for x in random_x:
     pitchjax.simulate(arm, x, width=1e-4)
