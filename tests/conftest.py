@@ -31,7 +31,7 @@ def random_x():
 
 
 def pytest_collection_modifyitems(config, items):
-  """Marks ``own_precision`` the tests that enable float64 themselves: they run alike with x64 on everywhere."""
+  """Marks ``float64`` the tests that enable float64 themselves: a run with x64 on everywhere need not repeat them."""
   for item in items:
     if "x64" in getattr(item, "fixturenames", ()):
-      item.add_marker(pytest.mark.own_precision)
+      item.add_marker(pytest.mark.float64)

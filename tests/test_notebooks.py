@@ -2,6 +2,7 @@
 
 import pathlib
 
+import jax
 import nbformat
 import pytest
 from nbclient import NotebookClient
@@ -22,11 +23,10 @@ def test_committed_without_outputs(path):
 
 
 @pytest.mark.end_to_end
-@pytest.mark.own_precision
+@pytest.mark.skipif(jax.config.jax_enable_x64, reason="the notebooks run in the default precision")
 @pytest.mark.parametrize("path", _NOTEBOOKS, ids=lambda p: p.stem)
 def test_runs_top_to_bottom(path, monkeypatch):
   monkeypatch.setenv("PITCHJAX_QUICK", "1")
-  monkeypatch.delenv("JAX_ENABLE_X64", raising=False)  # the kernel runs in the default precision, as a user's
   monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend shows the figures
   nb = nbformat.read(path, as_version=4)
   # A failing cell raises CellExecutionError with the cell's traceback.
