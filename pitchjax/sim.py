@@ -294,6 +294,7 @@ def step_function(model: Model, integrator: str, width, t_on, t_off, stages: str
 
       def one(i, carry):
         k, total, peak = carry
+        # _RK4_H[i] and _RK4_W[i] as selects: a Pallas kernel captures no arrays.
         c = jnp.where(i == 0, 0.0, jnp.where(i == 3, 1.0, 0.5)).astype(dtype)
         w = jnp.where((i == 0) | (i == 3), 1 / 6, 1 / 3).astype(dtype)
         k, (weighted, net, _) = stage(k, (c, w))
