@@ -21,16 +21,18 @@ _EVENTS = {
   "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
   "/jax/core/compile/backend_compile_duration": "compile",
 }
+_FUNCTION = "function "  # a count's key prefix: the compile seconds of one function's programs
 _counts = collections.defaultdict(collections.Counter)
 _current = ["<collection>"]
 
 
-def _listener(event, duration, **kwargs):
+def _listener(event, duration, fun_name=None, **kwargs):
   name = _EVENTS.get(event)
   if name:
     _counts[_current[0]][name] += duration
     if name == "compile":
       _counts[_current[0]]["programs"] += 1
+      _counts[_current[0]][f"{_FUNCTION}{fun_name}"] += duration
 
 
 def pytest_configure(config):
@@ -44,6 +46,10 @@ def pytest_runtest_setup(item):
 def pytest_sessionfinish(session):
   with open(os.environ.get("COMPILE_COUNTS", "compile_counts.json"), "w") as f:
     json.dump(_counts, f)
+
+
+def _functions(counts):
+  return sorted(((k, v) for k, v in counts.items() if k.startswith(_FUNCTION)), key=lambda kv: -kv[1])
 
 
 def main():
@@ -92,6 +98,13 @@ def main():
       head[0].format("test"),
       head[1],
       *(row(name, c) for name, c in tests[: args.top]),
+      "",
+      "## What the 5 costliest compile most (compile seconds by function, the top 6)",
+      "",
+      *(
+        f"- {name}: " + ", ".join(f"{k.removeprefix(_FUNCTION)} {v:.1f} s" for k, v in _functions(c)[:6])
+        for name, c in tests[:5]
+      ),
     ],
   )
 

@@ -325,6 +325,7 @@ def test_load_model_refuses_what_the_dynamics_leave_out(tmp_path, edits, refused
       pitchjax.load_model(path)
 
 
+@pytest.mark.end_to_end  # two processes, each a whole simulation: the float64 pass need not repeat them
 def test_results_do_not_depend_on_device_count(tmp_path, random_x):
   # A batch split over 3 host devices gives what one device gives, to round-off.
   np.save(tmp_path / "x.npy", random_x)
