@@ -1,15 +1,8 @@
-import os
+import jax
+import numpy as np
+import pytest
 
-# The suite compiles far more than it runs (benchmarks/results/test_compiles.md): without LLVM's optimizations
-# XLA's CPU backend compiles it in about 30 % less CPU time (docs/speed.md, "The test suite").  Set before JAX
-# starts; the tests' subprocesses inherit it.  Results agree to round-off: the suite's tolerances hold either way.
-os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_backend_optimization_level=0".strip()
-
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-import pitchjax  # noqa: E402
+import pitchjax
 
 
 @pytest.fixture
