@@ -325,7 +325,7 @@ def test_load_model_refuses_what_the_dynamics_leave_out(tmp_path, edits, refused
       pitchjax.load_model(path)
 
 
-@pytest.mark.end_to_end  # two processes, each a whole simulation: the float64 pass need not repeat them
+@pytest.mark.float64  # its two processes in float64: the float64 pass alone runs it (.ci/run)
 def test_results_do_not_depend_on_device_count(tmp_path, random_x):
   # A batch split over 3 host devices gives what one device gives, to round-off.
   np.save(tmp_path / "x.npy", random_x)
@@ -337,7 +337,7 @@ def test_results_do_not_depend_on_device_count(tmp_path, random_x):
   )
   out = {}
   for n in (1, 3):
-    env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={n}"}
+    env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={n}", "JAX_ENABLE_X64": "1"}
     run = subprocess.run(
       [sys.executable, "-c", script, str(tmp_path / "x.npy"), str(tmp_path / f"v{n}.npy")],
       env=env,
