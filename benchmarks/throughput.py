@@ -44,8 +44,9 @@ import jax.numpy as jnp
 import mujoco
 
 import pitchjax
-from pitchjax import athlete, devices, flight, model, objective, reference, results, solve, timings
+from pitchjax import athlete, devices, flight, model, objective, reference, results, timings
 from pitchjax.optim import pso
+from pitchjax.search import swarm
 
 _STAGES = {"euler": 1, "rk4": 4}
 
@@ -67,17 +68,17 @@ def _generation_time(problem, swarm_size, repeats=20):
 
 def _device_generation_time(problem, swarm_size, repeats=5):
   """Wall time of one PSO generation in the device loop (``Config.search_loop="device"``): a call of
-  ``solve.DEVICE_CHUNK`` generations inside ``lax.while_loop``, divided by them."""
+  ``swarm.DEVICE_CHUNK`` generations inside ``lax.while_loop``, divided by them."""
   state = jax.tree.map(lambda a: a[None], pso.init(jax.random.key(0), problem.lower, problem.upper, swarm_size, 10**6))
   carry = (jax.random.split(jax.random.key(1), 1), state, jnp.full(1, pso.RUNNING))
   carry += (state.x[:, 0], jnp.full(1, jnp.inf, state.best_f.dtype))
-  loop = solve._device_loop(problem.device_costs(), pso.DEFAULTS, 10**6)  # no stall: every call runs the chunk
+  loop = swarm._device_loop(problem.device_costs(), pso.DEFAULTS, 10**6)  # no stall: every call runs the chunk
 
   def chunk():
-    jax.block_until_ready(loop(*carry, solve.DEVICE_CHUNK))
+    jax.block_until_ready(loop(*carry, swarm.DEVICE_CHUNK))
 
   chunk()  # compiles
-  return results.best_of(chunk, repeats) / solve.DEVICE_CHUNK
+  return results.best_of(chunk, repeats) / swarm.DEVICE_CHUNK
 
 
 def _interleaved(problems, batch, repeats=5):
@@ -227,7 +228,7 @@ def main():
     for name, g in generations.items()
   ]
   lines += [
-    f"(The loop on the device: `Config.search_loop='device'`, {solve.DEVICE_CHUNK} generations a call inside "
+    f"(The loop on the device: `Config.search_loop='device'`, {swarm.DEVICE_CHUNK} generations a call inside "
     "`lax.while_loop`, the time of a call over them.)"
   ]
   if args.no_extras:

@@ -32,7 +32,7 @@ import numpy as np
 from pitchjax import flight, loads, objective, paper, plots, render, results, sensitivity, sim, solve, studies, sweeps
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
-from pitchjax.optim import gradient
+from pitchjax.search import swarm
 
 
 class _UsageError(Exception):
@@ -60,7 +60,11 @@ def _parser():
   s.add_argument("--dt", type=float, default=sim.DEFAULT_DT, help="integration step (s)")
   s.add_argument("--integrator", choices=sim.INTEGRATORS, default=sim.DEFAULT_INTEGRATOR)
   o = sub.add_parser("optimize", help="optimize the 14 MTG timings for the ball's velocity toward the batter")
-  o.add_argument("--method", choices=solve.METHODS, default=None, help="default: the preset's")
+  o.add_argument(
+    "--method",
+    default=None,
+    help=f"the stages, joined by '+': {', '.join(solve.METHODS)}, ... (default: the preset's)",
+  )
   o.add_argument("--preset", choices=solve.PRESETS, default="default", help="matlab: the paper's procedure")
   o.add_argument("--seed", type=int, default=None, help="PRNG seed (default 0)")
   o.add_argument("--swarm-size", type=int, default=None, help="particles (default: the preset's)")
@@ -84,9 +88,11 @@ def _parser():
     default=None,
     help="start each swarm as the best of this many random timings (0: uniform, MATLAB's; default: the preset's)",
   )
-  o.add_argument("--optimizer", choices=gradient.OPTIMIZERS, default=None, help="gradient methods' optimizer")
-  o.add_argument("--starts", type=int, default=None, help="random starts of --method gradient")
-  o.add_argument("--gradient-iterations", type=int, default=None, help="steps of the gradient methods")
+  o.add_argument("--starts", type=int, default=None, help="the gradient stage's starts (and the sample stage's best)")
+  o.add_argument("--gradient-iterations", type=int, default=None, help="the gradient stage's steps")
+  o.add_argument(
+    "--width", type=float, default=None, help="the gradient stage's activation edge (s): 0, the exact law (default)"
+  )
   o.add_argument(
     "--penalty",
     type=float,
@@ -277,8 +283,8 @@ def _optimize(args):
       "function_tolerance": args.function_tolerance,
       "parallel_swarms": args.parallel_swarms,
       "initial_sample": args.initial_sample,
-      "optimizer": args.optimizer,
       "starts": args.starts,
+      "width": args.width,
       "gradient_iterations": args.gradient_iterations,
       "penalty": args.penalty,
       "polish": args.polish,
@@ -396,12 +402,12 @@ def _read_checkpoint(folder):
 
 def _plan(model, config):
   """One line: the stages, the most rollouts they can take, and the time that means at the rate measured here."""
-  stages = solve.plan(config)
+  problem = solve.objective_of(model, config)
+  stages = solve.plan(config, problem.dim)
   most = sum(n for _, n in stages)
   capped = config.budget is not None and config.budget < most
   most = config.budget if capped else most
-  batch = config.swarm_size * min(config.restarts, solve.parallel_swarms(config))
-  problem = solve.objective_of(model, config)
+  batch = swarm.swarm_size(config, problem.dim) * min(config.restarts, swarm.parallel_swarms(config))
   x = np.broadcast_to(0.5 * (problem.lower + problem.upper), (batch, problem.lower.size))
   jax.block_until_ready(problem.eval(x))  # compiles the program the search runs
   t0 = time.perf_counter()

@@ -13,9 +13,9 @@ it is the rollout's ``sim.Summary``, all the objective reads.
 The step is ``sim.step_function``'s, RK4's stages in a loop, with the
 chain's dynamics (``pitchjax.chain``): the same arithmetic as the rollout, the
 MTG set's values folded in as constants (a kernel captures no arrays).  Each
-rollout's step boundaries (``sim.time_grid``, a sort) are computed before it by
-XLA; the exact law's activation of each step inside it, from the boundaries
-and the timings.  No loads, no smoothed law, no per-row factors: the search's
+rollout's step boundaries and each step's activations (``sim.time_grid``, a
+sort) are computed before it by XLA, the activations packed into one number a
+step (a digit in base 3 per MTG).  No loads, no smoothed law, no per-row factors: the search's
 program of the paper's problem and the strike objective (its flight reads the
 end state only).  Off a GPU it runs in Pallas's interpreter: that is how the
 tests check it against the rollout, not a fast path.
@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.experimental import pallas as pl
 
-from pitchjax import mtg, sim
+from pitchjax import sim
 from pitchjax.model import Model
 from pitchjax.timings import N_MTG
 
@@ -53,22 +53,28 @@ def _folded(model: Model) -> Model:
   return dataclasses.replace(model, params=params)
 
 
+def _pack(active):
+  """Each step's activations (..., 7), each -1, 0 or 1, as one number: their digits in base 3."""
+  return jnp.sum((active + 1) * 3.0 ** np.arange(N_MTG), axis=-1)
+
+
+def _unpack(code):
+  """The activations (a tuple of 7) packed in ``code`` by ``_pack``."""
+  return tuple(jnp.floor(code / 3.0**k) % 3 - 1 for k in range(N_MTG))
+
+
 def _kernel(model: Model, n_steps: int, integrator: str, block: int):
-  """The kernel of ``n_steps`` steps: boundaries (n_steps + 1, padded; block) and timings (14, padded; block) to the
-  Summary's rows (32, block)."""
+  """The kernel of ``n_steps`` steps: boundaries (n_steps + 1, padded; block) and packed activations (n_steps,
+  padded; block) to the Summary's rows (32, block)."""
   params = model.params
   step = sim.step_function(model, integrator, 0.0, None, None, stages="loop")
   dtype = params.t_max.dtype
 
-  def kernel(time_ref, x_ref, out_ref):
-    t_on = tuple(x_ref[k] for k in range(N_MTG))
-    t_off = tuple(x_ref[N_MTG + k] for k in range(N_MTG))
-
+  def kernel(time_ref, code_ref, out_ref):
     def body(i, carry):
       q, qdot, q_min, q_max, qdot_peak, mtg_peak = carry
       t0, h = time_ref[i], time_ref[i + 1] - time_ref[i]
-      a = tuple(mtg.step_activation(t0, h, t_on[k], t_off[k], params.t_act, params.t_deact) for k in range(N_MTG))
-      q, qdot, _, _, peak, _ = step(a, t0, h, q, qdot)
+      q, qdot, _, _, peak, _ = step(_unpack(code_ref[i]), t0, h, q, qdot)
       q_min = tuple(map(jnp.minimum, q_min, q))
       q_max = tuple(map(jnp.maximum, q_max, q))
       qdot_peak = tuple(jnp.maximum(p, jnp.abs(v)) for p, v in zip(qdot_peak, qdot, strict=True))
@@ -99,27 +105,28 @@ def summaries(model: Model, n_steps: int, dt: float, integrator: str = sim.DEFAU
   folded = _folded(model)
   interpret = jax.default_backend() != "gpu" if interpret is None else interpret
   steps = n_steps + 2 * N_MTG  # sim.time_grid's
-  rows_in, cols_in = _pow2(steps + 1), _pow2(2 * N_MTG)
+  rows_in = _pow2(steps + 1)
 
   def run(x):
-    b, dtype = x.shape[0], x.dtype
+    b = x.shape[0]
     block = min(BLOCK, _pow2(b))
     padded = -(-b // block) * block
     xp = jnp.concatenate([x, jnp.repeat(x[-1:], padded - b, axis=0)]) if padded > b else x
-    time = jax.vmap(lambda xi: sim.time_grid(xi, n_steps, n_steps * dt))(xp)
+    time, active = jax.vmap(lambda xi: sim.time_grid(xi, n_steps, n_steps * dt))(xp)
     time = jnp.concatenate([time, jnp.repeat(time[:, -1:], rows_in - steps - 1, axis=1)], axis=1).T
-    timings = jnp.concatenate([xp, jnp.zeros((padded, cols_in - 2 * N_MTG), dtype)], axis=1).T
+    code = _pack(active)
+    code = jnp.concatenate([code, jnp.repeat(code[:, -1:], rows_in - steps, axis=1)], axis=1).T
     out = pl.pallas_call(
       _kernel(folded, steps, integrator, block),
-      out_shape=jax.ShapeDtypeStruct((_ROWS, padded), dtype),
+      out_shape=jax.ShapeDtypeStruct((_ROWS, padded), x.dtype),
       grid=(padded // block,),
       in_specs=[
         pl.BlockSpec((rows_in, block), lambda i: (0, i)),
-        pl.BlockSpec((cols_in, block), lambda i: (0, i)),
+        pl.BlockSpec((rows_in, block), lambda i: (0, i)),
       ],
       out_specs=pl.BlockSpec((_ROWS, block), lambda i: (0, i)),
       interpret=interpret,
-    )(time, timings)
+    )(time, code)
     out = out[:, :b].T
     fields = {name: out[:, _N_JOINTS * k : _N_JOINTS * (k + 1)] for k, name in enumerate(_FIELDS)}
     ball_pos, ball_vel = jax.vmap(functools.partial(sim.ball_state, model))(fields["q"], fields["qdot"])

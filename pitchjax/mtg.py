@@ -11,11 +11,11 @@ The laws of the paper's section II.B (after McNally & McPhee's golf swing):
 * passive: Table III's double exponential with linear damping.
 
 The simulator's steps start at every switch (``pitchjax.sim.time_grid``), and
-each MTG acts with the exact activation at the step's midpoint
-(``step_activation``): constant within a step, the box of the paper's law.  A
-smoothed activation (logistic edges of a given width, ``smooth_activation``),
-evaluated wherever the integrator evaluates the torques, can replace it; its
-edges are then the one thing not exact.
+each MTG acts wholly or not at all in each step: the box, the limit of the
+paper's law as its nanosecond time constants vanish (``activation``; no step
+resolves them).  A smoothed activation (logistic edges of a given width,
+``smooth_activation``), evaluated wherever the integrator evaluates the
+torques, can replace it; its edges are then the one thing not exact.
 
 Every law takes arrays of any broadcastable shape; ``joint_torques`` and
 ``on_joints``, which combine the seven MTGs and five joints, take and give
@@ -80,34 +80,6 @@ def smooth_activation(t, t_on, t_off, width):
     The activation, broadcast over the inputs.
   """
   return jax.nn.sigmoid((t - t_on) / width) - jax.nn.sigmoid((t - t_off) / width)
-
-
-def step_activation(t0, dt, t_on, t_off, t_act=paper.T_ACT, t_deact=paper.T_DEACT):
-  """The exact activation (``activation``, n = 1, the paper's) of the step ``[t0, t0 + dt]``: its value at the midpoint.
-
-  The rollout's steps start at every switch (``pitchjax.sim.time_grid``), so
-  that within a step each edge is wholly behind or wholly ahead, and the
-  midpoint's value is the box's: an onset's nanosecond rise is over by the
-  middle of any step the integrator takes (e^-25000 is left of it half-way
-  through a 0.5 ms step).  Unlike the step's mean (1 - t_act / dt after an
-  onset), it does not depend on the step's length, so a finer grid reads the
-  same torque just after an onset; and for a step as short as the time
-  constants (or time constants as long as a step) it is the midpoint rule.  It
-  is continuous in the timings, a step of length 0 getting the law's value at
-  ``t0``.
-
-  Args:
-    t0: step start (s).
-    dt: step length (s), >= 0.
-    t_on: activation time (s).
-    t_off: deactivation time (s).
-    t_act: activation time constant (s).
-    t_deact: deactivation time constant (s).
-
-  Returns:
-    The activation of the step, broadcast over the inputs.
-  """
-  return activation(t0 + 0.5 * dt, t_on, t_off, t_act, t_deact)
 
 
 def torque_velocity(omega, omega_max, r=paper.SHAPE_R, tr=paper.ECCENTRIC_TR, s=paper.SLOPE_S):
@@ -209,8 +181,8 @@ def joint_torques(params: Params, activation, q, qdot):
 
   Args:
     params: the MTG set.
-    activation: the 7 MTGs' activations (``step_activation``: the mean over the
-      step), a sequence of scalars; a (7,) array will do.
+    activation: the 7 MTGs' activations (a step's box, ``sim.time_grid``, or the
+      smoothed law's), a sequence of scalars; a (7,) array will do.
     q: the 5 joint angles (rad), likewise.
     qdot: the 5 joint velocities (rad/s), likewise.
 

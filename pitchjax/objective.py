@@ -42,8 +42,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pitchjax import devices, flight, kernel, loads, mtg, paper, sim
+from pitchjax import devices, flight, kernel, loads, paper, sim
 from pitchjax import model as model_lib
+from pitchjax import timings as timings_lib
 from pitchjax.timings import N_MTG
 
 COSTS = ("neg_vx", "inverse")
@@ -65,6 +66,9 @@ class Evaluation(NamedTuple):
     aim: (..., 1) how far the ball's flight misses its aim at the plate (cm;
       ``pitchjax.flight.miss``), 0 for a problem without one.
     feasible: (...,) no violation anywhere.
+    constraints: (..., m) every constraint function, ``g <= 0`` where met
+      (``constraint_names``): what the violations are the positive parts of,
+      and what a constrained optimizer reads.
   """
 
   cost: jax.Array
@@ -75,6 +79,7 @@ class Evaluation(NamedTuple):
   load: jax.Array
   aim: jax.Array
   feasible: jax.Array
+  constraints: jax.Array
 
 
 # The constraint terms: each an Evaluation field of violations, and its unit.
@@ -115,20 +120,13 @@ def evaluate(
   its miss a constraint in cm.
   """
   s = summary
-  rom, torque = paper_constraints(model, s)
+  g = constraint_functions(model, x, s, load_limits, aim)
   # One joint is past at most one end of its range at a time: the peak of the
   # violation is the larger of the extremes' excesses.
-  rom_violation = jnp.maximum(rom, 0).max(axis=-1)
-  torque_violation = jnp.maximum(torque, 0)
-  timing_violation = 1e3 * jnp.maximum(x[:N_MTG] - x[N_MTG:], 0)
-  if load_limits is None:
-    load_violation = jnp.zeros(loads.SIZE, s.q.dtype)
-  else:
-    load_violation = jnp.maximum(s.load_peak - load_limits, 0)
-  if aim is None:
-    aim_violation = jnp.zeros(1, s.q.dtype)
-  else:
-    aim_violation = 100.0 * flight.miss(model, s.q, s.qdot, s.ball_pos, s.ball_vel, aim)[None]
+  rom_violation = jnp.maximum(g["rom"], 0).max(axis=-1)
+  torque_violation, timing_violation, load_violation, aim_violation = (
+    jnp.maximum(g[name], 0) for name in ("torque", "timing", "load", "aim")
+  )
   violation = sum(v.sum() for v in (rom_violation, torque_violation, timing_violation, load_violation, aim_violation))
   feasible = violation == 0
   raw = _raw_cost(s.ball_vel[0], cost)
@@ -144,6 +142,40 @@ def evaluate(
     load_violation,
     aim_violation,
     feasible & finite,
+    jnp.concatenate([v.reshape(-1) for v in g.values()]),
+  )
+
+
+def constraint_functions(model: model_lib.Model, x, summary: sim.Summary, load_limits=None, aim=None) -> dict:
+  """Every constraint function of one rollout, ``g <= 0`` where met, by term (``CONSTRAINTS``' order and units).
+
+  Returns:
+    ``{"rom": (5, 2), "torque": (5,), "timing": (7,), "load": (12,), "aim": (1,)}``: each joint's largest angle over
+    its ROM's upper end and its ROM's lower end over its smallest angle (deg); the net MTG torque's peak at each joint
+    over its T_max (N m); ``t_on - t_off`` (ms); each joint-load component's peak magnitude over its limit (N, N m;
+    -inf where none); how far the ball misses its aim at the plate (cm, 0 where it meets it, ``flight.miss``).
+  """
+  rom, torque = paper_constraints(model, summary)
+  dtype = summary.q.dtype
+  if load_limits is None:
+    load = jnp.full(loads.SIZE, -jnp.inf, dtype)
+  else:
+    load = summary.load_peak - load_limits
+  if aim is None:
+    miss = jnp.zeros(1, dtype)
+  else:
+    miss = 100.0 * flight.miss(model, summary.q, summary.qdot, summary.ball_pos, summary.ball_vel, aim)[None]
+  return {"rom": rom, "torque": torque, "timing": 1e3 * (x[:N_MTG] - x[N_MTG:]), "load": load, "aim": miss}
+
+
+def constraint_names() -> tuple[str, ...]:
+  """The names of ``Evaluation.constraints``' columns, in order."""
+  return (
+    *(f"rom {j} {end}" for j in model_lib.JOINTS for end in ("max", "min")),
+    *(f"torque {j}" for j in model_lib.JOINTS),
+    *(f"timing {m}" for m in model_lib.MTGS),
+    *(f"load {n}" for n in loads.NAMES),
+    "aim",
   )
 
 
@@ -182,19 +214,6 @@ def _raw_cost(vx, cost, xp=jnp):
   return -vx if cost == "neg_vx" else 1.0 / xp.maximum(vx, _MIN_VX)
 
 
-# The gradient methods' cost: an exact (L1) penalty, the raw cost plus this
-# many cost units per unit of violation (deg, N m, ms).  A feasible optimum of
-# the raw cost is a minimum of the penalized one once the weight exceeds the
-# constraints' multipliers.  A choice, not tuned: large on the scale of the
-# cost (tens of m/s), so that a tenth of a degree or N m over costs 1 m/s.
-PENALTY_WEIGHT = 10.0
-
-
-def penalized_cost(ev: Evaluation, cost: str = "neg_vx", weight: float = PENALTY_WEIGHT, xp=jnp):
-  """Raw cost plus ``weight`` times the total violation: continuous, for gradients (``Evaluation`` from one point)."""
-  return _raw_cost(ev.ball_velocity[..., 0], cost, xp) + weight * _violation(ev)
-
-
 @functools.cache
 def _device_costs(evaluate, cost: str, penalty, limits: tuple | None, n_parameters: int):
   """``Problem.device_costs``'s function, for the problem's jitted evaluator and settings."""
@@ -223,8 +242,9 @@ def _with_penalty(ev: Evaluation, cost: str, penalty: float) -> Evaluation:
 
 
 def _penalty_cost(ev: Evaluation, cost: str, penalty: float, xp):
-  """The exact penalty's cost of the wall's evaluated points (inf where the wall's or its own is not finite)."""
-  value = penalized_cost(ev, cost, penalty, xp)
+  """The exact penalty's cost of the wall's evaluated points, the raw cost plus ``penalty`` times the total violation
+  (inf where the wall's or its own is not finite)."""
+  value = _raw_cost(ev.ball_velocity[..., 0], cost, xp) + penalty * _violation(ev)
   return xp.where(xp.isfinite(ev.cost) & xp.isfinite(value), value, xp.inf)
 
 
@@ -322,31 +342,42 @@ def _kernel_evaluator(model, n_steps, dt, integrator, cost, aim):
   return jax.jit(devices.map_over_batch(batch))
 
 
-# How the gradient methods differentiate: forward mode (``jax.jacfwd``, one
-# tangent per timing) or reverse mode (``jax.value_and_grad``).  Forward, since
-# a rollout has only 14 inputs: measured at a batch of 16 on the 2-core CPU,
-# both ran in 0.32 s, and forward mode compiled in 30 s against reverse mode's
-# 180 s (``benchmarks/gradients.py``; docs/optimizers.md, "Gradients").
-GRADIENT_MODES = ("forward", "reverse")
+class Linearization(NamedTuple):
+  """The objective's values and derivatives at a batch of timing vectors (B, D), by ``Problem.linearize``.
+
+  Attributes:
+    evaluation: the ``Evaluation`` there (of the smoothed law, for a width > 0), its ``constraints`` (B, m) the
+      constraint functions differentiated.
+    d_vx: (B, D) the derivative of the release velocity toward the batter (m/s per s).
+    d_constraints: (B, m) x (D,) each constraint function's derivative (its unit per s), (B, m, D).
+  """
+
+  evaluation: Evaluation
+  d_vx: jax.Array
+  d_constraints: jax.Array
 
 
 @functools.cache
-def _gradient_evaluator(model, n_steps, dt, integrator, cost, components: tuple, aim, mode: str = "forward"):
-  """The jitted batch of (penalized cost, gradient) at a traced smoothing width, with the smoothed Evaluation."""
+def _linearizer(model, n_steps, dt, integrator, cost, components: tuple, aim):
+  """The jitted batch of Linearizations at a traced activation edge width (0: the exact law) and traced limits.
+
+  Forward mode (``jax.jacfwd``): a rollout has 14 inputs and m outputs (the
+  release velocity and every constraint function), so the tangents of the
+  14 inputs carried beside the state give the whole Jacobian at once; reverse
+  mode would need one pass per output, and compiled for 180 s against
+  forward mode's 30 s on the 2-core CPU (docs/optimizers.md, "Gradients").
+  """
 
   def one(x, load_limits, width):
     traj = sim.rollout(model, x, n_steps, dt, integrator, width, loads=components)
     ev = evaluate_trajectory(model, x, traj, cost, load_limits=load_limits if components else None, aim=aim)
-    value = penalized_cost(ev, cost)
-    return value, (value, ev)
+    return (ev.ball_velocity[0], ev.constraints), ev
 
-  def value_and_grad(x, load_limits, width):
-    if mode == "reverse":  # (value, ev) differentiated in value, ev its aux
-      return jax.value_and_grad(lambda *a: one(*a)[1], has_aux=True)(x, load_limits, width)
-    grad, aux = jax.jacfwd(one, has_aux=True)(x, load_limits, width)
-    return aux, grad
+  def linearize(x, load_limits, width):
+    (d_vx, d_g), ev = jax.jacfwd(one, has_aux=True)(x, load_limits, width)
+    return Linearization(ev, d_vx, d_g)
 
-  return jax.jit(jax.vmap(value_and_grad, in_axes=(0, 0, None)))
+  return jax.jit(jax.vmap(linearize, in_axes=(0, 0, None)))
 
 
 def check_penalty(penalty):
@@ -444,7 +475,7 @@ class Problem:
       self._rollout = _evaluator(*args, True, aim, with_trajectory=True, parameters=self.parameters)
     else:
       self._rollout = _evaluated_trajectories(*args, aim)
-    self._value_and_grad = _gradient_evaluator(*args, self._components, aim)
+    self._linearize = _linearizer(*args, self._components, aim)
 
   def _inputs(self, x, load_limits, factors=None):
     """The sharded batch, its (B, 12) limits (``load_limits`` (12,) or (B, 12) if given, else the problem's) and its
@@ -490,21 +521,30 @@ class Problem:
   def _penalized(self, ev: Evaluation) -> Evaluation:
     return ev if self.penalty is None else _with_penalty(ev, self.cost, self.penalty)
 
-  def value_and_grad(self, x, width: float = mtg.DEFAULT_WIDTH) -> tuple[jax.Array, Evaluation, jax.Array]:
-    """The penalized cost, its gradient (per s) and the Evaluation, all of the smoothed model, at a batch (B, 14).
+  def linearize(self, x, width: float = 0.0, load_limits=None) -> Linearization:
+    """The values and derivatives of the objective at a batch (B, 14): the release velocity toward the batter and
+    every constraint function (``Evaluation.constraints``), differentiated through the rollout.
 
     Args:
       x: (B, 14) timing vectors (s).
-      width: activation edge width (s), > 0: the gradient of the exact law is
-        one-sided where an MTG switches at a step boundary or t_on == t_off.
+      width: activation edge width (s); 0, the default, for the exact law, whose
+        derivative is one-sided where times meet (``sim.time_grid``).
+      load_limits: (12,) or (B, 12), replacing the problem's, as for ``eval``.
 
-    Returns:
-      ``(value (B,), evaluation, gradient (B, 14))``; ``evaluation.cost`` is the
-      smoothed model's cost with the PSO's feasibility wall, ``value`` the
-      ``penalized_cost`` that is differentiated.
+    Raises:
+      ValueError: a problem made with ``parameters``.
     """
     if self.parameters:
-      raise ValueError("gradients are of the model as loaded: make the problem without parameters")
-    flat, limits, _, b = self._inputs(x, None)
-    (value, ev), grad = self._value_and_grad(flat, limits, jnp.asarray(width, flat.dtype))
-    return devices.unpad((value, ev, grad), b)
+      raise ValueError("derivatives are of the model as loaded: make the problem without parameters")
+    flat, limits, _, b = self._inputs(x, load_limits)
+    return devices.unpad(self._linearize(flat, limits, jnp.asarray(width, flat.dtype)), b)
+
+  @property
+  def dim(self) -> int:
+    """The number of timings searched (two per MTG)."""
+    return self.lower.size
+
+  def sample(self, key, n: int) -> np.ndarray:
+    """``n`` random timing vectors (n, dim), each pair's two times uniform in ``[0, duration]`` and sorted."""
+    pairs = jax.random.uniform(key, (n, 2, self.dim // 2), maxval=self.duration)
+    return timings_lib.from_pairs(pairs)

@@ -22,14 +22,17 @@ _JOINT = np.array([JOINTS.index(j) for j in MTG_JOINT])
 _SIGN = np.array(MTG_SIGN)
 
 
-def _activation(t0, h, t_on, t_off):
-  """The exact activation (n = 1) of the step [t0, t0 + h]: the law at the step's midpoint."""
-
-  def rise(x, tau):  # (1 - exp(-x / tau)) for x > 0, else 0
-    return np.where(x > 0, -np.expm1(-np.maximum(x, 0.0) / tau), 0.0)
-
-  t = t0 + 0.5 * h
-  return rise(t - t_on, paper.T_ACT) - rise(t - t_off, paper.T_DEACT)
+def _grid(x, n_steps, duration):
+  """The step boundaries (N + 1,) and each step's activations (N, 7), as ``pitchjax.sim.time_grid`` has them: the
+  regular grid and the switches sorted (ties: the first grid point, the onsets, the offsets, the other grid
+  points), an MTG acting between its onset and its offset in that order (-1 between them for a pair out of order)."""
+  regular = np.linspace(0.0, duration, n_steps + 1)
+  values = np.concatenate([regular[:1], np.clip(x, 0.0, duration), regular[1:]])
+  order = np.argsort(values, kind="stable")
+  place = np.argsort(order, kind="stable")
+  on, off = place[1:8], place[8:15]
+  step = np.arange(len(values) - 1)[:, None]
+  return values[order], ((on <= step) & (step < off)).astype(float) - ((off <= step) & (step < on))
 
 
 def _force_velocity(w, w_max):
@@ -43,12 +46,11 @@ def _force_velocity(w, w_max):
   return out
 
 
-def torques(model: Model, t0, dt, q, qdot, x):
-  """Generalized torque (5,) over the step [t0, t0 + dt] for timing vector x (14,), and the net MTG torque (5,)."""
+def torques(model: Model, activation, q, qdot):
+  """Generalized torque (5,) with the 7 MTGs' ``activation`` (7,) at a state, and the net MTG torque (5,)."""
   p = model.params
-  t_on, t_off = x[:7], x[7:]
   fv = _force_velocity(_SIGN * qdot[_JOINT], np.asarray(p.omega_max, dtype=float))
-  active = _SIGN * np.asarray(p.t_max, dtype=float) * _activation(t0, dt, t_on, t_off) * fv
+  active = _SIGN * np.asarray(p.t_max, dtype=float) * activation * fv
   net = np.zeros(len(JOINTS))
   np.add.at(net, _JOINT, active)
   k1, k2, k3, k4, th1, th2 = np.asarray(p.passive, dtype=float).T
@@ -87,7 +89,8 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
   """Steps the MJCF with MuJoCo C from Table II's state.
 
   The steps are ``n_steps`` of ``dt`` split at every switch time of ``x``, as
-  ``pitchjax.sim.time_grid`` splits them: ``n_steps + 14`` steps.
+  ``pitchjax.sim.time_grid`` splits them: ``n_steps + 14`` steps, each MTG
+  acting in the steps between its onset and its offset.
 
   Args:
     model: the arm (its host ``mj_model`` is used).
@@ -105,11 +108,11 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
   d.qpos[:], d.qvel[:] = model.q0, model.qdot0
   x = np.asarray(x, dtype=float)
   duration = n_steps * dt
-  time = np.sort(np.concatenate([np.linspace(0.0, duration, n_steps + 1), np.clip(x, 0.0, duration)]))
+  time, active = _grid(x, n_steps, duration)
   qs, vs, peaks, load_peaks = [d.qpos.copy()], [d.qvel.copy()], [], []
-  for t, h in zip(time[:-1], np.diff(time), strict=True):
+  for a, h in zip(active, np.diff(time), strict=True):
     if integrator == "euler":
-      d.qfrc_applied[:], net = torques(model, t, h, d.qpos, d.qvel, x)
+      d.qfrc_applied[:], net = torques(model, a, d.qpos, d.qvel)
       peak = np.abs(net)
       if with_loads:
         mujoco.mj_forward(m, d)
@@ -123,7 +126,7 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
       load_peak = np.zeros(loads.SIZE)
       for c, w in ((0.0, 1 / 6), (0.5, 1 / 3), (0.5, 1 / 3), (1.0, 1 / 6)):
         d.qpos[:], d.qvel[:] = q + c * h * dq, v + c * h * dv
-        d.qfrc_applied[:], net = torques(model, t, h, d.qpos, d.qvel, x)
+        d.qfrc_applied[:], net = torques(model, a, d.qpos, d.qvel)
         peak = np.maximum(peak, np.abs(net))
         mujoco.mj_forward(m, d)
         if with_loads:
@@ -134,9 +137,10 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
       d.qpos[:], d.qvel[:] = q + h * sum_q, v + h * sum_v
     qs.append(d.qpos.copy())
     vs.append(d.qvel.copy())
-    peaks.append(peak)
+    # A step of length 0 lies at one instant, where two times meet: its peaks are not read (sim._seen).
+    peaks.append(peak if h > 0 else np.zeros_like(peak))
     if with_loads:
-      load_peaks.append(load_peak)
+      load_peaks.append(load_peak if h > 0 else np.zeros_like(load_peak))
   mujoco.mj_forward(m, d)
   vel = np.zeros(6)
   mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, model.ball_site, vel, 0)

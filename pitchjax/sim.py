@@ -144,13 +144,23 @@ def steps(duration, dt) -> tuple[int, float]:
 
 
 def time_grid(x, n_steps: int, duration: float):
-  """The rollout's step boundaries: ``n_steps`` equal steps over ``duration``, split at every switch.
+  """The rollout's step boundaries, ``n_steps`` equal steps split at every switch, and each step's MTG activations.
 
   The regular grid's ``n_steps + 1`` points merged with the 14 switch times of
-  ``x`` clipped to ``[0, duration]``, sorted: ``n_steps + 14`` steps, so that
-  the step count is static and each step lies between two switches, where
-  every MTG's activation is constant.  A switch that meets a grid point or
-  another switch makes a step of length 0, which changes nothing.
+  ``x`` (held to ``[0, duration]``), sorted: ``n_steps + 14`` steps, so that
+  the step count is static and each step lies between two switches.  An MTG
+  acts in the steps between its onset and its offset *in that order*: the
+  paper's law in the limit of its nanosecond time constants (``mtg.activation``;
+  docs/model.md, "Activation"), read from the switches' places in the sort
+  rather than from the times, so that where two times meet (a switch on a
+  grid point, a bound or another switch; a step of length 0) every step still
+  lies on one side of each switch.  Ties keep a fixed order: the grid's first
+  point, then the onsets, the offsets, and the other grid points, the last
+  one last.  The derivative is then one-sided where times meet: at ``t = 0``
+  the one from above, at ``t = duration`` the one from below, and where two
+  switches meet the one that keeps their order (``tests/test_gradient.py``).
+  A pair out of order (t_on > t_off, which the objective penalizes) acts
+  negatively between its offset and its onset, as the paper's law does.
 
   Args:
     x: (14,) timing vector (s).
@@ -158,10 +168,19 @@ def time_grid(x, n_steps: int, duration: float):
     duration: simulated time (s, static).
 
   Returns:
-    (n_steps + 15,) times (s), from 0 to ``duration``.
+    ``(time, active)``: (n_steps + 15,) times (s), from 0 to ``duration``, and
+    (n_steps + 14, 7) each MTG's activation in each step (1, 0 or -1).
   """
   regular = jnp.asarray(np.linspace(0.0, duration, n_steps + 1), x.dtype)
-  return jnp.sort(jnp.concatenate([regular, jnp.clip(x, 0.0, duration)]))
+  # Held to the bounds with selects (a clip's derivative at a bound is halved), the tangent kept at the bound.
+  held = jnp.where(x < 0.0, 0.0, jnp.where(x > duration, duration, x))
+  values = jnp.concatenate([regular[:1], held, regular[1:]])
+  order = jnp.argsort(values, stable=True)
+  place = jnp.argsort(order)  # where each value lands in the sorted grid
+  on, off = place[1 : 1 + N_MTG], place[1 + N_MTG : 1 + 2 * N_MTG]
+  step = jnp.arange(n_steps + 2 * N_MTG)[:, None]
+  active = ((on <= step) & (step < off)).astype(x.dtype) - ((off <= step) & (step < on)).astype(x.dtype)
+  return values[order], active
 
 
 def rollout(
@@ -208,18 +227,17 @@ def rollout(
     return (q1, qdot1), (q1, qdot1, *records)
 
   q0, qdot0 = (tuple(_batched_like(jnp.asarray(v, dtype), x) for v in a) for a in (model.q0, model.qdot0))
-  time = time_grid(x, n_steps, n_steps * dt)
-  t0, h = time[:-1], jnp.diff(time)
   # The exact law's activation over each step depends on the timings alone, not
   # the state: every step's is computed at once, outside the sequential scan.
-  a = mtg.step_activation(t0[:, None], h[:, None], t_on, t_off, params.t_act, params.t_deact)
+  time, a = time_grid(x, n_steps, n_steps * dt)
+  t0, h = time[:-1], jnp.diff(time)
   a = tuple(a[:, k] for k in range(N_MTG))
   # Rematerialized per step: reverse mode keeps only each step's carry, not
   # every intermediate of the forward dynamics; the forward pass is unchanged.
   _, steps = jax.lax.scan(jax.checkpoint(body), (q0, qdot0), (a, t0, h))
   q, qdot, tau, act, peak, records = steps
   q, qdot, tau, act, peak = map(_stack, (q, qdot, tau, act, peak))
-  load, load_peak = _step_loads(model, wanted, records, integrator) if wanted else (None, None)
+  load, load_peak = _step_loads(model, wanted, records, integrator, h) if wanted else (None, None)
   # The scan records each step's end; the trajectory starts at the initial state.
   q, qdot = (jnp.concatenate([_stack(x0)[None], x]) for x0, x in ((q0, q), (qdot0, qdot)))
   # The ball feeds nothing in the scan: it is computed after it, at every state at once.
@@ -278,7 +296,7 @@ def step_function(model: Model, integrator: str, width, t_on, t_off, stages: str
     tau, act, net = torques(activation(a, t), q, qdot)
     qacc = forward(q, qdot, tau)
     qdot1 = _axpy(qdot, h, qacc)
-    return _axpy(q, h, qdot1), qdot1, tau, act, net, (record(q, qdot, qacc),)
+    return _axpy(q, h, qdot1), qdot1, tau, act, _seen(h, net), (record(q, qdot, qacc),)
 
   def rk4(a, t, h, q, qdot):
     # The four stages run as a scan, so that forward dynamics compiles once (unless unroll_stages).
@@ -321,12 +339,22 @@ def step_function(model: Model, integrator: str, width, t_on, t_off, stages: str
       mean = jax.tree.map(lambda x: x.sum(axis=0), weighted)
       peak = jax.tree.map(lambda x: x.max(axis=0), nets)
       records = tuple(jax.tree.map(lambda x, i=i: x[i], stacked) for i in range(len(_RK4_W)))
-    return _axpy(q, h, mean[0]), _axpy(qdot, h, mean[1]), mean[2], mean[3], peak, records
+    return _axpy(q, h, mean[0]), _axpy(qdot, h, mean[1]), mean[2], mean[3], _seen(h, peak), records
 
   return {"euler": euler, "rk4": rk4}[integrator]
 
 
-def _step_loads(model: Model, wanted: tuple, records, integrator: str):
+def _seen(h, peaks):
+  """A step's peaks as the limits read them: 0 for a step of length 0.
+
+  Such a step lies where two times meet, at one instant, and the torques there
+  are those of its neighbours' ends but for the MTG whose window it is: an
+  MTG with ``t_on == t_off`` acts in it for no time at all.
+  """
+  return tuple(jnp.where(h > 0, p, 0.0) for p in peaks)
+
+
+def _step_loads(model: Model, wanted: tuple, records, integrator: str, h):
   """Each step's joint loads (N, 12), their mean over its evaluations (RK4's weights) and their peak magnitude.
 
   Computed after the scan from every evaluation's state and accelerations
@@ -338,7 +366,8 @@ def _step_loads(model: Model, wanted: tuple, records, integrator: str):
   weights = _RK4_W if integrator == "rk4" else np.ones(1)
   per_stage = [jax.vmap(functools.partial(joint_loads, model, wanted))(*map(_stack, r)) for r in records]
   mean = sum(w * x for w, x in zip(weights, per_stage, strict=True))
-  return mean, functools.reduce(jnp.maximum, [jnp.abs(x) for x in per_stage])
+  (peak,) = _seen(h[:, None], (functools.reduce(jnp.maximum, [jnp.abs(x) for x in per_stage]),))
+  return mean, peak
 
 
 def joint_loads(model: Model, wanted, q, qdot, qacc):

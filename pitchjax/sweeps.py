@@ -158,9 +158,8 @@ def _groups(vs: list[Variant]) -> list[list[int]]:
   limits), in the order they first come; a group of one where its method or loop cannot run side by side."""
   groups: dict = {}
   for i, v in enumerate(vs):
-    alone = v.config.method.endswith("gradient") or v.config.search_loop != "host"  # what SideBySide refuses
-    key = i if alone else dataclasses.replace(v.config, seed=0, load_limits=None)
-    groups.setdefault(key, []).append(i)
+    key = solve.batch_key(v.config, factors=True)  # its athletes are factors side by side
+    groups.setdefault(i if key is None else key, []).append(i)
   return list(groups.values())
 
 

@@ -1,4 +1,4 @@
-"""Gradients through the smoothed MJX rollout, the gradient methods and the sensitivity."""
+"""Derivatives through the rollout (the exact law's, every constraint's), the gradient stage, the sensitivity."""
 
 import jax
 import jax.numpy as jnp
@@ -6,16 +6,19 @@ import numpy as np
 import pytest
 
 import pitchjax
-from pitchjax import flight, mtg, objective, paper, sensitivity, sim, solve
+from pitchjax import flight, objective, paper, sensitivity, sim, solve
 from pitchjax.timings import N_MTG
 
-# Central differences with step h on activation edges of width w are off by
-# about (h / w)^2 relative: h = 1e-6 s on w = 1e-4 s gives 1e-4.
+# Central differences with h = 1e-6 s in float64, at a point where no time meets another (within h): truncation
+# (h^2 f'''/6) and round-off (eps/h) are both about 1e-9 of a derivative here.  Measured: 2e-8 relative at worst
+# (v_x, the ROM's extremes, the torque and load peaks, the miss at the plate); 1e-6.
 _H = 1e-6
-_FD_RTOL = 1e-4
-# The exact law's cost is smooth but for kinks of the size of RK4's error where a
-# switch crosses a point of the regular grid (0.1 % of a component measured); 2e-3.
-_FD_RTOL_EXACT = 2e-3
+_FD_RTOL = 1e-6
+# The smoothed law: central differences on its edges of width w are off by about (h / w)^2, 1e-4 (7e-5 measured).
+_FD_RTOL_SMOOTH = 3e-4
+# One-sided differences (h = 1e-7 s) against the one-sided derivative: their error is h f'' / 2, 1e-4 of it measured.
+_H_SIDE = 1e-7
+_SIDE_RTOL = 1e-3
 
 
 def _fd(arm, x, width, fn):
@@ -26,56 +29,120 @@ def _fd(arm, x, width, fn):
   return (value[: x.size] - value[x.size :]) / (2 * _H)
 
 
-def _penalized(arm):
-  return jax.vmap(lambda p, t: objective.penalized_cost(objective.evaluate_trajectory(arm, p, t)))
+def _problem(arm):
+  """A problem with every kind of constraint function: a joint-load limit and an aim at the plate."""
+  return objective.Problem(arm, load_limits={"elbow_varus": 1.0}, aim=flight.Aim(target=flight.target_of("middle")))
 
 
-def test_gradient_matches_central_differences(x64, paper_x, random_x):
+def test_every_derivative_matches_central_differences(x64, random_x):
+  # The exact law (and the smoothed one) at a random point, where no time meets another: v_x and every
+  # constraint function, the ROM's extremes, the torque peaks, a joint load's peak, the miss at the plate.
   arm = pitchjax.load_model()
-  problem = objective.Problem(arm)
-  # A random point (infeasible: the penalties' gradients count too), where no switch
-  # meets a bound, a grid point or another switch, so the cost is differentiable.
-  for x in random_x[:1]:
-    for width, rtol in ((mtg.DEFAULT_WIDTH, _FD_RTOL), (0.0, _FD_RTOL_EXACT)):
-      _, ev, grad = problem.value_and_grad(x[None], width)
-      fd = _fd(arm, x, width, _penalized(arm))
-      assert np.linalg.norm(grad[0] - fd) <= rtol * np.linalg.norm(fd)
-    assert bool(ev.feasible[0]) is False
-  # Table IV's timings: E_FLX's t_on = t_off and H_FLX's t_off at the bound, where the
-  # derivatives are one-sided (for both laws: the grid's steps start there); finite all the same.
-  for width in (mtg.DEFAULT_WIDTH, 0.0):
-    _, _, grad = problem.value_and_grad(paper_x[None], width)
-    assert np.all(np.isfinite(grad)) and np.any(grad != 0)
+  problem = _problem(arm)
+  names = objective.constraint_names()
+  x = random_x[0]
+  points = np.concatenate([x[None], x + _H * np.eye(x.size), x - _H * np.eye(x.size)])
+  for width, rtol in ((0.0, _FD_RTOL), (1e-4, _FD_RTOL_SMOOTH)):
+    lin = jax.tree.map(np.asarray, problem.linearize(points, width))
+    values = np.concatenate([lin.evaluation.ball_velocity[:, :1], lin.evaluation.constraints], axis=1)
+    with np.errstate(invalid="ignore"):  # the unlimited loads' -inf
+      fd = (values[1 : 1 + x.size] - values[1 + x.size :]) / (2 * _H)  # (14, 1 + m)
+    got = np.concatenate([lin.d_vx[:1], lin.d_constraints[0]])  # (1 + m, 14)
+    kinds = {"vx": [0]}
+    for i, name in enumerate(names, start=1):
+      if np.isfinite(values[0, i]) and not name.startswith(("timing", "load")) or name == "load elbow_varus":
+        kinds.setdefault(name.split()[0], []).append(i)
+    assert set(kinds) == {"vx", "rom", "torque", "load", "aim"}
+    assert values[0, kinds["aim"][0]] > 0  # the ball misses the target: the miss is differentiable there
+    for kind, rows in kinds.items():
+      for i in rows:
+        assert np.linalg.norm(got[i] - fd[:, i]) <= rtol * np.linalg.norm(fd[:, i]), (width, kind, names[i - 1])
+      # Each kind moves with the timings (an extreme reached at the start, Table II's state, does not: its 0 too).
+      assert max(np.linalg.norm(fd[:, i]) for i in rows) > 1, kind
+  # The timing constraints are linear: 1 ms per ms.
+  timing = [i for i, name in enumerate(names) if name.startswith("timing")]
+  np.testing.assert_allclose(lin.d_constraints[0][timing], 1e3 * np.c_[np.eye(N_MTG), -np.eye(N_MTG)], atol=1e-12)
+
+
+def _vx(arm):
+  n_steps, dt = sim.steps(paper.DURATION, sim.DEFAULT_DT)
+  return jax.jit(lambda x: sim.rollout(arm, x, n_steps, dt).ball_vel[-1, 0])
+
+
+def _sides(f, x, i):
+  """The one-sided differences of ``f`` at ``x`` in timing i: (from above, from below)."""
+  e = _H_SIDE * np.eye(x.size)[i]
+  return (f(x + e) - f(x)) / _H_SIDE, (f(x) - f(x - e)) / _H_SIDE
+
+
+def test_where_times_meet_the_derivative_is_one_sided(x64, random_x):
+  # A bound, two switches of different MTGs, and an MTG's own pair: the derivative is the one from the side the
+  # sort keeps (sim.time_grid), which a projected step at a bound needs: from above at 0, from below at the end.
+  arm = pitchjax.load_model()
+  vx = _vx(arm)
+  grad = jax.jit(jax.grad(_vx(arm)))
+  x = random_x[0]
+  at = {}
+  x_on = x.copy()
+  x_on[0] = 0.0  # MAR's onset at the start
+  at["onset at 0"] = (x_on, 0, 0)
+  x_off = x.copy()
+  x_off[N_MTG + 1] = paper.DURATION  # H_FLX's offset at the end
+  at["offset at the end"] = (x_off, N_MTG + 1, 1)
+  x_tie = x.copy()
+  x_tie[2] = x_tie[N_MTG + 1]  # IR's onset on H_FLX's offset: the onset sorts first, so from below for it ...
+  at["onset on another's offset"] = (x_tie, 2, 1)
+  at["offset on another's onset"] = (x_tie, N_MTG + 1, 0)  # ... and from above for the offset
+  for name, (point, i, side) in at.items():
+    got = float(grad(point)[i])
+    want = float(_sides(vx, point, i)[side])
+    assert got == pytest.approx(want, rel=_SIDE_RTOL), name
+  # An MTG's own pair that meets (left off): the reversed pair acts negatively (sim.time_grid), so v_x goes
+  # through it smoothly, and the derivative says what turning the MTG on would do.
+  x_off_mtg = x.copy()
+  x_off_mtg[3] = x_off_mtg[N_MTG + 3]
+  above, below = _sides(vx, x_off_mtg, 3)
+  assert float(above) == pytest.approx(float(below), rel=_SIDE_RTOL)
+  assert float(grad(x_off_mtg)[3]) == pytest.approx(float(below), rel=_SIDE_RTOL) and abs(float(below)) > 1
+
+
+def test_a_window_that_closes_reads_no_torque(arm, paper_x):
+  # Table IV leaves E_FLX off (t_on = t_off = 0): its window, a step of length 0, acts for no time, and the
+  # elbow's torque peak is E_EXT's alone, as with E_FLX's times anywhere else that meets.
+  moved = paper_x.copy()
+  moved[3] = moved[N_MTG + 3] = 0.0123
+  peaks = [float(sim.summarize(sim.simulate(arm, x)).mtg_peak[3]) for x in (paper_x, moved)]
+  assert peaks[0] == pytest.approx(peaks[1], rel=1e-6)
 
 
 @pytest.mark.end_to_end
-def test_gradient_method_descends_and_keeps_timings_valid(arm):
-  r = solve.optimize(arm, method="gradient", starts=2, gradient_iterations=4, seed=0)
+def test_the_gradient_stage_descends_and_counts_what_it_asks_for(arm):
+  starts, steps = 3, 4
+  r = solve.optimize(arm, method="gradient", starts=starts, gradient_iterations=steps, seed=0)
   (stage,) = r.stages
-  assert stage["gradients"] == r.n_gradients == 8 and r.n_rollouts == 8
-  costs = [c for _, _, c, _, _ in r.history]
-  assert len(costs) == 4 and all(b <= a for a, b in zip(costs, costs[1:], strict=False))
-  assert float(r.evaluation.cost) == pytest.approx(costs[-1], rel=1e-5)
-  assert np.all(r.timings.t_on <= r.timings.t_off)
+  trials = len(pitchjax.optim.gradient.DEFAULTS.ratios)
+  assert stage["gradients"] == r.n_gradients == starts * (steps + 1)
+  assert stage["rollouts"] == r.n_rollouts == starts * trials * steps
+  # Its random starts, by the paper's cost: the descent's best is better than the best of them.
+  x0 = objective.Problem(arm).sample(jax.random.fold_in(jax.random.key(0), 2), starts)
+  start_cost = objective.walled_cost(objective.Problem(arm).eval(x0))
+  assert float(r.evaluation.cost) < start_cost.min()
   x = np.concatenate([r.timings.t_on, r.timings.t_off])
   assert np.all((x >= 0) & (x <= r.config.duration))
 
 
 @pytest.mark.end_to_end
-def test_pso_plus_gradient_keeps_the_better(arm):
-  swarm = {"swarm_size": 8, "max_iterations": 3, "seed": 1}
-  alone = solve.optimize(arm, solve.preset("matlab"), method="pso", **swarm)
-  r = solve.optimize(arm, solve.preset("matlab"), method="pso+gradient", gradient_iterations=3, **swarm)
+def test_the_gradient_stage_improves_a_swarms_end(arm):
+  swarm = {"swarm_size": 8, "max_iterations": 3, "seed": 1, "initial_sample": 16, "penalty": 0.3}
+  r = solve.optimize(arm, solve.preset("matlab"), method="pso+gradient", gradient_iterations=6, starts=1, **swarm)
+  pso_stage, gradient_stage = r.stages
   assert [s["method"] for s in r.stages] == ["pso", "gradient"]
-  assert r.stages[0]["best_cost"] == alone.stages[0]["best_cost"]  # same seed, same swarm
-  assert float(r.evaluation.cost) <= float(alone.evaluation.cost) * (1 - 1e-6) or float(
-    r.evaluation.cost
-  ) == pytest.approx(float(alone.evaluation.cost), rel=1e-5)
+  assert gradient_stage["best_cost"] < pso_stage["best_cost"]  # strictly: the descent moved the end
 
 
 # The default precision's derivatives against float64 central differences: a
 # float32 rollout's gradient carries round-off of about 1e-4 relative, and the
-# exact law's kinks (_FD_RTOL_EXACT) come on top.
+# exact law's kinks (_FD_RTOL) come on top.
 _F32_RTOL = 3e-3
 
 
@@ -83,7 +150,7 @@ def test_sensitivity_matches_central_differences(arm, paper_x, random_x):
   # The exact law's derivative, at a point where it is two-sided (no timing on a bound or a tie).
   s = sensitivity.sensitivity(arm, random_x[0])  # the precision a user gets
   assert s.speed.shape == s.vx.shape == (2 * N_MTG,)
-  rtol = _FD_RTOL_EXACT if jax.config.jax_enable_x64 else _F32_RTOL
+  rtol = _FD_RTOL if jax.config.jax_enable_x64 else _F32_RTOL
   with jax.enable_x64(True):
     arm64 = pitchjax.load_model()
     for got, fn in (
@@ -108,7 +175,7 @@ def test_the_crossing_point_s_gradient_matches_central_differences(x64, random_x
   x = random_x[0]
   got = np.asarray(jax.jit(jax.jacfwd(crossing))(jnp.asarray(x))).T  # (14, 2): per timing
   fd = _fd(arm, x, 0.0, lambda p, t: flight.pitch(arm, t).flight.pos[:, -1, 1:])
-  assert np.linalg.norm(got - fd) <= _FD_RTOL_EXACT * np.linalg.norm(fd)
+  assert np.linalg.norm(got - fd) <= _FD_RTOL * np.linalg.norm(fd)
 
 
 def test_parameter_sensitivity_matches_central_differences(x64, random_x):
@@ -124,7 +191,7 @@ def test_parameter_sensitivity_matches_central_differences(x64, random_x):
   fn = sensitivity._parameter_jacobian(arm, names, n_steps, dt, sim.DEFAULT_INTEGRATOR)
   h, x = 1e-6, jnp.asarray(random_x[0])
   fd = [0.01 * (fn(x, h * e)[0][0] - fn(x, -h * e)[0][0]) / (2 * h) for e in jnp.eye(len(names))]
-  np.testing.assert_allclose(s.fixed, fd, rtol=_FD_RTOL_EXACT, atol=1e-9)
+  np.testing.assert_allclose(s.fixed, fd, rtol=_FD_RTOL, atol=1e-9)
   assert np.all(np.abs(s.fixed) > 1e-4)  # each moves the ball: the test compares something
 
 

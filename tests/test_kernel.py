@@ -24,7 +24,8 @@ def test_the_kernel_evaluates_as_xlas_rollout_does(x64):
   # by amounts that read each joint's extremes and peaks.
   x = _points(kernel.BLOCK + 3)
   xla, pallas = objective.Problem(arm).eval(x), objective.Problem(arm, kernel="pallas").eval(x)
-  assert bool(pallas.feasible[1]) and not bool(pallas.feasible[0])  # the optimum; Table IV breaks the torque limits
+  # The optimum (on its limits to within the report's tolerance); Table IV breaks the torque limits.
+  assert objective.feasible_within_tolerance(pallas)[1] and not objective.feasible_within_tolerance(pallas)[0]
   for name in ("rom", "torque"):
     assert np.mean(np.asarray(getattr(pallas, name))[2:].max(axis=1) > 0) > 0.25
   for name in objective.Evaluation._fields:

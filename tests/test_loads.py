@@ -67,7 +67,9 @@ def test_rollout_loads_match_mujoco_c_along_a_pitch(x64, paper_x):
   traj = pitchjax.simulate(arm, paper_x, dt=pitchjax.paper.DURATION / n_steps, loads=True)
   np.testing.assert_allclose(traj.load_peak, ref.load_peak, atol=_TOL_64 * ref.load_peak.max())
   assert traj.loads.shape == traj.load_peak.shape == (n_steps + 14, loads.SIZE)
-  assert np.all(np.abs(traj.loads) <= traj.load_peak + 1e-9)  # a mean of the stages is within their peak
+  # A mean of the stages is within their peak, in every step of some length (a step of length 0 has no peak read).
+  timed = np.diff(np.asarray(traj.time)) > 0
+  assert np.all(np.abs(traj.loads)[timed] <= traj.load_peak[timed] + 1e-9) and not np.all(timed)
 
 
 def test_joint_loads_on_both_dynamics_paths_match_mujoco_c(x64):
@@ -166,13 +168,19 @@ def test_the_pitch_loads_the_elbow_in_varus_and_pulls_on_the_shoulder(arm, paper
   assert peak["elbow_varus"] > 0 and peak["shoulder_proximal_force"] > 0 and peak["elbow_proximal_force"] > 0
 
 
-def test_loads_leave_the_trajectory_alone(arm, paper_x):
-  """The same rollout (to float32 round-off: the two programs fuse differently), with the loads beside it."""
-  plain, with_loads = (pitchjax.simulate(arm, paper_x, loads=flag) for flag in (False, True))
-  assert plain.loads is None and plain.load_peak is None
-  np.testing.assert_allclose(plain.q, with_loads.q, rtol=1e-5, atol=1e-5)
-  np.testing.assert_allclose(plain.mtg_peak, with_loads.mtg_peak, rtol=1e-5)
-  assert sim.Trajectory._fields[-2:] == ("loads", "load_peak")
+def test_loads_leave_the_trajectory_alone(arm, paper_x, random_x):
+  """The search's program without loads, one that computes a limited load, and the trajectory's with them all: the
+  same rollout (to float32 round-off: the programs fuse differently)."""
+  x = np.concatenate([paper_x[None], random_x])
+  plain = objective.Problem(arm).eval(x)
+  limited = objective.Problem(arm, load_limits={"elbow_varus": 1e9}).eval(x)
+  traj = pitchjax.simulate(arm, x, loads=True)
+  assert float(np.abs(np.asarray(traj.load_peak)).max()) > 100  # the trajectory's program computed loads
+  of_traj = jax.vmap(lambda p, t: objective.evaluate_trajectory(arm, p, t))(jax.numpy.asarray(x, traj.q.dtype), traj)
+  for ev in (limited, of_traj):
+    for name in ("ball_velocity", "rom", "torque"):
+      np.testing.assert_allclose(getattr(ev, name), getattr(plain, name), rtol=1e-5, atol=1e-4, err_msg=name)
+  assert pitchjax.simulate(arm, paper_x).loads is None
 
 
 def test_a_load_limit_is_a_constraint_reported_apart(arm, paper_x):

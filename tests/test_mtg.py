@@ -53,23 +53,6 @@ def test_smooth_activation_converges(width):
     assert float(l1) == pytest.approx(4 * math.log(2) * width, rel=_L1_TOL)  # 2 ln 2 width per edge
 
 
-@pytest.mark.parametrize("dt", [5e-4, 3e-8, 0.0])
-@pytest.mark.parametrize("t0", [0.0, 0.0098, 0.02, T_ON, T_OFF, T_ON - 1e-8, T_ON + 1e-8])
-def test_step_activation_is_the_law_at_the_midpoint(t0, dt):
-  # Long steps, steps of a few time constants (t_act = 10 ns) and empty ones, from an edge or across one.
-  expected = float(mtg.activation(t0 + dt / 2, T_ON, T_OFF))
-  assert float(mtg.step_activation(t0, dt, T_ON, T_OFF)) == pytest.approx(expected, abs=1e-7)
-
-
-def test_a_step_from_an_onset_reads_the_box_whatever_its_length():
-  # The nanosecond edges are over by the middle of any step of a few microseconds: the full torque,
-  # or none, within e^(-dt / 2 tau) (4e-6 for dt = 1 us, tau = t_deact = 40 ns; e^-39 at 3.125 us).
-  for dt in (1e-6, 3.125e-6, 5e-4):
-    within = np.exp(-dt / (2 * paper.T_DEACT)) + 1e-7
-    assert float(mtg.step_activation(T_ON, dt, T_ON, T_OFF)) == pytest.approx(1.0, abs=within)
-    assert float(mtg.step_activation(T_OFF, dt, T_ON, T_OFF)) == pytest.approx(0.0, abs=within)
-
-
 @pytest.mark.parametrize(
   "omega, expected",
   [
@@ -118,8 +101,7 @@ def test_joint_torques_maps_mtgs_to_joints():
   qdot = jnp.zeros(5)
   passive = mtg.passive_torque(q, qdot, *params.passive.T)
   for i, name in enumerate(model.MTGS):
-    t_on = jnp.where(jnp.arange(7) == i, 0.0, 1.0)
-    activation = mtg.step_activation(0.01, 1e-3, t_on, jnp.ones(7))
+    activation = jnp.where(jnp.arange(7) == i, 1.0, 0.0)  # MTG i alone on
     tau, torques = map(np.asarray, mtg.joint_torques(params, activation, q, qdot))
     j = model.JOINTS.index(model.MTG_JOINT[i])
     expected = model.MTG_SIGN[i] * model.JOINT_T_MAX[j]  # isometric (qdot = 0), fully on
@@ -132,7 +114,7 @@ def test_no_nan_for_extreme_finite_inputs():
   params = model.mtg_params()
 
   def total(q, qdot, t_on, t_off, dt, width):
-    exact = mtg.step_activation(0.02, dt, t_on, t_off)
+    exact = mtg.activation(0.02 + dt / 2, t_on, t_off)
     a = jnp.where(width > 0, mtg.smooth_activation(0.02, t_on, t_off, jnp.where(width > 0, width, 1.0)), exact)
     tau, torques = mtg.joint_torques(params, a, q, qdot)
     return sum(tau) + sum(torques)

@@ -1,4 +1,4 @@
-"""PSO and pattern search: each MATLAB rule pinned, and known minima of analytic functions found."""
+"""PSO, pattern search, the augmented Lagrangian: each MATLAB rule pinned, known minima of analytic functions found."""
 
 import jax
 import jax.numpy as jnp
@@ -60,10 +60,15 @@ def test_pso_rastrigin_global_basin():
 
 
 def test_pso_then_pattern_search_rosenbrock():
+  # The swarm stalls in Rosenbrock's curved valley, far from its minimum at (1, ..., 1) (8.2 measured); pattern
+  # search follows the valley down to 0.32 before MATLAB's evaluation limit (2000 N) stops it, the first half of
+  # the coordinates within 1e-2 of 1.
   state = _run_pso(rosenbrock, 0)
   ps = _run_ps(rosenbrock, state.best_x)
-  assert float(ps.f) <= float(state.best_f)
-  assert int(pattern_search.exit_flag(ps, *pattern_search.default_limits(D))) != pattern_search.RUNNING
+  assert float(ps.f) < 0.1 * float(state.best_f)
+  assert np.linalg.norm(ps.x - 1.0) < 0.5 * np.linalg.norm(state.best_x - 1.0)
+  np.testing.assert_allclose(ps.x[: D // 2], 1.0, atol=1e-2)
+  assert int(pattern_search.exit_flag(ps, *pattern_search.default_limits(D))) == pattern_search.MAX_EVALUATIONS
 
 
 def test_pso_is_deterministic_by_seed():
@@ -191,70 +196,78 @@ def test_pattern_search_sphere_converges_to_mesh_tolerance():
   np.testing.assert_allclose(ps.x, 1.0, atol=1e-5)
 
 
-# Projected gradient descent, on the unit box of 14 variables as 7 (t_on, t_off)
-# pairs: the optimizer finds minima on the box's faces and on t_on == t_off.
+# The augmented Lagrangian, on the unit box of 14 variables as 7 (t_on, t_off) pairs, with constraints whose
+# solution is worked by hand.
 _BOX = (np.zeros(D), np.ones(D))
 
 
-def _run_gradient(f, x0, name="adam", steps=300, learning_rate=0.05):
-  tx = gradient.transformation(name, steps, gradient.Params(learning_rate))
-  state = gradient.init(x0, *_BOX, tx)
-  value_and_grad = jax.vmap(jax.value_and_grad(f))
+def _run_gradient(f, c, x0, steps):
+  """The optimizer's loop as a stage drives it: the line search's values, then the derivatives where it moved."""
+  df, dc = jax.vmap(jax.grad(f)), jax.vmap(jax.jacfwd(c))
+  f, c = jax.vmap(f), jax.vmap(c)
+  state = gradient.init(x0, *_BOX, c(jnp.asarray(x0)).shape[-1])
+  x = gradient.points(state)
+  state = gradient.linearized(state, f(x), df(x), c(x), dc(x))
   for _ in range(steps):
-    x = gradient.ask(state)
-    value, g = value_and_grad(x)
-    state = gradient.tell(state, g, value, tx)
+    t = gradient.trials(state)
+    flat = t.reshape(-1, D)
+    state = gradient.accept(state, f(flat).reshape(t.shape[:2]), c(flat).reshape(*t.shape[:2], -1))
+    x = gradient.points(state)
+    state = gradient.linearized(state, f(x), df(x), c(x), dc(x))
   return state
 
 
-def test_order_and_box():
-  # Every point of the box is a valid timing vector: pairs are read sorted, and
-  # a start outside the box is clipped into it.
-  u = jnp.asarray([[0.7, 0.1, 0.2, 0.9]])
-  np.testing.assert_allclose(gradient.order(u), [[0.2, 0.1, 0.7, 0.9]])
-  tx = gradient.transformation("adam", 10)
-  state = gradient.init(np.array([[2.0, -1.0, 0.5, 0.25]]), np.zeros(4), 2 * np.ones(4), tx)
-  np.testing.assert_allclose(gradient.ask(state), [[0.5, 0.0, 2.0, 0.25]])
+def test_box():
+  # A start outside the box is clipped into it.
+  state = gradient.init(np.array([[2.0, -1.0, 0.5, 0.25]]), np.zeros(4), 2 * np.ones(4), 1)
+  np.testing.assert_allclose(gradient.points(state), [[2.0, 0.0, 0.5, 0.25]])
 
 
-# A pair that meets sits on a kink of the cost, where the iterate ends within a
-# few of its last steps (5e-4 for Adam's decayed rate); projected L-BFGS with a
-# fixed step is a heuristic (pitchjax.optim.gradient) and ends within 3 % (1.1 %
-# in float32, 1.06 % in float64).
-@pytest.mark.parametrize("name, x_tol, f_rtol", [("adam", 5e-3, 1e-3), ("lbfgs", 3e-2, 3e-2)])
-def test_gradient_finds_the_constrained_minimum(name, x_tol, f_rtol):
-  # The unconstrained minimum (t_on = 0.8, t_off = 0.2 for every pair) breaks
-  # t_on <= t_off; the constrained one is both at 0.5.  Another pair wants
-  # 1.3, outside the box: it sits at the bound 1.
-  target = jnp.asarray([0.8] * 6 + [1.3] + [0.2] * 6 + [1.3])
+# By hand: min |x - a|^2 over the box with x_0 + x_7 <= 0.8, x_13 <= 0.55 and every pair in order, x_i <= x_{i+7}.
+# Unconstrained, x = a; the first constraint moves x_0 and x_7 down by 0.15 each (multiplier 2 * 0.15); the pair
+# (x_6, x_13) wants (1.2, 0.6), out of order and past the box, and meets at 0.55, on x_13's limit: from
+# stationarity, the order's multiplier is 2 (1.2 - 0.55) = 1.3 and the limit's 1.3 + 2 (0.6 - 0.55) = 1.4.
+_A = np.array([0.2, 0.1, 0.3, 0.1, 0.4, 0.2, 1.2, 0.9, 0.6, 0.7, 0.5, 0.8, 0.6, 0.6])
+_WANT = _A.copy()
+_WANT[[0, 7]] -= 0.15
+_WANT[[6, 13]] = 0.55
+_MULTIPLIERS = [0.3, 1.4, 0, 0, 0, 0, 0, 0, 1.3]
 
-  def f(x):
-    return jnp.sum((x - target) ** 2)
 
+def _quadratic(x):
+  return jnp.sum((x - _A) ** 2)
+
+
+def _constraints(x):
+  return jnp.concatenate([jnp.stack([x[0] + x[7] - 0.8, x[13] - 0.55]), x[:7] - x[7:]])
+
+
+# The augmented Lagrangian meets its constraints as the multipliers converge, not at once: 0.075 from the solution
+# after 60 steps, 1e-5 after 120 (measured, float32); 1e-3.
+_AL_TOL = 1e-3
+
+
+def test_augmented_lagrangian_finds_the_constrained_minimum():
   x0 = np.random.default_rng(1).uniform(0, 1, size=(3, D))
-  state = _run_gradient(f, x0, name)
-  x, value = gradient.best(state)
-  want = np.array([0.5] * 6 + [1.0] + [0.5] * 6 + [1.0])
-  np.testing.assert_allclose(x, want, atol=x_tol)
-  assert float(value) == pytest.approx(float(f(jnp.asarray(want))), rel=f_rtol)
+  state = _run_gradient(_quadratic, _constraints, x0, 120)
+  np.testing.assert_allclose(gradient.points(state), np.broadcast_to(_WANT, (3, D)), atol=_AL_TOL)
+  np.testing.assert_allclose(state.lam, np.broadcast_to(_MULTIPLIERS, (3, 9)), atol=3 * _AL_TOL)
 
 
 def test_gradient_starts_are_independent():
   # Each start of a batch follows the path it would follow alone (L-BFGS's
-  # inner products must not mix starts).
-  def f(x):
-    return rosenbrock(x) * 1e-2
-
+  # inner products and the line search must not mix starts).
   x0 = np.random.default_rng(2).uniform(0, 1, size=(2, D))
-  together = _run_gradient(f, x0, "lbfgs", steps=30, learning_rate=0.01)
-  alone = _run_gradient(f, x0[1:], "lbfgs", steps=30, learning_rate=0.01)
+  together = _run_gradient(_quadratic, _constraints, x0, 12)
+  alone = _run_gradient(_quadratic, _constraints, x0[1:], 12)
   np.testing.assert_allclose(together.u[1], alone.u[0], rtol=1e-5, atol=1e-6)
 
 
-def test_gradient_best_ignores_non_finite_scores():
-  tx = gradient.transformation("adam", 10)
-  state = gradient.init(np.full((1, D), 0.5), *_BOX, tx)
-  state = gradient.tell(state, jnp.ones((1, D)), jnp.array([jnp.nan]), tx)
-  assert float(state.best_f[0]) == np.inf
-  state = gradient.tell(state, jnp.ones((1, D)), jnp.array([2.0]), tx)
-  assert float(state.best_f[0]) == 2.0
+def test_a_step_that_finds_no_decrease_stays():
+  # A cost that is not finite anywhere along the line search: the iterate stays where it was.
+  x0 = np.full((1, D), 0.5)
+  state = gradient.init(x0, *_BOX, 1)
+  state = gradient.linearized(state, jnp.ones(1), jnp.ones((1, D)), jnp.zeros((1, 1)), jnp.zeros((1, 1, D)))
+  a = len(gradient.DEFAULTS.ratios)
+  moved = gradient.accept(state, jnp.full((1, a), jnp.nan), jnp.zeros((1, a, 1)))
+  np.testing.assert_array_equal(gradient.points(moved), x0)

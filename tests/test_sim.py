@@ -142,17 +142,17 @@ def test_steps_start_at_every_switch(paper_x, random_x):
   n = 120
   for x in (paper_x, random_x[0], np.r_[paper_x[:7], paper_x[7:] + 0.05]):  # the last: t_off past the end
     x = x.astype(np.float32)  # the rollout's precision, as the rollout has it
-    grid = np.asarray(sim.time_grid(jnp.asarray(x), n, paper.DURATION))
+    grid, active = (np.asarray(a) for a in sim.time_grid(jnp.asarray(x), n, paper.DURATION))
     assert grid.shape == (n + 15,) and grid[0] == 0 and grid[-1] == pytest.approx(paper.DURATION)
+    assert active.shape == (n + 14, 7) and np.all(np.isin(active, (0, 1)))
     assert np.all(np.diff(grid) >= 0)
     assert np.all(np.isin(np.clip(x, 0, paper.DURATION), grid))
-    # So each step sees every MTG wholly on or wholly off: the box. A step of length h that
-    # starts at a switch reads the edge (1 - exp(-t / tau)) at its midpoint: e^(-h / 2 tau) from 0 or 1.
-    h = np.diff(grid)[:, None]
-    a = np.asarray(pitchjax.mtg.step_activation(grid[:-1, None], h, x[:7], x[7:]))
-    off_box = np.minimum(a, 1 - a)
-    assert np.all(off_box <= np.exp(-0.5 * h / paper.T_DEACT) + _ROUND_OFF)
-    assert np.any(a > 0.5) and np.mean(off_box < _ROUND_OFF) > 0.99
+    # Each step's box is the paper's law at its midpoint, to within the nanosecond edge the law has left
+    # there: e^(-h / 2 tau) for a step of length h from a switch.
+    h = np.diff(grid)
+    law = np.asarray(pitchjax.mtg.activation(grid[:-1, None] + h[:, None] / 2, x[:7], x[7:]))
+    assert np.all(np.abs(active - law) <= np.exp(-0.5 * h / paper.T_DEACT)[:, None] + _ROUND_OFF)
+    assert np.any(active[h > 0] == 1)
 
 
 @pytest.mark.parametrize("name", ["best_known_on_the_regular_grid", "random"])

@@ -8,6 +8,7 @@ import pytest
 
 import pitchjax
 from pitchjax import objective, solve, timings
+from pitchjax.search import swarm
 
 _ROOT = pathlib.Path(__file__).resolve().parents[1]
 # Swarms of a few dozen rollouts, on the objective of test_loads's tiny front (side by side, the same programs).
@@ -21,12 +22,10 @@ def test_hybrid_improves_on_the_swarm_and_is_feasible(arm):
   r = solve.optimize(arm, solve.preset("matlab", swarm_size=8, max_iterations=5, seed=0))
   pso_stage, ps_stage = r.stages
   assert pso_stage["method"] == "pso" and ps_stage["method"] == "patternsearch"
-  assert float(r.evaluation.cost) <= pso_stage["best_cost"]
-  assert float(r.evaluation.cost) == pytest.approx(min(pso_stage["best_cost"], ps_stage["best_cost"]), rel=1e-5)
+  assert ps_stage["best_cost"] < pso_stage["best_cost"]  # pattern search's own end, strictly better than its start
+  assert float(r.evaluation.cost) == pytest.approx(ps_stage["best_cost"], rel=1e-5)
   assert bool(objective.feasible_within_tolerance(r.evaluation))
   assert r.n_rollouts == pso_stage["rollouts"] + ps_stage["rollouts"]
-  costs = [c for s, _, c, _, _ in r.history if s == "patternsearch"]
-  assert all(b <= a for a, b in zip(costs, costs[1:], strict=False))  # pattern search never gets worse
   x = np.concatenate([r.timings.t_on, r.timings.t_off])
   assert np.all((x >= 0) & (x <= r.config.duration))
   # The optimum's trajectory, from the optimizer's own batch, is the one simulate gives (float32 round-off).
@@ -85,8 +84,8 @@ def test_the_loop_on_the_device_runs_the_host_loops_swarms(arm):
       b["exit_flag"],
     )
     assert b["best_cost"] == pytest.approx(a["best_cost"], rel=1e-5)
-  assert device.n_rollouts == host.n_rollouts and max(s["iterations"] for s in host.stages) > 2 * solve.DEVICE_CHUNK
-  chunks = -(-max(s["iterations"] + 1 for s in host.stages) // solve.DEVICE_CHUNK)
+  assert device.n_rollouts == host.n_rollouts and max(s["iterations"] for s in host.stages) > 2 * swarm.DEVICE_CHUNK
+  chunks = -(-max(s["iterations"] + 1 for s in host.stages) // swarm.DEVICE_CHUNK)
   assert [h[0] for h in device.history].count("pso") == chunks
   # A budget shortens the last chunk to what it leaves (both swarms still run at generation 30), then ends the run.
   assert min(s["iterations"] for s in host.stages) > 30
@@ -112,8 +111,9 @@ def test_penalized_swarms_then_pattern_search_from_several_ends(arm):
   r = solve.optimize(arm, config, penalty=0.3, polish=2)
   swarms, polishes = r.stages[:3], r.stages[3:]
   assert [s["method"] for s in polishes] == ["patternsearch 1/2", "patternsearch 2/2"]
-  # Each swarm's end is its best point by the paper's cost; pattern search polishes the best of them first.
-  assert polishes[0]["best_cost"] <= min(s["best_cost"] for s in swarms)
+  # Each swarm's end is its best point by the paper's cost; pattern search polishes the best of them first, and
+  # moves it (its end is its own iterate, not the run's best).
+  assert polishes[0]["best_cost"] < min(s["best_cost"] for s in swarms)
   # The result is ranked by the paper's cost, not by the penalty the swarms searched.
   assert float(r.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in r.stages), rel=1e-6)
   assert float(r.evaluation.cost) == pytest.approx(float(objective.walled_cost(r.evaluation)), rel=1e-6)
@@ -172,7 +172,6 @@ def test_searches_side_by_side_end_as_they_would_alone_and_take_warm_starts(arm)
   "configs, message",
   [
     ([], "at least one"),
-    ([solve.Config(method="gradient")], "gradient"),
     ([solve.Config(), solve.Config(swarm_size=10)], "seeds and load limits only"),
     ([solve.Config(search_loop="device")], "host"),
   ],

@@ -1,129 +1,188 @@
-"""Projected gradient descent over timing vectors: an optax chain, K starts at once.
+"""An augmented Lagrangian with projected L-BFGS steps: a constrained local optimizer, K starts at once.
 
-The optimizer's variable ``u`` lives in the unit box; the timings it stands for
-are ``lower + (upper - lower) * order(u)``, where ``order`` sorts each
-(t_on, t_off) pair: the earlier of the two is the onset.  Every point of the box
-is then a valid timing vector, so ``t_on <= t_off`` needs no constraint, and
-the box is kept by ``optax.projections.projection_box`` after every update.
-(Projecting onto ``t_on <= t_off`` instead would couple a pair's coordinates,
-and with Adam's per-coordinate scaling the projected step can vanish anywhere
-on ``t_on == t_off``, short of the constrained minimum.)  An MTG left off is a
-pair that meets; the objective is continuous across the swap.
+The problem: minimize ``f(x)`` subject to ``c(x) <= 0`` (m functions) and
+``lower <= x <= upper``, from the caller's values and derivatives.  The
+Powell-Hestenes-Rockafellar augmented Lagrangian for inequalities (Nocedal &
+Wright, *Numerical Optimization*, 2nd ed., section 17.4; Birgin & Martinez,
+*Practical Augmented Lagrangian Methods*, 2014):
 
-A learning rate is a fraction of each variable's range.  ``"adam"`` (the
-default) is ``optax.adam`` with the rate decayed along a cosine to 1 % of it
-over the run, so that the iterate settles on the active constraints instead of
-stepping across them; ``"lbfgs"`` is ``optax.lbfgs`` with a fixed step and no
-line search (so that one iteration costs one gradient evaluation), projected
-the same way: a heuristic, since L-BFGS's curvature pairs then include the
-projection.
+    L(x; lam, mu) = f(x) + sum_i (max(0, lam_i + mu c_i(x))^2 - lam_i^2) / (2 mu)
 
-K starts are a leading axis on every array; the optax state is ``vmap``-ed
-over it so that L-BFGS's inner products do not mix starts.  As for PSO and
-pattern search, the objective is the caller's: ``ask`` gives the points,
-``tell`` takes their gradients and the scores that rank them.
+is minimized over the box by projected L-BFGS for ``Params.inner`` iterations;
+then each multiplier takes ``max(0, lam_i + mu c_i)`` and the penalty ``mu``
+grows by ``Params.growth`` where the total violation did not fall to
+``Params.decrease`` of what it was at the last update.
+
+The variable ``u`` lives in the unit box, the point ``lower + (upper - lower) u``
+it stands for in the caller's.  Any other condition, such as a timing vector's
+``t_on <= t_off``, is one of the ``c``: reading each pair sorted instead would
+put a kink in the cost wherever a pair meets (the sort's), and an MTG left off
+is a pair that meets, where the descent then stalls.  A step: the L-BFGS
+direction (``optax.scale_by_lbfgs``, one memory per start, ``vmap``-ed) of the
+gradient on the coordinates not held at a bound by it; then every step length
+of ``Params.ratios`` along it, projected onto the box, evaluated at once, and
+the longest that meets Armijo's condition taken.
+The line search is written here, not optax's: optax's line searches call the
+objective from inside a jitted loop, one step length after another, and here
+the objective is the caller's, answering a batch of points per request (all
+the step lengths of all the starts) so that a driver can budget, checkpoint and
+batch them.  A step that finds no decrease, and every multiplier update, starts
+the L-BFGS memory afresh.
+
+As for PSO and pattern search, the objective is the caller's: ``trials``
+gives the points to evaluate (values), ``accept`` takes their values and says
+where to linearize (values and derivatives), ``linearized`` takes those.
 """
 
-import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
 
-OPTIMIZERS = ("adam", "lbfgs")
-
 
 class Params(NamedTuple):
-  """Attributes:
-  learning_rate: step, as a fraction of each variable's range.
+  """The method's coefficients.
+
+  Attributes:
+    penalty: the first penalty weight ``mu`` (units of f per unit of c squared).
+    growth: the factor on ``mu`` where the violation did not fall enough.
+    decrease: the fraction of the last update's violation it must fall to.
+    max_penalty: the largest ``mu``.
+    inner: L-BFGS iterations between multiplier updates.
+    ratios: the step lengths tried, as fractions of the L-BFGS step.
+    armijo: the sufficient-decrease constant.
   """
 
-  learning_rate: float = 0.02
+  penalty: float = 0.05
+  growth: float = 4.0
+  decrease: float = 0.25
+  max_penalty: float = 1e5
+  inner: int = 10
+  ratios: tuple = (1.0, 0.3, 0.1, 0.03, 0.01, 3e-3, 1e-3, 1e-4)
+  armijo: float = 1e-4
 
 
 DEFAULTS = Params()
-
-
-def transformation(name: str, steps: int, params: Params = DEFAULTS) -> optax.GradientTransformation:
-  """The optax transformation ``name`` (``OPTIMIZERS``) for a run of ``steps`` steps at ``params.learning_rate``."""
-  if name == "adam":
-    return optax.adam(optax.cosine_decay_schedule(params.learning_rate, steps, alpha=0.01))
-  if name == "lbfgs":
-    return optax.lbfgs(params.learning_rate, linesearch=None)
-  raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {name!r}")
+MEMORY = 8  # L-BFGS pairs per start (static: it sizes the state)
+_LBFGS = optax.scale_by_lbfgs(MEMORY)
 
 
 class State(NamedTuple):
-  """Attributes:
-  u: (K, D) current iterates in the unit box (pairs in either order).
-  opt_state: the optax state, with K in front.
-  best_u: (K, D) the best point of each start so far.
-  best_f: (K,) its value.
-  iteration: () iterations told.
-  lower: (D,) lower bounds.
-  upper: (D,) upper bounds.
+  """Attributes (K starts, D variables, m constraints):
+  u: (K, D) iterates in the unit box.
+  lam: (K, m) multipliers.
+  mu: (K,) penalty weights.
+  value: (K,) the augmented Lagrangian at ``u``.
+  grad: (K, D) its gradient in ``u``.
+  direction: (K, D) the step from ``u`` (a step length of 1).
+  lbfgs: the L-BFGS memories, K in front.
+  violation: (K,) the total violation at the last multiplier update.
+  iteration: () steps taken (accepted or not).
+  lower, upper: (D,) bounds.
   """
 
   u: jax.Array
-  opt_state: optax.OptState
-  best_u: jax.Array
-  best_f: jax.Array
+  lam: jax.Array
+  mu: jax.Array
+  value: jax.Array
+  grad: jax.Array
+  direction: jax.Array
+  lbfgs: optax.OptState
+  violation: jax.Array
   iteration: jax.Array
   lower: jax.Array
   upper: jax.Array
 
 
-def order(u):
-  """Sorts each pair of (..., 2 P) points, first halves onsets: ``(min, max)`` of each pair."""
-  n = u.shape[-1] // 2
-  on, off = u[..., :n], u[..., n:]
-  return jnp.concatenate([jnp.minimum(on, off), jnp.maximum(on, off)], axis=-1)
+def _to_x(state, u):
+  return state.lower + u * (state.upper - state.lower)
 
 
-def init(x0, lower, upper, tx: optax.GradientTransformation) -> State:
-  """Starts from (K, D) points (clipped into the box; a pair out of order is read sorted)."""
+def lagrangian(f, c, lam, mu):
+  """The augmented Lagrangian (K,) of values f (K,) and constraints c (K, m); and its weights on each c's gradient."""
+  p = jnp.maximum(0.0, lam + mu[:, None] * jnp.nan_to_num(c, nan=jnp.inf, neginf=-1e30))
+  return f + jnp.sum(p**2 - lam**2, axis=-1) / (2 * mu), p
+
+
+def init(x0, lower, upper, n_constraints: int, params: Params = DEFAULTS) -> State:
+  """Starts from (K, D) points (clipped into the box); the linearization at ``points`` comes next (``linearized``)."""
   lower, upper = jnp.asarray(lower), jnp.asarray(upper)
   x0 = jnp.asarray(x0, lower.dtype)
-  u = order(optax.projections.projection_box((x0 - lower) / (upper - lower), 0.0, 1.0))
-  return State(u, jax.vmap(tx.init)(u), u, jnp.full(u.shape[0], jnp.inf, u.dtype), jnp.array(0), lower, upper)
+  u = jnp.clip((x0 - lower) / (upper - lower), 0.0, 1.0)
+  k, d = u.shape
+  zeros = jnp.zeros((k, d), u.dtype)
+  return State(
+    u=u,
+    lam=jnp.zeros((k, n_constraints), u.dtype),
+    mu=jnp.full(k, params.penalty, u.dtype),
+    value=jnp.full(k, jnp.inf, u.dtype),
+    grad=zeros,
+    direction=zeros,
+    lbfgs=jax.vmap(_LBFGS.init)(u),
+    violation=jnp.full(k, jnp.inf, u.dtype),
+    iteration=jnp.array(0),
+    lower=lower,
+    upper=upper,
+  )
 
 
-def ask(state: State) -> jax.Array:
-  """The (K, D) points to evaluate, in the caller's units, each pair ordered."""
+def points(state: State) -> jax.Array:
+  """The (K, D) iterates in the caller's units: where ``init`` and ``accept`` ask to linearize."""
   return _to_x(state, state.u)
 
 
-def _to_x(state, u):
-  return state.lower + order(u) * (state.upper - state.lower)
+def trials(state: State, params: Params = DEFAULTS) -> jax.Array:
+  """The (K, A, D) points of the line search, one per step length of ``params.ratios``, in the caller's units."""
+  ratios = jnp.asarray(params.ratios, state.u.dtype)
+  u = jnp.clip(state.u[:, None] + ratios[None, :, None] * state.direction[:, None], 0.0, 1.0)
+  return _to_x(state, u)
 
 
-@functools.partial(jax.jit, static_argnums=3)
-def tell(state: State, grad, score, tx: optax.GradientTransformation) -> State:
-  """One projected step from the told points.
-
-  Args:
-    state: the state whose ``ask`` was evaluated.
-    grad: (K, D) the gradient of the cost descended, in the caller's units.
-    score: (K,) the value that ranks the told points for ``best_u`` (may be
-      another cost than the one differentiated, e.g. the exact model's;
-      non-finite counts as worst).
-    tx: the optax transformation ``init`` was given.
-
-  Returns:
-    The state after the step.
-  """
-  _, pullback = jax.vjp(lambda u: _to_x(state, u), state.u)
-  (g,) = pullback(jnp.nan_to_num(grad))
-  updates, opt_state = jax.vmap(tx.update)(g, state.opt_state, state.u)
-  u = optax.projections.projection_box(state.u + updates, 0.0, 1.0)
-  score = jnp.where(jnp.isfinite(score), score, jnp.inf)
-  better = score < state.best_f
-  best_u = jnp.where(better[:, None], state.u, state.best_u)
-  return State(u, opt_state, best_u, jnp.minimum(score, state.best_f), state.iteration + 1, state.lower, state.upper)
+@jax.jit
+def accept(state: State, f, c, params: Params = DEFAULTS) -> State:
+  """Takes the line search's values, f (K, A) and c (K, A, m): each start moves to its longest step with sufficient
+  decrease, or stays (and forgets its curvature) if none has; ``points`` then says where to linearize."""
+  ratios = jnp.asarray(params.ratios, state.u.dtype)
+  u = jnp.clip(state.u[:, None] + ratios[None, :, None] * state.direction[:, None], 0.0, 1.0)
+  value = jax.vmap(lagrangian, in_axes=(1, 1, None, None), out_axes=1)(f, c, state.lam, state.mu)[0]
+  predicted = jnp.sum((u - state.u[:, None]) * state.grad[:, None], axis=-1)
+  ok = jnp.isfinite(value) & (value <= state.value[:, None] + params.armijo * predicted) & (predicted < 0)
+  moved = jnp.any(ok, axis=1)
+  pick = jnp.argmax(ok, axis=1)
+  new_u = jnp.where(moved[:, None], u[jnp.arange(u.shape[0]), pick], state.u)
+  fresh = jax.vmap(_LBFGS.init)(new_u)
+  lbfgs = jax.tree.map(lambda a, b: _where(moved, a, b), state.lbfgs, fresh)
+  return state._replace(u=new_u, lbfgs=lbfgs, iteration=state.iteration + 1)
 
 
-def best(state: State) -> tuple[jax.Array, jax.Array]:
-  """The best point over all starts (D,), in the caller's units, and its score."""
-  k = jnp.argmin(state.best_f)
-  return _to_x(state, state.best_u[k]), state.best_f[k]
+@jax.jit
+def linearized(state: State, f, df, c, dc, params: Params = DEFAULTS) -> State:
+  """Takes the values and derivatives at ``points(state)``: f (K,), df (K, D), c (K, m), dc (K, m, D) (per unit of
+  the caller's x); updates the multipliers every ``params.inner`` steps and sets the next direction."""
+  update = (state.iteration > 0) & (state.iteration % params.inner == 0)
+  violation = jnp.sum(jnp.maximum(jnp.nan_to_num(c, nan=jnp.inf, neginf=-1e30), 0.0), axis=-1)
+  lam = jnp.where(update, jnp.maximum(0.0, state.lam + state.mu[:, None] * jnp.maximum(c, -1e30)), state.lam)
+  grow = update & (violation > params.decrease * state.violation)
+  mu = jnp.where(grow, jnp.minimum(state.mu * params.growth, params.max_penalty), state.mu)
+  violation = jnp.where(update, violation, state.violation)
+  value, weight = lagrangian(f, c, lam, mu)
+  # The gradient in u: in x, times the box's scale.
+  g = jnp.nan_to_num(df + jnp.einsum("km,kmd->kd", weight, jnp.nan_to_num(dc))) * (state.upper - state.lower)
+  held = ((state.u <= 0.0) & (g > 0.0)) | ((state.u >= 1.0) & (g < 0.0))
+  g_free = jnp.where(held, 0.0, g)
+  # A new function (multipliers updated) or the first step: the memory starts afresh.
+  fresh = jax.vmap(_LBFGS.init)(state.u)
+  lbfgs = jax.tree.map(lambda a, b: jnp.where(update | (state.iteration == 0), b, a), state.lbfgs, fresh)
+  step, lbfgs = jax.vmap(_LBFGS.update)(g_free, lbfgs, state.u)
+  step = jnp.where(held, 0.0, step)
+  descent = jnp.sum(step * g_free, axis=-1) > 0
+  # Not a descent direction (curvature pairs of a nonconvex function): the scaled gradient instead.
+  scaled = g_free / jnp.maximum(1.0, jnp.linalg.norm(g_free, axis=-1, keepdims=True))
+  direction = -jnp.where(descent[:, None], step, scaled)
+  return state._replace(lam=lam, mu=mu, value=value, grad=g, direction=direction, lbfgs=lbfgs, violation=violation)
+
+
+def _where(mask, a, b):
+  """``a`` where ``mask`` (K,) holds, else ``b``, for leaves with K in front."""
+  return jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b)

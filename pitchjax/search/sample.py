@@ -1,0 +1,33 @@
+"""The sample stage: the best ``Config.starts`` of ``Config.initial_sample`` random timing vectors, one per basin.
+
+Each vector's two times per MTG uniform in ``[0, duration]`` and sorted
+(``objective.Problem.sample``), ranked by the search's cost (``Config.penalty``:
+its exact penalty, or the paper's wall), one batch: starts for a local stage
+(``"sample+gradient"``, ``"sample+patternsearch"``).
+"""
+
+import jax
+import numpy as np
+
+from pitchjax.search.run import spread
+
+
+def plan(config, dim, first):
+  del dim, first
+  return f"the best {config.starts} of {config.initial_sample} random timings", config.initial_sample
+
+
+def run(run, key, starts=None):
+  """The sample's best ``Config.starts`` points, one per basin, the best first."""
+  del starts
+  c, problem = run.config, run.problem
+
+  def draw():
+    x = problem.sample(jax.random.fold_in(key, 1), c.initial_sample)
+    ev, walled = yield from run.evaluate(x)
+    run.record("initial sample", 0)
+    ranked = np.argsort(np.asarray(ev.cost), kind="stable")  # by the search's cost; each point keeps the paper's
+    picked = ranked[spread(x[ranked], c.starts, 0.01 * problem.duration)]
+    return [(x[i], float(walled[i])) for i in picked]
+
+  return (yield from run.unit("sample", draw))
