@@ -1,154 +1,126 @@
-"""The gradient through the rollout: against central differences as the smoothing width shrinks, its cost and memory.
+"""The linearization of the objective (``Problem.linearize``): its accuracy and its price in rollouts.
 
-For each activation edge width (0 is the exact law, whose derivative is
-one-sided where an MTG switches exactly at a step boundary, at a bound, or
-where t_on == t_off, as in Table IV):
+* Accuracy (float64): the exact law's derivatives of v_x and of every
+  constraint function against central differences (h = 1e-6 s) at random
+  timings, and at Table IV's timings, where times meet (E_FLX's t_on = t_off =
+  0, H_FLX's t_off at the end): there against one-sided differences (h = 1e-7 s)
+  of the side the time grid's order keeps (``sim.time_grid``).
+* Price (default precision): a batch linearized against the same batch rolled
+  out (``Problem.eval``), compiled, best of three, at several batch sizes, and
+  each program's compile time: ``solve.Config.gradient_price`` is the ratio at
+  64, the gradient stage's batch of 8 starts by 8 step lengths.
 
-* how far the smoothed model's ball velocity moves from the exact one (the
-  problem that smoothing changes), at Table IV's timings and at a random point;
-* the relative error of ``jax.grad`` of v_x against central differences of the
-  same smoothed model, with steps h = 1e-6 s and 1e-4 s (float64).
-
-Then, in the default precision, the gradient of a batch against its forward
-rollout: compile and run time, and the temporary memory XLA plans, in forward
-mode (the gradient methods') and in reverse mode, with the per-step
-rematerialization of ``pitchjax.sim.rollout`` and without it.
-
-    python benchmarks/gradients.py [--out benchmarks/results/gradients.md]
+    python benchmarks/gradients.py [--out benchmarks/results/gradients.md] [--batches 8,64,256]
 """
 
 import argparse
-import contextlib
 import time
-from unittest import mock
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 import pitchjax
-from pitchjax import devices, loads, objective, paper, results, sim, timings
+from pitchjax import objective, paper, results, timings
 
-WIDTHS = (0.0, 1e-5, 1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3)  # s
-STEPS = (1e-6, 1e-4)  # s
+H, H_SIDE = 1e-6, 1e-7  # s
 
 
-def width_study(points):
-  """Rows (point, width, v_x, v_x change vs exact, FD error per step); float64."""
+def _values(lin):
+  return np.concatenate([np.asarray(lin.evaluation.ball_velocity)[:, :1], np.asarray(lin.evaluation.constraints)], 1)
+
+
+def accuracy(points):
+  """Rows (point, quantity, relative error of the derivative against finite differences); float64."""
+  rows = []
   with jax.enable_x64(True):
     arm = pitchjax.load_model()
-    n_steps, dt = sim.steps(paper.DURATION, sim.DEFAULT_DT)
-
-    # The raw rollout, not pitchjax.sensitivity: the study needs the gradient at
-    # width 0, which the API refuses (it is one-sided at the optimum).
-    def vx(x, width):
-      return sim.rollout(arm, x, n_steps, dt, sim.DEFAULT_INTEGRATOR, width).ball_vel[-1, 0]
-
-    grad = jax.jit(jax.grad(vx))
-    batched = jax.jit(jax.vmap(vx, in_axes=(0, None)))
-    rows = []
-    for name, x in points.items():
-      x = jnp.asarray(x, jnp.float64)
-      exact = float(batched(x[None], 0.0)[0])
-      for width in WIDTHS:
-        g = np.asarray(grad(x, width))
-        errors = []
-        for h in STEPS:
-          e = h * np.eye(x.size)
-          f = np.asarray(batched(jnp.concatenate([x + e, x - e]), width))
-          fd = (f[: x.size] - f[x.size :]) / (2 * h)
-          errors.append(np.linalg.norm(g - fd) / np.linalg.norm(fd))
-        value = float(batched(x[None], width)[0])
-        rows.append((name, width, value, (value - exact) / exact, errors))
-        print(rows[-1], flush=True)
+    problem = objective.Problem(arm, load_limits={"elbow_varus": 1.0})
+    names = ("v_x", *objective.constraint_names())
+    for label, x, one_sided in points:
+      d = x.size
+      steps = (H_SIDE if one_sided else H) * np.eye(d)
+      lin = problem.linearize(np.concatenate([x[None], x + steps, x - steps]))
+      values = _values(lin)
+      got = np.concatenate([np.asarray(lin.d_vx)[:1], np.asarray(lin.d_constraints)[0]])
+      with np.errstate(invalid="ignore"):
+        central = (values[1 : 1 + d] - values[1 + d :]) / (2 * H)
+        above = (values[1 : 1 + d] - values[0]) / H_SIDE
+        below = (values[0] - values[1 + d :]) / H_SIDE
+      for i, name in enumerate(names):
+        if not np.isfinite(values[0, i]) or name.startswith("timing"):
+          continue
+        if one_sided:  # each timing's side: the one its derivative is (below at the end, above elsewhere here)
+          at_end = np.isclose(x, paper.DURATION)
+          fd = np.where(at_end, below[:, i], above[:, i])
+        else:
+          fd = central[:, i]
+        scale = np.linalg.norm(fd)
+        if scale > 0:
+          rows.append((label, name, np.linalg.norm(got[i] - fd) / scale))
   return rows
 
 
-def cost_and_memory(batch):
-  """The forward rollout of ``Problem`` and its gradient in each mode at a batch: compile and best run time (s),
-  XLA's temporary memory (bytes).
-
-  Reverse mode with the per-step rematerialization of ``sim.rollout`` (its
-  default) and without; forward mode, what the gradient methods use
-  (``objective.GRADIENT_MODES``), does not rematerialize.
-  """
+def price(batches, repeats=3):
+  """Rows (batch, rollout ms, linearization ms, ratio, compile s of each)."""
   arm = pitchjax.load_model()
   problem = objective.Problem(arm)
-  x, _ = devices.shard(jnp.asarray(timings.random_valid(0, batch), arm.params.t_max.dtype))  # as Problem splits it
-  limits, _ = devices.shard(jnp.full((batch, loads.SIZE), jnp.inf, x.dtype))
-  width = jnp.asarray(pitchjax.mtg.DEFAULT_WIDTH, x.dtype)
-  fwd = problem._eval.lower(x, limits).compile()
-  jax.block_until_ready(fwd(x, limits))
-  forward_s = results.best_of(lambda: jax.block_until_ready(fwd(x, limits)), 3)
-  out = {}
-  for label, mode, remat in (
-    ("forward mode (default)", "forward", True),
-    ("reverse mode, rematerialized per step", "reverse", True),
-    ("reverse mode, not rematerialized", "reverse", False),
-  ):
-    # Without remat: jax.checkpoint made the identity while the rollout is traced.
-    with contextlib.nullcontext() if remat else mock.patch.object(jax, "checkpoint", lambda f, **kw: f):
-      args = (arm, problem.n_steps, problem.dt, problem.integrator, problem.cost, (), None, mode)
+  rows = []
+  for b in batches:
+    x = timings.random_valid(2, b)
+    compiled = []
+    for fn in (problem.eval, problem.linearize):
       t0 = time.perf_counter()
-      grad = objective._gradient_evaluator.__wrapped__(*args).lower(x, limits, width).compile()
-      compile_s = time.perf_counter() - t0
-    jax.block_until_ready(grad(x, limits, width))
-    out[label] = {
-      "compile_s": compile_s,
-      "gradient_s": results.best_of(lambda grad=grad: jax.block_until_ready(grad(x, limits, width)), 3),
-      "gradient_bytes": grad.memory_analysis().temp_size_in_bytes,
-    }
-    print(label, out[label], flush=True)
-  return forward_s, out
+      jax.block_until_ready(fn(x))
+      compiled.append(time.perf_counter() - t0)
+    forward, linear = results.best_interleaved(
+      [lambda x=x: jax.block_until_ready(problem.eval(x)), lambda x=x: jax.block_until_ready(problem.linearize(x))],
+      repeats,
+    )
+    rows.append((b, 1e3 * forward, 1e3 * linear, linear / forward, *compiled))
+  return rows
 
 
 def main():
-  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-  parser.add_argument("--batch", type=int, default=8)
+  parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
   parser.add_argument("--out", default="benchmarks/results/gradients.md")
+  parser.add_argument("--batches", default="8,64,256")
   args = parser.parse_args()
-  points = {
-    "Table IV": timings.as_array(pitchjax.paper_timings()),
-    "random": timings.random_valid(3, 1)[0],
-  }
-  rows = width_study(points)
+  paper_x = np.asarray(timings.as_array(pitchjax.paper_timings()), float)
+  points = [(f"random {k}", x, False) for k, x in enumerate(timings.random_valid(1, 2))]
+  points.append(("Table IV (times meet)", paper_x, True))
+  acc = accuracy(points)
+  cost = price([int(b) for b in args.batches.split(",")])
   lines = [
-    "# Gradients through the rollout (benchmarks/gradients.py)",
+    "# The linearization: accuracy and price (benchmarks/gradients.py)",
     "",
     results.header(),
-    f"Rollout: the default ({sim.DEFAULT_INTEGRATOR}, {sim.DEFAULT_DT * 1e3:g} ms steps).",
     "",
-    "## The smoothing width (float64)",
+    "## Accuracy (float64): relative error |derivative - finite differences| / |finite differences|",
     "",
-    "v_x change: the smoothed model's v_x against the exact law's (width 0). FD error: "
-    "|grad - FD| / |FD| over the 14 timings, central differences of the same smoothed model.",
+    f"Central differences (h = {H:g} s) at random timings; at Table IV's, one-sided (h = {H_SIDE:g} s) on the side "
+    "the time grid's order keeps. The worst of each kind of constraint function:",
     "",
-    "| point | width (ms) | v_x (m/s) | v_x change | " + " | ".join(f"FD error, h = {h:g} s" for h in STEPS) + " |",
-    "| --- | --- | --- | --- | " + " | ".join("---" for _ in STEPS) + " |",
+    "| point | v_x | ROM extremes | torque peaks | elbow varus peak |",
+    "| --- | --- | --- | --- | --- |",
   ]
-  for name, width, value, change, errors in rows:
-    lines.append(
-      f"| {name} | {width * 1e3:g} | {value:.4f} | {change:+.3%} | " + " | ".join(f"{e:.1e}" for e in errors) + " |"
-    )
-  forward_s, cost = cost_and_memory(args.batch)
+  for label in dict.fromkeys(r[0] for r in acc):
+    worst = {}
+    for _, name, e in (r for r in acc if r[0] == label):
+      kind = name.split()[0] if name != "load elbow_varus" else "varus"
+      worst[kind] = max(worst.get(kind, 0.0), e)
+    cells = " | ".join(f"{worst[k]:.1e}" if k in worst else "-" for k in ("v_x", "rom", "torque", "varus"))
+    lines.append(f"| {label} | {cells} |")
   lines += [
     "",
-    f"## Cost and memory (default precision, batch {args.batch})",
+    "## Price: a batch linearized against the same batch rolled out (default precision)",
     "",
-    f"The forward rollout (`Problem.eval`): {forward_s * 1e3:.1f} ms. Temporary memory: what XLA plans for the "
-    "compiled program on each device (`memory_analysis().temp_size_in_bytes`; the batch is split over "
-    f"{jax.device_count()} devices).",
-    "",
-    "| gradient | compile (s) | run (ms) | run / forward | temp (MiB) | temp per rollout (MiB) |",
-    "| --- | --- | --- | --- | --- | --- |",
+    "| batch | rollout (ms) | linearization (ms) | ratio | compile s (rollout / linearization) |",
+    "| --- | --- | --- | --- | --- |",
   ]
-  per_device = args.batch / jax.device_count()
-  for label, c in cost.items():
-    lines.append(
-      f"| {label} | {c['compile_s']:.1f} | {c['gradient_s'] * 1e3:.1f} | {c['gradient_s'] / forward_s:.1f} | "
-      f"{c['gradient_bytes'] / 2**20:.1f} | {c['gradient_bytes'] / 2**20 / per_device:.2f} |"
-    )
-  results.write_table(args.out, lines)
+  lines += [f"| {b} | {f:.1f} | {g:.1f} | {r:.1f} | {c1:.1f} / {c2:.1f} |" for b, f, g, r, c1, c2 in cost]
+  text = "\n".join(lines) + "\n"
+  results.write_atomic(args.out, text.encode())
+  print(text)
 
 
 if __name__ == "__main__":

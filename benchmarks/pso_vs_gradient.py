@@ -1,175 +1,242 @@
-"""PSO, PSO + pattern search, multi-start gradient descent and PSO + gradient on the same model and seeds.
+"""The searches side by side on three problems, over seeds: how often each reaches the best known, at what cost.
 
-Each method runs through ``pitchjax.optimize`` with the same seeds.  Costs are
-counted in rollouts: a gradient evaluation at the cost measured in this run
-(the time of a batch of gradients over the time of a batch of forward rollouts
-of the same size, steady state).  Compile time is measured apart: every batch
-shape the methods use is compiled first, so the timed runs that follow compile
-nothing.
+Methods (``METHODS``): MATLAB's PSO and pattern search (``--preset matlab``),
+the default search, the augmented Lagrangian's gradient descent from random
+starts and from the best of a sample, the default's swarms polished by it,
+and IPOP-CMA-ES (pycma) polished by pattern search.  Problems (``PROBLEMS``):
+the paper's v_x, the fastest strike (``--objective strike``) and v_x under
+``--max-elbow-varus 90``.  Each run is ``pitchjax.optimize`` of the method's
+configuration with the problem's settings and a seed, one JSON line appended
+to ``--log`` as it ends (a study stopped and started again skips what it has).
 
-Writes a markdown table (``--out``) and a convergence plot (``--plot``: best
-ball velocity toward the batter against wall time and against rollouts, one
-line per method and seed).  Runs on whatever device JAX sees first.
+Cost is counted in rollout-equivalents: the rollouts, and each linearization
+(values and derivatives of a point, ``Problem.linearize``) at its price in
+rollouts measured at the start of this run on this machine (a batch of 64
+linearized over a batch of 64 rolled out, compiled, best of three).  A hit is
+a feasible run within 1 % of the problem's best known v_x: the best feasible
+point any run has found (``benchmarks/results/best_known*.json``, replaced when
+a run beats it; checked in MuJoCo C at 1e-5 s by ``benchmarks/constraints_check.py``).
 
-    python benchmarks/pso_vs_gradient.py [--seeds 3] [--quick]
+Writes the tables (``--out``) and the figure (``--figure``: per problem, the
+median and the spread over seeds of the best feasible v_x against
+rollout-equivalents, a line per method).
+
+    python benchmarks/pso_vs_gradient.py [--seeds 10] [--problems vx,strike,varus90] [--methods ...] [--quick]
 """
 
 import argparse
+import json
 import pathlib
+import time
 
 import jax
 import numpy as np
 from matplotlib import pyplot as plt
 
 import pitchjax
-from pitchjax import objective, plots, results, solve, timings
+from pitchjax import objective, results, solve, timings
 
-METHODS = ("pso", "pso+patternsearch", "gradient", "pso+gradient")
-# The budgets: "full" is the default configuration's, "quick" a smoke test of a minute or two.
-BUDGETS = {
-  "full": {"swarm_size": 100, "max_iterations": 2800, "starts": 8, "gradient_iterations": 200},
-  "quick": {
-    "swarm_size": 8,
-    "max_iterations": 4,
-    "restarts": 1,
-    "initial_sample": 0,
-    "polish": 1,
-    "budget": 1000,  # pattern search from a small swarm's end would poll thousands of times
-    "starts": 1,
-    "gradient_iterations": 4,
-  },
+_HERE = pathlib.Path(__file__).resolve().parent
+RESULTS = _HERE / "results"
+
+# Each method: a preset and its overrides.
+METHODS = {
+  "matlab": ("matlab", {}),
+  "default": ("default", {}),
+  "gradient": ("default", {"method": "gradient", "starts": 16, "gradient_iterations": 40}),
+  "sample+gradient": ("default", {"method": "sample+gradient", "starts": 16, "gradient_iterations": 40}),
+  "pso+gradient": ("default", {"method": "pso+gradient", "starts": 3, "gradient_iterations": 40}),
+  "cmaes": ("default", {"method": "cmaes+patternsearch", "restarts": 4, "swarm_size": 40}),
 }
+# Each problem: its settings and the file of its best known point.
+PROBLEMS = {
+  "vx": ({}, "best_known.json"),
+  "strike": ({"objective": "strike"}, "best_known_strike.json"),
+  "varus90": ({"load_limits": {"elbow_varus": 90.0}}, "best_known_varus90.json"),
+}
+# --quick: every method and problem at a budget that runs in a few minutes (CI's notebook, the smoke test).
+QUICK = {
+  "swarm_size": 10,
+  "max_iterations": 6,
+  "restarts": 2,
+  "initial_sample": 40,
+  "starts": 2,
+  "gradient_iterations": 3,
+  "polish": 1,
+  "initial_mesh_size": 1 / 64,
+}
+HIT = 0.01  # a hit: within 1 % of the best known
 
 
-def compile_all(problem, config):
-  """Compiles every batch the methods evaluate; returns the seconds for each, by name."""
-  forward = {config.swarm_size, 2 * timings.SIZE, config.starts, 1}  # PSO, a poll, gradient starts, one point
-  out = {}
-  for b in sorted(forward):
-    out[f"forward x{b}"] = results.best_of(
-      lambda b=b: jax.block_until_ready(problem.eval(timings.random_valid(0, b))), 1
-    )
-  for b in sorted({config.starts, 1}):
-    x = timings.random_valid(0, b)
-    out[f"gradient x{b}"] = results.best_of(lambda x=x: jax.block_until_ready(problem.value_and_grad(x)), 1)
-  return out
+def config(method: str, problem: str, seed: int, quick: bool = False) -> solve.Config:
+  """The configuration of one run."""
+  name, overrides = METHODS[method]
+  settings, _ = PROBLEMS[problem]
+  extra = {} if not quick else {k: v for k, v in QUICK.items() if not (k == "starts" and method == "pso+gradient")}
+  if quick and method == "matlab":
+    extra = {**extra, "initial_sample": 0, "restarts": 1}
+  return solve.preset(name, **{**overrides, **settings, **extra, "seed": seed})
 
 
-def gradient_cost_in_rollouts(problem, k, repeats=3):
-  """Time of K gradients over the time of K forward rollouts, compiled, best of ``repeats``."""
-  x = timings.random_valid(1, k)
+def gradient_price(problem: objective.Problem, batch: int = 64, repeats: int = 3) -> float:
+  """A linearization's cost in rollouts: the time of a batch of ``batch`` linearized over one rolled out."""
+  x = timings.random_valid(1, batch)
+  jax.block_until_ready(problem.eval(x))
+  jax.block_until_ready(problem.linearize(x))
   forward = results.best_of(lambda: jax.block_until_ready(problem.eval(x)), repeats)
-  backward = results.best_of(lambda: jax.block_until_ready(problem.value_and_grad(x)), repeats)
-  return backward / forward
+  linear = results.best_of(lambda: jax.block_until_ready(problem.linearize(x)), repeats)
+  return linear / forward
 
 
-def run(seeds, budget):
-  """Every method on every seed; returns (rows, gradient cost in rollouts, compile seconds by batch)."""
-  arm = pitchjax.load_model()
-  config = solve.preset("default", **budget)
-  problem = solve.objective_of(arm, config)  # the program the methods run, compiled once
-  compile_s = compile_all(problem, config)
-  ratio = gradient_cost_in_rollouts(problem, config.starts)
-  rows = []
-  for seed in range(seeds):
-    for method in METHODS:
-      r = solve.optimize(arm, config, method=method, seed=seed)
-      cost = r.n_rollouts + ratio * r.n_gradients
-      curve = [(n + ratio * _gradients_until(r, i), t, c) for i, (_, _, c, n, t) in enumerate(r.history)]
-      n, t, c = np.array(curve).T
-      rows.append(
-        {
-          "method": method,
-          "seed": seed,
-          "objective": float(r.evaluation.cost),
-          "vx": float(r.evaluation.ball_velocity[0]),
-          "speed": float(np.linalg.norm(r.evaluation.ball_velocity)),
-          "feasible": bool(objective.feasible_within_tolerance(r.evaluation)),
-          "rollouts": r.n_rollouts,
-          "gradients": r.n_gradients,
-          "cost": cost,
-          "wall_time": r.wall_time,
-          "x": np.concatenate([r.timings.t_on, r.timings.t_off]),
-          # Best feasible v_x so far (NaN while none) against rollouts (gradients at their cost) and wall s.
-          "curve": (n, t, objective.forward_velocity(c, config.cost)),
-        }
-      )
-      print(f"{method:18} seed {seed}: v_x {rows[-1]['vx']:.3f} m/s, {cost:.0f} rollouts, {r.wall_time:.1f} s")
-  return rows, ratio, compile_s
+def run_one(arm, method, problem, seed, quick=False) -> dict:
+  """One run's row: what it reached and what it cost, its convergence (rollouts, linearizations, best v_x)."""
+  c = config(method, problem, seed, quick)
+  t0 = time.perf_counter()
+  r = solve.optimize(arm, c)
+  wall = time.perf_counter() - t0
+  curve = [(n, g, float(objective.forward_velocity(f, c.cost))) for _, _, f, n, _, g in r.history]
+  return {
+    "method": method,
+    "problem": problem,
+    "seed": seed,
+    "vx": float(r.evaluation.ball_velocity[0]),
+    "feasible": bool(objective.feasible_within_tolerance(r.evaluation)),
+    "rollouts": r.n_rollouts,
+    "gradients": r.n_gradients,
+    "wall_time": wall,
+    "timings": r.timings.to_dict(),
+    "curve": curve,
+    "device": _device(),
+  }
 
 
-def _gradients_until(result, i):
-  """Gradient evaluations in ``result.history[: i + 1]``: each gradient iteration evaluates its starts."""
-  done = [s for s, *_ in result.history[: i + 1]].count("gradient")
-  return done * (result.config.starts if result.config.method == "gradient" else 1)
+def _device():
+  d = results.environment()["device"]
+  return f"{d['kind']} x {d['count']}"
 
 
-def table(rows, ratio, compile_s, budget):
-  best = max(r["vx"] for r in rows if r["feasible"])
+def best_known(problem, rows, update):
+  """The problem's best known v_x (its file's), replaced by a feasible run that beats it if ``update``."""
+  path = RESULTS / PROBLEMS[problem][1]
+  known = json.loads(path.read_text()) if path.exists() else None
+  vx = known["ball_velocity_x"] if known else -np.inf
+  better = [r for r in rows if r["problem"] == problem and r["feasible"] and r["vx"] > vx]
+  if better and update:
+    b = max(better, key=lambda r: r["vx"])
+    doc = {
+      "source": f"benchmarks/pso_vs_gradient.py, method {b['method']}, seed {b['seed']}, on {b['device']}",
+      "ball_velocity_x": b["vx"],
+      "timings": b["timings"],
+    }
+    results.write_json(path, doc)
+    vx = b["vx"]
+  return vx
+
+
+def table(rows, problem, best, price) -> str:
   lines = [
-    "# PSO against gradient descent (benchmarks/pso_vs_gradient.py)",
+    f"### {problem} (best known {best:.3f} m/s, `benchmarks/results/{PROBLEMS[problem][1]}`)",
     "",
-    results.header(),
-    f"Budget: {budget}; every other setting the default preset's.  A gradient costs {ratio:.1f} rollouts "
-    f"(measured here: time of {budget['starts']} gradients / time of {budget['starts']} forward rollouts).",
-    "Compile time, once per batch shape, before the timed runs: "
-    + ", ".join(f"{m} {s:.0f} s" for m, s in compile_s.items())
-    + ".",
-    f"Best feasible v_x of any run: {best:.3f} m/s.  Distance: RMS difference of the 14 timings (ms) "
-    "from the best run's.  In the plot, the methods that start with PSO share its run (same seed), so their "
-    "lines coincide until their second stage, the last drawn on top.",
-    "",
-    "| method | seed | v_x (m/s) | speed (m/s) | feasible | rollouts | gradients | cost (rollouts) | wall (s) "
-    "| distance to best (ms) |",
-    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    "| method | runs | feasible | hits (within 1 %) | v_x min / median / max (m/s) | rollout-equivalents median "
+    "(min to max) | wall s median |",
+    "| --- | --- | --- | --- | --- | --- | --- |",
   ]
-  x_best = next(r["x"] for r in rows if r["vx"] == best)
-  for r in rows:
-    distance = 1e3 * np.sqrt(np.mean((r["x"] - x_best) ** 2))
-    lines.append(
-      f"| {r['method']} | {r['seed']} | {r['vx']:.3f} | {r['speed']:.3f} | {r['feasible']} | {r['rollouts']} "
-      f"| {r['gradients']} | {r['cost']:.0f} | {r['wall_time']:.1f} | {distance:.1f} |"
-    )
-  lines += ["", "| method | v_x median (m/s) | v_x best (m/s) | cost median (rollouts) | wall median (s) |"]
-  lines += ["| --- | --- | --- | --- | --- |"]
   for method in METHODS:
-    mine = [r for r in rows if r["method"] == method]
-    vx = [r["vx"] for r in mine if r["feasible"]]
-    summary = f"{np.median(vx):.3f} | {np.max(vx):.3f}" if vx else "none feasible | none feasible"
+    rs = [r for r in rows if r["problem"] == problem and r["method"] == method]
+    if not rs:
+      continue
+    vx = np.array([r["vx"] if r["feasible"] else np.nan for r in rs])
+    hits = sum(bool(r["feasible"] and r["vx"] >= (1 - HIT) * best) for r in rs)
+    cost = np.array([r["rollouts"] + price * r["gradients"] for r in rs])
+    spread = " / ".join(f"{v:.2f}" for v in np.nanpercentile(vx, [0, 50, 100])) if np.any(np.isfinite(vx)) else "none"
     lines.append(
-      f"| {method} | {summary} | {np.median([r['cost'] for r in mine]):.0f} "
-      f"| {np.median([r['wall_time'] for r in mine]):.1f} |"
+      f"| {method} | {len(rs)} | {int(np.sum(np.isfinite(vx)))} | {hits}/{len(rs)} | {spread} | "
+      f"{np.median(cost):.0f} ({cost.min():.0f} to {cost.max():.0f}) | {np.median([r['wall_time'] for r in rs]):.1f} |"
     )
-  return lines
+  return "\n".join(lines)
 
 
-def plot(rows, path):
-  colors = dict(zip(METHODS, ("tab:blue", "tab:orange", "tab:green", "tab:red"), strict=True))
-  curves = [(r["method"] if r["seed"] == 0 else None, colors[r["method"]], *r["curve"]) for r in rows]
-  fig = plots.best_so_far(
-    curves,
-    "Convergence of each method: best ball velocity toward the batter so far",
-    "method (a line per seed)",
-    "rollouts (a gradient at its measured cost)",
-    "wall time (s, compiled)",
-  )
+def figure(rows, problems, price, path):
+  fig, axes = plt.subplots(1, len(problems), figsize=(5.5 * len(problems), 4.2), squeeze=False, constrained_layout=True)
+  grid = np.geomspace(100, max(r["rollouts"] + price * r["gradients"] for r in rows), 80)
+  for ax, problem in zip(axes[0], problems, strict=True):
+    for method in METHODS:
+      rs = [r for r in rows if r["problem"] == problem and r["method"] == method]
+      if not rs:
+        continue
+      curves = []
+      for r in rs:
+        spent = np.array([n + price * g for n, g, _ in r["curve"]], float)
+        vx = np.fmax.accumulate(np.nan_to_num(np.array([v for *_, v in r["curve"]], float), nan=-np.inf))
+        at = np.searchsorted(spent, grid, side="right") - 1
+        curves.append(np.where(at >= 0, vx[np.maximum(at, 0)], -np.inf))
+      curves = np.where(np.isfinite(curves), curves, np.nan)
+      with np.errstate(all="ignore"):
+        lo, mid, hi = np.nanpercentile(curves, [10, 50, 90], axis=0)
+      (line,) = ax.plot(grid, mid, label=f"{method} ({len(rs)})", lw=1.4)
+      ax.fill_between(grid, lo, hi, color=line.get_color(), alpha=0.15)
+    ax.set_xscale("log")
+    ax.set_xlabel("rollout-equivalents")
+    ax.set_ylabel("best feasible v_x (m/s)")
+    ax.set_title(problem)
+    ax.grid(alpha=0.3)
+  axes[0][0].legend(fontsize="small", title="method (runs): median, 10-90 %")
   fig.savefig(path, dpi=120)
   plt.close(fig)
 
 
-def main(argv=None):
-  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-  parser.add_argument("--seeds", type=int, default=3)
-  parser.add_argument("--quick", action="store_true", help="a small budget, for a smoke test")
-  parser.add_argument("--out", default="benchmarks/results/pso_vs_gradient.md")
-  parser.add_argument("--plot", default="benchmarks/results/pso_vs_gradient.png")
-  args = parser.parse_args(argv)
-  budget = BUDGETS["quick" if args.quick else "full"]
-  rows, ratio, compile_s = run(args.seeds, budget)
-  results.write_table(args.out, table(rows, ratio, compile_s, budget))
-  pathlib.Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
-  plot(rows, args.plot)
-  return rows
+def main():
+  parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+  parser.add_argument("--seeds", type=int, default=10)
+  parser.add_argument("--first-seed", type=int, default=0)
+  parser.add_argument("--problems", default=",".join(PROBLEMS))
+  parser.add_argument("--methods", default=",".join(METHODS))
+  parser.add_argument("--quick", action="store_true", help="small budgets: a smoke test of a few minutes")
+  parser.add_argument("--log", default=str(RESULTS / "pso_vs_gradient.jsonl"))
+  parser.add_argument("--out", default=str(RESULTS / "pso_vs_gradient.md"))
+  parser.add_argument("--figure", default=str(RESULTS / "pso_vs_gradient.png"))
+  args = parser.parse_args()
+  problems, methods = args.problems.split(","), args.methods.split(",")
+  for name, known in (("problem", PROBLEMS), ("method", METHODS)):
+    unknown = set(problems if name == "problem" else methods) - set(known)
+    if unknown:
+      parser.error(f"unknown {name}(s): {', '.join(sorted(unknown))}; one of {', '.join(known)}")
+  arm = pitchjax.load_model()
+  price = gradient_price(solve.objective_of(arm, config("default", "vx", 0)))
+  print(f"a linearization costs {price:.1f} rollouts here (batch 64)", flush=True)
+  log = pathlib.Path(args.log)
+  rows = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
+  done = {(r["method"], r["problem"], r["seed"]) for r in rows}
+  for problem in problems:
+    for method in methods:
+      for seed in range(args.first_seed, args.first_seed + args.seeds):
+        if (method, problem, seed) in done:
+          continue
+        row = run_one(arm, method, problem, seed, args.quick)
+        rows.append(row)
+        with log.open("a") as f:
+          f.write(json.dumps(row) + "\n")
+        print(
+          f"{problem} {method} seed {seed}: v_x {row['vx']:.3f} feasible {row['feasible']} "
+          f"{row['rollouts']} rollouts {row['gradients']} linearizations {row['wall_time']:.1f} s",
+          flush=True,
+        )
+  head = results.header()
+  text = [
+    "# The searches over seeds (benchmarks/pso_vs_gradient.py)",
+    "",
+    head,
+    f"A linearization costs {price:.1f} rollouts here (batch 64, measured in this run); rollout-equivalents are the "
+    "rollouts plus the linearizations at that price. A hit: feasible (within the report tolerance) and within 1 % of "
+    "the problem's best known.",
+    "",
+  ]
+  for problem in problems:
+    best = best_known(problem, rows, update=not args.quick)
+    text += [table(rows, problem, best, price), ""]
+  pathlib.Path(args.out).write_text("\n".join(text))
+  figure(rows, problems, price, args.figure)
+  print("\n".join(text))
 
 
 if __name__ == "__main__":

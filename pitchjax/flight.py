@@ -366,6 +366,12 @@ def to_plate(ball: Ball, mass, radius, gravity, air: Air = AIR, field: Field = F
   return fly(ball, mass, radius, gravity, field.plate_x, n_steps, air)
 
 
+# A ball that misses the zone (or its target) by at most this (m) is reported a strike: an optimum sits on its aim
+# in the arithmetic that found it, and other arithmetic moves it by round-off (a 15 um miss seen); the objective's
+# report tolerance of the aim constraint is this one (objective.REPORT_TOLERANCE).
+STRIKE_TOLERANCE = 1e-3
+
+
 def zone_miss(crossing, radius: float, field: Field = FIELD):
   """How far (m) a ball crossing the plate's front edge at ``crossing`` (..., 3) passes outside the zone; 0: a strike.
 
@@ -412,7 +418,7 @@ def report(p: Pitch) -> dict:
   return {
     "reaches_plate": bool(flight.reaches),
     "in_the_air": lowest > p.radius,
-    "strike": bool(flight.reaches) and miss == 0.0,
+    "strike": bool(flight.reaches) and miss <= STRIKE_TOLERANCE,
     "zone_miss_m": miss,
     "time_to_plate_s": float(flight.time[-1]),
     "plate_height_m": float(cross[1] + field.mound),

@@ -256,7 +256,7 @@ def _penalty_cost(ev: Evaluation, cost: str, penalty: float, xp):
 # N m, ms): at least five times that, and a tenth of the rollout's accuracy (0.1 deg).
 # The loads' (N, N m) is the torques': both come from the same accelerations.
 # The cost itself uses no tolerance.
-REPORT_TOLERANCE = {"rom": 1e-2, "torque": 1e-1, "timing": 1e-3, "load": 1e-1, "aim": 1e-1}
+REPORT_TOLERANCE = {"rom": 1e-2, "torque": 1e-1, "timing": 1e-3, "load": 1e-1, "aim": 100 * flight.STRIKE_TOLERANCE}
 
 
 def feasible_within_tolerance(ev: Evaluation) -> np.ndarray:

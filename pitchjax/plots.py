@@ -221,7 +221,7 @@ def convergence(history, cost="neg_vx"):
   rows = [tuple(h.values()) if isinstance(h, dict) else tuple(h) for h in history]
   curves = []
   for stage in dict.fromkeys(r[0] for r in rows):
-    _, _, best, n, t = np.array([r for r in rows if r[0] == stage], dtype=object).T
+    _, _, best, n, t = np.array([r[:5] for r in rows if r[0] == stage], dtype=object).T
     curves.append((stage, None, n.astype(float), t.astype(float), objective.forward_velocity(best.astype(float), cost)))
   return best_so_far(curves, "Optimizer convergence (gaps: no feasible point yet)", "stage")
 

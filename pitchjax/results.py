@@ -231,7 +231,8 @@ def result_document(result: solve.Result, model: model_lib.Model | None = None) 
     "wall_time": result.wall_time,
     "stages": result.stages,
     "history": [
-      {"stage": s, "iteration": i, "best_cost": c, "rollouts": n, "wall_time": t} for s, i, c, n, t in result.history
+      {"stage": s, "iteration": i, "best_cost": c, "rollouts": n, "wall_time": t, "gradients": g}
+      for s, i, c, n, t, g in result.history
     ],
     "config": dataclasses.asdict(result.config),
     "dynamics": result.dynamics,

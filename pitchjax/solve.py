@@ -38,6 +38,7 @@ METHODS = (
   "sample+gradient",
   "pso+gradient",
   "sample+gradient+patternsearch",
+  "cmaes+patternsearch",
 )
 PRESETS = ("matlab", "default")
 # How a run drives its swarms: "host", each generation a round trip (its batch through Problem.eval, which a
@@ -242,7 +243,8 @@ class Result:
     timings: the best timings found.
     evaluation: the objective there (cost, ball velocity, each constraint's violation).
     trajectory: the simulation there (``pitchjax.simulate`` of ``timings``), as NumPy arrays.
-    history: one row per iteration of each stage: (stage, iteration, best cost, rollouts so far, wall s);
+    history: one row per iteration of each stage: (stage, iteration, best cost, rollouts so far, wall s,
+      linearizations so far);
       the PSO's rows are generations of all the swarms in flight, with the best of every swarm so far.
     stages: per stage: method, exit flag, reason, iterations, rollouts, best cost, wall time.
     n_rollouts: forward rollouts in all, with those of a stopped swarm left in a side-by-side batch.

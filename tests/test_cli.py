@@ -164,7 +164,9 @@ def test_optimize_writes_result_trajectory_and_plots_then_renders_and_repeats(tm
   "args, message",
   [
     (["--swarm-size", "-3"], "swarm_size"),
-    (["--method", "anneal"], "invalid choice"),
+    (["--method", "anneal"], "method must be stages of"),
+    (["--method", "pso+sample"], "the sample stage comes first"),
+    (["--width", "-1"], "width"),
     (["--preset", "fastest"], "invalid choice"),
     (["--seed", "x"], "invalid int"),
     (["--restarts", "0"], "restarts"),
@@ -178,6 +180,14 @@ def test_optimize_bad_options(tmp_path, capsys, args, message):
   err = capsys.readouterr().err
   assert err.count("\n") == 1 and message in err
   assert not (tmp_path / "run").exists()
+
+
+def test_a_budget_below_the_first_batch_says_what_would_run(tmp_path, capsys):
+  # The default's first batch is a swarm's sample of 2000: nothing can be evaluated under 300.
+  assert cli.main(["optimize", "--budget", "300", "--out", str(tmp_path / "run")]) == 2
+  err = capsys.readouterr().err
+  assert err.count("\n") == 1 and "budget (300 rollouts)" in err and "at least 2000" in err
+  assert not (tmp_path / "run" / "result.json").exists()
 
 
 @pytest.mark.parametrize(

@@ -118,7 +118,7 @@ def test_a_pitch_of_the_model_reports_its_flight(arm, paper_x):
   report = flight.report(jax.tree.map(lambda a: a[0] if isinstance(a, jax.Array) else a, p))
   assert report["release_speed"] == pytest.approx(np.linalg.norm(traj.ball_vel[0, -1]) / flight.MPH, rel=1e-6)
   assert report["release_extension"] * flight.FOOT == pytest.approx(report["extension_m"], rel=1e-6)
-  assert report["strike"] == (report["zone_miss_m"] == 0.0) and report["reaches_plate"]
+  assert report["strike"] == (report["zone_miss_m"] <= flight.STRIKE_TOLERANCE) and report["reaches_plate"]
   # The model's spin is the hand's angular velocity.
   assert report["release_spin_rate"] > 0
   none = flight.pitch(arm, traj, spin="none")
@@ -169,3 +169,26 @@ def test_bad_objectives_and_targets_are_refused(overrides, message):
   with pytest.raises(ValueError, match=message):
     solve.Config(**overrides)
   assert flight.target_of("middle") == (0.0, sum(flight.FIELD.zone) / 2)
+
+
+# The fastest strike of the strike search (benchmarks/results/strike_search/strike_p3_s0.json, seed 0 of the
+# penalized search): it misses the zone by 15 um in this arithmetic.
+_EDGE_STRIKE = {
+  "t_on": [0.00415678508579731, 0.046496327966451645, 0.014231515116989613, 0.05999999865889549,
+           0.017543243244290352, 0.0, 0.00022577529307454824],
+  "t_off": [0.057178597897291183, 0.05999999865889549, 0.05974681302905083, 0.05999999865889549,
+            0.05999999865889549, 0.04601290822029114, 0.05940413102507591],
+}  # fmt: skip
+
+
+def test_the_strike_flag_and_the_feasibility_verdict_agree(arm):
+  x = np.concatenate([_EDGE_STRIKE["t_on"], _EDGE_STRIKE["t_off"]])
+  report = flight.report(
+    jax.tree.map(
+      lambda a: a[0] if isinstance(a, jax.Array) else a,
+      flight.pitch(arm, pitchjax.simulate(arm, x[None], validate=False)),
+    )
+  )
+  ev = objective.Problem(arm, aim=flight.Aim()).eval(x[None])
+  assert 0 < report["zone_miss_m"] <= flight.STRIKE_TOLERANCE  # on the zone's edge, a round-off outside it
+  assert report["strike"] and bool(objective.feasible_within_tolerance(ev)[0])

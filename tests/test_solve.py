@@ -98,10 +98,10 @@ def test_initial_sample_starts_the_swarm_at_its_best(arm):
   r = solve.optimize(
     arm, solve.preset("matlab", initial_sample=20), method="pso", swarm_size=8, max_iterations=2, seed=3
   )
-  (sample,) = [c for s, _, c, _, _ in r.history if s == "initial sample"]
+  (sample,) = [c for s, _, c, *_ in r.history if s == "initial sample"]
   assert [s["rollouts"] for s in r.stages] == [3 * 8 + 3 * 8]  # 20 rounded up to 3 swarms of 8; 3 generations
   assert r.n_rollouts == 6 * 8
-  first = next(c for s, i, c, _, _ in r.history if s == "pso" and i == 0)
+  first = next(c for s, i, c, *_ in r.history if s == "pso" and i == 0)
   assert first == sample  # the initial swarm holds the sample's best
 
 

@@ -13,6 +13,6 @@ A stage is added by writing its module and a line of ``STAGES``; the drivers
 (``pitchjax.solve.optimize``, ``solve.SideBySide``) run any sequence of them.
 """
 
-from pitchjax.search import gradient, pattern, sample, swarm
+from pitchjax.search import cmaes, gradient, pattern, sample, swarm
 
-STAGES = {"sample": sample, "pso": swarm, "patternsearch": pattern, "gradient": gradient}
+STAGES = {"sample": sample, "pso": swarm, "cmaes": cmaes, "patternsearch": pattern, "gradient": gradient}

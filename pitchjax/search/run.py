@@ -56,7 +56,7 @@ class Run:
     rollouts: forward rollouts requested so far.
     gradients: linearizations requested so far (one per point).
     best_x, best_f: the best point evaluated, by the paper's cost, and that cost.
-    history: rows (stage, iteration, best cost, rollouts, wall s).
+    history: rows (stage, iteration, best cost, rollouts, wall s, gradients).
     stages: per ended stage, a dict (method, exit flag, reason, iterations, rollouts, gradients, best cost, wall s).
     finished: unit name -> the points it ended at.
     stopped: None, or why the run stopped early (``"budget"``, ``"interrupted"``).
@@ -121,7 +121,7 @@ class Run:
   def record(self, stage, iteration, label=None):
     """A history row of ``stage`` (the run's best so far); the progress callback sees ``label`` (default: the stage)."""
     elapsed = self.elapsed()
-    self.history.append((stage, iteration, self.best_f, self.rollouts, elapsed))
+    self.history.append((stage, iteration, self.best_f, self.rollouts, elapsed, self.gradients))
     if self.progress is not None:
       self.progress(label or stage, iteration, self.best_f, self.rollouts, elapsed)
 
