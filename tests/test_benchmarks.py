@@ -1,0 +1,48 @@
+"""The benchmarks cannot rot unseen: each imports and parses its options, and the search's and the gradients' run at a
+tiny size (their full runs are minutes to hours)."""
+
+import importlib.util
+import pathlib
+import sys
+from unittest import mock
+
+import numpy as np
+import pytest
+
+from pitchjax import solve
+
+_BENCHMARKS = sorted((pathlib.Path(__file__).resolve().parents[1] / "benchmarks").glob("*.py"))
+
+
+def _load(path):
+  spec = importlib.util.spec_from_file_location(f"benchmark_{path.stem}", path)
+  module = importlib.util.module_from_spec(spec)
+  spec.loader.exec_module(module)
+  return module
+
+
+@pytest.mark.parametrize("path", _BENCHMARKS, ids=lambda p: p.stem)
+def test_every_benchmark_imports_and_parses_its_options(path, capsys):
+  module = _load(path)
+  with mock.patch.object(sys, "argv", [path.name, "--help"]), pytest.raises(SystemExit) as exit:
+    module.main()
+  assert exit.value.code == 0 and "usage" in capsys.readouterr().out
+
+
+@pytest.mark.end_to_end
+def test_the_comparison_and_the_price_run_at_a_tiny_size(arm, tmp_path):
+  gradients, comparison = (_load(p) for p in _BENCHMARKS if p.stem in ("gradients", "pso_vs_gradient"))
+  ((batch, forward, linear, ratio, *_),) = gradients.price([4], repeats=1)
+  assert batch == 4 and forward > 0 and linear > forward and ratio == pytest.approx(linear / forward)
+  row = comparison.run_one(arm, "sample+gradient", "vx", 0, quick=True)
+  assert row["gradients"] > 0 and row["rollouts"] > 0 and len(row["curve"]) > 1
+  assert np.isfinite(row["vx"]) and isinstance(row["feasible"], bool)
+  text = comparison.table([row], "vx", 27.0, ratio)
+  assert "| sample+gradient | 1 |" in text
+  comparison.figure([row], ["vx"], ratio, tmp_path / "f.png")
+  assert (tmp_path / "f.png").stat().st_size > 0
+  c = comparison.config("cmaes", "strike", 1)
+  assert (c.method, c.objective, c.seed) == ("cmaes+patternsearch", "strike", 1)
+  assert comparison.config("default", "varus90", 2) == solve.preset(
+    "default", seed=2, load_limits={"elbow_varus": 90.0}
+  )
