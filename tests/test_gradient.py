@@ -140,6 +140,21 @@ def test_the_gradient_stage_improves_a_swarms_end(arm):
   assert gradient_stage["best_cost"] < pso_stage["best_cost"]  # strictly: the descent moved the end
 
 
+@pytest.mark.end_to_end
+def test_a_gradient_run_is_checkpointed_budgeted_and_resumes_to_the_same_result(arm):
+  config = solve.preset("default", method="sample+gradient", initial_sample=16, starts=2, gradient_iterations=3, seed=0)
+  states = []
+  whole = solve.optimize(arm, config, checkpoint=states.append)
+  assert [list(s["finished"]) for s in states] == [["sample"], ["sample", "gradient"]]
+  resumed = solve.optimize(arm, resume=states[0])  # stopped after the sample: the descent runs again
+  np.testing.assert_array_equal(np.asarray(resumed.timings.t_on), np.asarray(whole.timings.t_on))
+  assert (resumed.n_rollouts, resumed.n_gradients) == (whole.n_rollouts, whole.n_gradients)
+  # A budget that the descent's third step would pass (a linearization at its price): the run ends before it.
+  spent = whole.n_rollouts + config.gradient_price * whole.n_gradients
+  capped = solve.optimize(arm, config, budget=int(spent) - 1)
+  assert capped.budget_spent and capped.n_rollouts + config.gradient_price * capped.n_gradients < spent
+
+
 # The default precision's derivatives against float64 central differences: a
 # float32 rollout's gradient carries round-off of about 1e-4 relative, and the
 # exact law's kinks (_FD_RTOL) come on top.

@@ -2,6 +2,7 @@
 
 import dataclasses
 import pathlib
+import sys
 
 import numpy as np
 import pytest
@@ -179,3 +180,23 @@ def test_searches_side_by_side_end_as_they_would_alone_and_take_warm_starts(arm)
 def test_side_by_side_refuses_what_it_cannot_run(arm, configs, message):
   with pytest.raises(ValueError, match=message):
     solve.SideBySide(arm, configs)
+
+
+@pytest.mark.end_to_end
+def test_cmaes_runs_its_ipop_restarts_then_pattern_search(arm):
+  # Two runs, of populations 6 and 12 (IPOP doubles it), each at most 3 generations, then pattern search from the
+  # better end: each run's rows are its own population's, and the result the best point by the paper's cost.
+  config = solve.preset("matlab", method="cmaes+patternsearch", restarts=2, swarm_size=6, max_iterations=3, seed=5)
+  r = solve.optimize(arm, config, penalty=0.3, initial_mesh_size=1 / 64, budget=2000)
+  first, second, *polish = r.stages
+  assert (first["method"], second["method"]) == ("cmaes 1/2", "cmaes 2/2")
+  assert (first["rollouts"], second["rollouts"]) == (6 * first["iterations"], 12 * second["iterations"])
+  assert first["iterations"] <= 3 and second["iterations"] <= 3
+  assert polish and polish[0]["method"] == "patternsearch"
+  assert float(r.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in r.stages), rel=1e-6)
+
+
+def test_cmaes_without_its_package_says_which_to_install(arm, monkeypatch):
+  monkeypatch.setitem(sys.modules, "cma", None)  # import cma then raises ImportError
+  with pytest.raises(ValueError, match="pip install"):
+    solve.optimize(arm, solve.preset("matlab", method="cmaes", swarm_size=4, max_iterations=1))
