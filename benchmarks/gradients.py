@@ -112,6 +112,13 @@ def main():
     lines.append(f"| {label} | {cells} |")
   lines += [
     "",
+    "Where times meet (Table IV) the derivative is one-sided, and wrong for a peak in two cases (docs/model.md): where "
+    "a window opens (E_FLX's t_on = t_off, its onset torque jumps into the peak) and where an onset sits exactly on a "
+    "point of the regular grid (MAR at 14.5 ms, W_FLX at 29 ms: the peak reads a duplicate evaluation's derivative), "
+    "and a ROM extreme's where a timing on a grid point kinks it; the errors of 1 above are those.",
+  ]
+  lines += [
+    "",
     "## Price: a batch linearized against the same batch rolled out (default precision)",
     "",
     "| batch | rollout (ms) | linearization (ms) | ratio | compile s (rollout / linearization) |",

@@ -11,8 +11,8 @@ to ``--log`` as it ends (a study stopped and started again skips what it has).
 
 Cost is counted in rollout-equivalents: the rollouts, and each linearization
 (values and derivatives of a point, ``Problem.linearize``) at its price in
-rollouts measured at the start of this run on this machine (a batch of 64
-linearized over a batch of 64 rolled out, compiled, best of three).  A hit is
+rollouts measured at the start of this run on this machine (a batch of 16, the gradient stage's
+linearizations, linearized over the same batch rolled out, compiled, best of three).  A hit is
 a feasible run within 1 % of the problem's best known v_x: the best feasible
 point any run has found (``benchmarks/results/best_known*.json``, replaced when
 a run beats it; checked in MuJoCo C at 1e-5 s by ``benchmarks/constraints_check.py``).
@@ -78,7 +78,7 @@ def config(method: str, problem: str, seed: int, quick: bool = False) -> solve.C
   return solve.preset(name, **{**overrides, **settings, **extra, "seed": seed})
 
 
-def gradient_price(problem: objective.Problem, batch: int = 64, repeats: int = 3) -> float:
+def gradient_price(problem: objective.Problem, batch: int = 16, repeats: int = 3) -> float:
   """A linearization's cost in rollouts: the time of a batch of ``batch`` linearized over one rolled out."""
   x = timings.random_valid(1, batch)
   jax.block_until_ready(problem.eval(x))
@@ -203,7 +203,7 @@ def main():
       parser.error(f"unknown {name}(s): {', '.join(sorted(unknown))}; one of {', '.join(known)}")
   arm = pitchjax.load_model()
   price = gradient_price(solve.objective_of(arm, config("default", "vx", 0)))
-  print(f"a linearization costs {price:.1f} rollouts here (batch 64)", flush=True)
+  print(f"a linearization costs {price:.1f} rollouts here (batch 16)", flush=True)
   log = pathlib.Path(args.log)
   rows = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
   done = {(r["method"], r["problem"], r["seed"]) for r in rows}
@@ -226,7 +226,7 @@ def main():
     "# The searches over seeds (benchmarks/pso_vs_gradient.py)",
     "",
     head,
-    f"A linearization costs {price:.1f} rollouts here (batch 64, measured in this run); rollout-equivalents are the "
+    f"A linearization costs {price:.1f} rollouts here (batch 16, measured in this run); rollout-equivalents are the "
     "rollouts plus the linearizations at that price. A hit: feasible (within the report tolerance) and within 1 % of "
     "the problem's best known.",
     "",

@@ -115,12 +115,16 @@ class Summary(NamedTuple):
 
 
 def summarize(traj: Trajectory) -> Summary:
-  """A trajectory's ``Summary`` (a NaN anywhere in ``q`` or ``qdot`` makes its extremes NaN)."""
+  """A trajectory's ``Summary`` (a NaN anywhere in ``q`` or ``qdot`` makes its extremes NaN).
+
+  The extremes are over the boundaries ``read_boundaries`` keeps: one per time.
+  """
   load_peak = None if traj.load_peak is None else traj.load_peak.max(axis=-2)
+  read = read_boundaries(traj.time)[..., None]
   return Summary(
-    traj.q.min(axis=-2),
-    traj.q.max(axis=-2),
-    jnp.abs(traj.qdot).max(axis=-2),
+    jnp.where(read, traj.q, jnp.inf).min(axis=-2),
+    jnp.where(read, traj.q, -jnp.inf).max(axis=-2),
+    jnp.where(read, jnp.abs(traj.qdot), 0.0).max(axis=-2),
     traj.mtg_peak.max(axis=-2),
     load_peak,
     traj.q[..., -1, :],
@@ -128,6 +132,20 @@ def summarize(traj: Trajectory) -> Summary:
     traj.ball_pos[..., -1, :],
     traj.ball_vel[..., -1, :],
   )
+
+
+def read_boundaries(time):
+  """Which step boundaries (..., N + 1) the extremes read: one per time, the start at 0 and the last of those that
+  meet elsewhere (a grid point's, or the end's, where a switch meets one).
+
+  Where times meet, the boundaries repeat one state; their derivatives differ
+  (a switch's moves with it), and a tie for an extreme between them would give
+  the extreme the moving one's: at Table IV's H_FLX offset on the end, the
+  shoulder's extreme moved with it at its velocity, where it does not move.
+  """
+  index = jnp.arange(time.shape[-1])
+  last = jnp.concatenate([jnp.diff(time) > 0, jnp.ones_like(time[..., :1], bool)], axis=-1)
+  return (last & (time > 0)) | (index == 0)
 
 
 def steps(duration, dt) -> tuple[int, float]:
