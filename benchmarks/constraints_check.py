@@ -5,8 +5,10 @@ default's seed 0 and the best known while the torque limits were read on the
 regular 0.5 ms grid), the default rollout's reading of each joint's peak net MTG torque
 and range-of-motion excursion, beside MuJoCo C stepping the same MJCF with RK4
 at 1e-5 s (``pitchjax.reference``, on the same switch-split grid): the peak,
-how long the torque is over its limit, and when.  Also, per optimum, when
-shoulder external rotation peaks (the end of cocking) against IR's onset.
+how long the torque is over its limit, and when; the elbow's varus moment's
+peak, and how far the ball misses the zone at the plate, from either's end
+state.  Also, per optimum, when shoulder external rotation peaks (the end of
+cocking) against IR's onset.
 
 Each result file's optimum is checked on the arm and over the duration its
 run had (the athlete and the duration it records; ``--athlete FILE`` for
@@ -22,10 +24,11 @@ import argparse
 import json
 import pathlib
 
+import jax.numpy as jnp
 import numpy as np
 
 import pitchjax
-from pitchjax import model, paper, reference, results, timings
+from pitchjax import flight, loads, model, paper, reference, results, timings
 
 _RESULTS = pathlib.Path(__file__).parent / "results"
 _FINE_DT = 1e-5
@@ -63,6 +66,13 @@ def _over(time, peak, limit):
   return 1e3 * float(np.sum(np.diff(time)[over])), 1e3 * float(time[:-1][over][0])
 
 
+def _miss(arm, q, qdot):
+  """How far (m) the ball released at the end state (q, qdot) misses the zone at the plate (``flight.miss``)."""
+  q, qdot = (jnp.asarray(np.asarray(v, float), arm.params.t_max.dtype) for v in (q, qdot))
+  pos, vel = pitchjax.sim.ball_state(arm, q, qdot)
+  return float(flight.miss(arm, q, qdot, pos, vel, flight.Aim()))
+
+
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--timings", nargs="+", help="timing or result files (default: see the docstring)")
@@ -85,8 +95,9 @@ def main():
     "over: the time the reference's is above T_max.",
     "",
     "| optimum | athlete | duration (ms) | v_x (m/s) | reference v_x (m/s) | reference peak over T_max, largest (N m) "
-    "| time over T_max, all joints (ms) | reference past the ROM, largest (deg) |",
-    "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    "| time over T_max, all joints (ms) | reference past the ROM, largest (deg) | elbow varus peak / reference (N m) "
+    "| miss of the zone / reference (cm) |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
   ]
   details = []
   for name, (x, athlete, duration) in cases.items():
@@ -94,8 +105,13 @@ def main():
     t_max = np.asarray(model.joint_t_max(arm.params), dtype=float)
     n_fine = int(round(duration / _FINE_DT))
     x = np.asarray(x, dtype=float)
-    traj = pitchjax.simulate(arm, x, duration=duration, validate=False)
-    ref = reference.rollout(arm, x, n_fine, duration / n_fine, "rk4")
+    traj = pitchjax.simulate(arm, x, duration=duration, validate=False, loads=True)
+    ref = reference.rollout(arm, x, n_fine, duration / n_fine, "rk4", with_loads=True)
+    varus = loads.NAMES.index("elbow_varus")
+    varus_peaks = float(np.asarray(traj.load_peak)[:, varus].max()), float(ref.load_peak[:, varus].max())
+    misses = [
+      100 * _miss(arm, q_end, v_end) for q_end, v_end in ((traj.q[-1], traj.qdot[-1]), (ref.q[-1], ref.qdot[-1]))
+    ]
     peak, ref_peak = np.asarray(traj.mtg_peak).max(axis=0), ref.mtg_peak.max(axis=0)
     q, q_ref = np.rad2deg(np.asarray(traj.q)), np.rad2deg(ref.q)
     rom = np.asarray(paper.ROM_DEG)
@@ -103,7 +119,8 @@ def main():
     over_all = sum(_over(ref.time, ref.mtg_peak[:, j], t_max[j])[0] for j in range(len(model.JOINTS)))
     lines.append(
       f"| {name} | {arm.athlete.label} | {duration * 1e3:g} | {float(traj.ball_vel[-1, 0]):.3f} | "
-      f"{ref.ball_vel[0]:.3f} | {float(np.max(ref_peak - t_max)):+.2f} | {over_all:.2f} | {past:.3f} |"
+      f"{ref.ball_vel[0]:.3f} | {float(np.max(ref_peak - t_max)):+.2f} | {over_all:.2f} | {past:.3f} | "
+      f"{varus_peaks[0]:.2f} / {varus_peaks[1]:.2f} | {misses[0]:.3f} / {misses[1]:.3f} |"
     )
     details += [
       "",

@@ -48,7 +48,7 @@ def _descend(run, x0):
   state = _linearized(state, lin)
   ends = [(np.asarray(x), np.inf) for x in x0]
   if width == 0:
-    ends = _better(ends, x0, _walled(run, lin.evaluation))
+    ends = _better(ends, x0, objective.walled_cost(lin.evaluation, c.cost))
   for it in range(c.gradient_iterations):
     trials = np.asarray(gradient.trials(state))
     k, a = trials.shape[:2]
@@ -64,7 +64,7 @@ def _descend(run, x0):
     lin = yield from run.linearize(x, width)
     state = _linearized(state, lin)
     if width == 0:
-      ends = _better(ends, x, _walled(run, lin.evaluation))
+      ends = _better(ends, x, objective.walled_cost(lin.evaluation, c.cost))
     else:  # the smoothed law's points are ranked by the exact law
       _, walled = yield from run.evaluate(x)
       ends = _better(ends, x, walled)
@@ -78,10 +78,6 @@ def _linearized(state, lin):
   d_vx, d_g = np.asarray(lin.d_vx), np.asarray(lin.d_constraints)
   vx = np.asarray(lin.evaluation.ball_velocity)[:, 0]
   return gradient.linearized(state, -vx, -d_vx, np.asarray(lin.evaluation.constraints), d_g)
-
-
-def _walled(run, ev):
-  return objective.walled_cost(ev, run.config.cost)
 
 
 def _better(ends, x, walled):
