@@ -93,6 +93,17 @@ def shard(batch):
   return jax.tree.map(one, batch), b
 
 
+def to_host(tree, b):
+  """The first ``b`` rows of every leaf, as NumPy arrays: a batch that ``shard`` padded, cut back on the host.
+
+  Each device's rows are copied to the host as they are: no program runs, where
+  ``unpad``'s slice of a sharded array is a program with a collective (an
+  all-gather across the host's devices), which a 2-core machine's XLA let
+  stall past its 40 s limit in a long search (the process is then killed).
+  """
+  return jax.tree.map(lambda a: np.asarray(a)[:b], tree)
+
+
 def unpad(tree, b):
   """The first ``b`` rows of every leaf: a batch that ``shard`` padded, cut back; the tree itself if none was added."""
   if all(a.shape[0] == b for a in jax.tree.leaves(tree)):

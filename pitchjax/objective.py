@@ -389,9 +389,10 @@ def check_penalty(penalty):
 class Problem:
   """The pitch as a batch objective over timing vectors in ``[0, duration]^14``.
 
-  Like evosax's problems: ``problem.eval(x)`` takes a batch (B, 14) and returns
-  an ``Evaluation``; each call is one jitted, vmapped rollout of the whole
-  batch, split over the local devices.
+  ``problem.eval(x)`` takes a batch (B, 14) and returns an ``Evaluation``,
+  ``problem.linearize(x)`` its values with their derivatives (``Linearization``);
+  each call is one jitted, vmapped rollout of the whole batch, split over the
+  local devices.
 
   Attributes:
     model: the arm.
@@ -500,12 +501,12 @@ class Problem:
     """Evaluates a batch (B, 14) of timing vectors (s); ``load_limits``, (12,) or (B, 12), replace the problem's;
     ``factors``, (P,) or (B, P), scale its ``parameters``."""
     *inputs, b = self._inputs(x, load_limits, factors)
-    return self._penalized(devices.unpad(self._eval(*inputs), b))
+    return self._penalized(devices.to_host(self._eval(*inputs), b))
 
   def rollout(self, x, load_limits=None, factors=None) -> tuple[Evaluation, sim.Trajectory]:
     """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (``sim.simulate``'s)."""
     *inputs, b = self._inputs(x, load_limits, factors)
-    ev, traj = devices.unpad(self._rollout(*inputs), b)
+    ev, traj = devices.to_host(self._rollout(*inputs), b)
     return self._penalized(ev), traj
 
   def device_costs(self):
@@ -537,7 +538,7 @@ class Problem:
     if self.parameters:
       raise ValueError("derivatives are of the model as loaded: make the problem without parameters")
     flat, limits, _, b = self._inputs(x, load_limits)
-    return devices.unpad(self._linearize(flat, limits, jnp.asarray(width, flat.dtype)), b)
+    return devices.to_host(self._linearize(flat, limits, jnp.asarray(width, flat.dtype)), b)
 
   @property
   def dim(self) -> int:
