@@ -141,7 +141,7 @@ def test_bad_flight_input_is_refused(arm, kwargs, message):
 
 
 def test_the_aim_is_a_constraint_term_of_the_objective_in_cm(arm, paper_x):
-  best = timings.as_array(timings.load(_ROOT / "benchmarks" / "results" / "best_known.json"))
+  best = timings.as_array(timings.load(_ROOT / "tests" / "data" / "optimum_27149.json"))
   x = np.stack([paper_x, np.asarray(best)])
   p = flight.pitch(arm, pitchjax.simulate(arm, x, validate=False))
   zone = objective.Problem(arm, aim=flight.Aim()).eval(x)

@@ -14,7 +14,7 @@ _ROOT = pathlib.Path(__file__).resolve().parents[1]
 def _points(n_random):
   """Table IV's timings, the best known optimum (feasible) and random valid ones, (2 + n_random, 14)."""
   paper = timings.as_array(pitchjax.paper_timings())
-  best = timings.as_array(timings.load(_ROOT / "benchmarks" / "results" / "best_known.json"))
+  best = timings.as_array(timings.load(_ROOT / "tests" / "data" / "optimum_27149.json"))
   return np.concatenate([np.stack([paper, best]), np.asarray(timings.random_valid(3, n_random))])
 
 

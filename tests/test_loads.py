@@ -238,7 +238,7 @@ def test_cli_bad_load_input_is_one_line_and_exit_2(capsys, args, message):
 def test_loads_command_prints_every_component_beside_the_literature(capsys):
   assert cli.main(["loads", "paper"]) == 2  # a result file or timings file, not the word
   capsys.readouterr()
-  best = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "best_known.json"
+  best = pathlib.Path(__file__).resolve().parent / "data" / "optimum_27149.json"
   assert cli.main(["loads", str(best)]) == 0
   text = capsys.readouterr().out
   assert all(name in text for name in loads.NAMES) and "Fleisig" in text

@@ -160,7 +160,7 @@ def test_searches_side_by_side_end_as_they_would_alone_and_take_warm_starts(arm)
   np.testing.assert_array_equal(timings.as_array(side[1].timings), timings.as_array(alone.timings))
   assert float(side[1].evaluation.cost) == float(alone.evaluation.cost) and side[1].config == configs[1]
   # A warm start from the best known optimum: the result is at least as good, by its own limits.
-  best = timings.as_array(timings.load(_ROOT / "benchmarks" / "results" / "best_known.json"))
+  best = timings.as_array(timings.load(_ROOT / "tests" / "data" / "optimum_27149.json"))
   before = float(side[0].evaluation.cost)
   (after, untouched) = runs.polish({0: best}, "warm start 1")
   known = float(objective.walled_cost(objective.Problem(arm, penalty=0.3).eval(best[None]))[0])
