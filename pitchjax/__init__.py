@@ -5,7 +5,7 @@ from pitchjax import devices
 devices.configure_host_devices()
 
 # The rest of the package comes after: its imports may start JAX.
-from pitchjax.model import JOINTS, MTGS, Model, load_model
+from pitchjax.model import MODELS, Model, load_model
 from pitchjax.sim import Trajectory, simulate
 from pitchjax.solve import optimize
 from pitchjax.timings import Timings, paper_timings
@@ -13,8 +13,7 @@ from pitchjax.timings import Timings, paper_timings
 __version__ = "0.1.0"
 
 __all__ = [
-  "JOINTS",
-  "MTGS",
+  "MODELS",
   "Model",
   "Timings",
   "Trajectory",

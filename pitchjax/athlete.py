@@ -39,7 +39,6 @@ import tomllib
 
 from pitchjax import paper
 
-SEGMENTS = ("trunk", "upper_arm", "forearm", "hand")
 SEGMENT_FIELDS = ("length", "mass", "inertia")
 
 # The plausible ranges of a pitcher's body; outside them a file is taken to be a mistake.
@@ -58,7 +57,8 @@ class Athlete:
     mass: body mass (kg).
     segments: measured values that replace the scaled ones, as sorted
       ``(segment, field, value)``: ``field`` one of ``SEGMENT_FIELDS`` (m, kg,
-      kg m^2), ``segment`` one of ``SEGMENTS``.
+      kg m^2), ``segment`` a body the model scales (``pitchjax.model.Definition.segments``; the paper's: trunk,
+      upper_arm, forearm, hand), checked when a model is loaded for the athlete.
     t_max_scale: the MTGs' maximum isometric torques against the paper's; None
       for the rule (``mass / paper.REFERENCE_MASS``).
     omega_max_scale: the MTGs' maximum shortening rates against the paper's.
@@ -83,8 +83,8 @@ class Athlete:
         raise ValueError(f"athlete {key} must be a positive number, got {v!r}")
     for entry in self.segments:
       segment, field, value = entry
-      if segment not in SEGMENTS:
-        raise ValueError(f"unknown segment {segment!r}; the segments are {SEGMENTS}")
+      if not (isinstance(segment, str) and segment.isidentifier()):
+        raise ValueError(f"a segment is a body's name, got {segment!r}")
       if field not in SEGMENT_FIELDS:
         raise ValueError(f"unknown field {field!r} of segment {segment!r}; the fields are {SEGMENT_FIELDS}")
       if not (_is_number(value) and 0 < value < math.inf):
@@ -111,9 +111,9 @@ class Athlete:
     """The athlete as factors on the reference model's values, ``pitchjax.model.PARAMETERS`` named.
 
     Args:
-      reference: per ``(segment, field)``, the reference model's value (m, kg,
-        kg m^2; ``pitchjax.model.segment_values``), what a measured value is
-        divided by.
+      reference: per ``(segment, field)`` of every segment the model scales,
+        the reference model's value (m, kg, kg m^2;
+        ``pitchjax.model.segment_values``), what a measured value is divided by.
 
     Returns:
       Factors (floats) for the parameters this athlete changes; the rest are 1.
@@ -121,7 +121,7 @@ class Athlete:
     lam, mu = self.height / paper.REFERENCE_HEIGHT, self.mass / paper.REFERENCE_MASS
     given = {(s, f): v for s, f, v in self.segments}
     out = {"hip_height": lam}
-    for s in SEGMENTS:
+    for s in dict.fromkeys(s for s, _ in reference):
       length = given[s, "length"] / reference[s, "length"] if (s, "length") in given else lam
       mass = given[s, "mass"] / reference[s, "mass"] if (s, "mass") in given else mu
       inertia = given[s, "inertia"] / reference[s, "inertia"] if (s, "inertia") in given else mass * length**2
@@ -152,12 +152,10 @@ def from_dict(doc: dict, name: str = "") -> Athlete:
     raise ValueError(f"an athlete is a table of keys, got {type(doc).__name__}")
   segments = []
   for key, value in doc.items():
-    if key in SEGMENTS:
-      if not isinstance(value, dict):
-        raise ValueError(f"segment {key!r} must be a table of {SEGMENT_FIELDS}, got {value!r}")
+    if isinstance(value, dict):  # a segment's table, checked against the model's segments when it is loaded
       segments += [(key, field, v) for field, v in value.items()]
     elif key not in TOP_KEYS:
-      raise ValueError(f"unknown athlete key {key!r}; the keys are {TOP_KEYS + SEGMENTS}")
+      raise ValueError(f"unknown athlete key {key!r}; the keys are {TOP_KEYS} and tables of segments' {SEGMENT_FIELDS}")
   top = {k: doc[k] for k in TOP_KEYS if k in doc}
   top.setdefault("name", name)
   return Athlete(segments=tuple(segments), **top)

@@ -198,22 +198,22 @@ def _motion(tr: Tree, q, qdot, with_acceleration: bool):
   Returns, per body: rotation, origin, angular velocity, velocity of the point
   at the world origin, and (if wanted) the two parts of the spatial acceleration
   at ``qddot = 0`` with the base at ``-gravity``; per dof, ``(s, a x s)``; per
-  body with hinges, the frame its first hinge turns it to and that hinge's
-  anchor (where ``loads`` reports the body's load).
+  body with hinges, its load frame (the one its hinges turn it to, the last
+  excepted where it has several) and its first hinge's anchor (where ``loads``
+  reports the body's load).
   """
   zero = (0.0, 0.0, 0.0)
   eye = _const(np.eye(3))
   rot, org, w, v = [eye], [zero], [zero], [zero]
   dw, dv = [zero], [tuple(-g for g in tr.gravity)]
   motion = [None] * len(tr.armature)
-  first_hinge = {}
+  load_frame = {}
   for b in range(1, len(tr.parent)):
     p = tr.parent[b]
     rb, ob = _matmul(rot[p], tr.rot[b]), _vadd(org[p], _matvec(rot[p], tr.pos[b]))
     wb, vb, dwb, dvb = w[p], v[p], dw[p], dv[p]
-    for body, dof, axis, jpos, ref in tr.hinges:
-      if body != b:
-        continue
+    hinges = [h for h in tr.hinges if h[0] == b]
+    for k, (_, dof, axis, jpos, ref) in enumerate(hinges):
       anchor, s = _vadd(ob, _matvec(rb, jpos)), _matvec(rb, axis)
       u = _cross(anchor, s)
       motion[dof] = (s, u)
@@ -224,14 +224,17 @@ def _motion(tr: Tree, q, qdot, with_acceleration: bool):
       wb, vb = _vadd(wb, _scale(s, qd)), _vadd(vb, _scale(u, qd))
       rb = _matmul(rb, _hinge(np.asarray(axis), q[dof] - ref))
       ob = _vsub(anchor, _matvec(rb, jpos))
-      first_hinge.setdefault(b, (rb, anchor))
+      if k == 0:
+        first_anchor = anchor
+      if k == max(len(hinges) - 2, 0):
+        load_frame[b] = (rb, first_anchor)
     rot.append(rb)
     org.append(ob)
     w.append(wb)
     v.append(vb)
     dw.append(dwb)
     dv.append(dvb)
-  return rot, org, w, v, dw, dv, motion, first_hinge
+  return rot, org, w, v, dw, dv, motion, load_frame
 
 
 def _ancestors(tr: Tree, b: int) -> set:
@@ -297,8 +300,9 @@ def loads(tr: Tree, q, qdot, qacc, bodies: tuple) -> tuple:
   after ``mj_rnePostConstraint``, moved to that point).  By Newton and Euler
   for the subtree: ``F = sum m (a_c - g)`` and ``M = sum I dw + w x I w + (c -
   p) x m (a_c - g)`` over its bodies, ``p`` the anchor.  Both are expressed in
-  the frame that the first hinge turns the body to (a body of one hinge: its
-  own frame).  Inverse dynamics alone: no mass matrix, no solve.
+  the body's load frame: the one its hinges turn it to, the last excepted
+  where it has several (that one is an axial spin: the humerus's), so a body
+  of one hinge reads its own frame.  Inverse dynamics alone: no mass matrix, no solve.
 
   Args:
     tr: from ``tree``.
@@ -310,12 +314,12 @@ def loads(tr: Tree, q, qdot, qacc, bodies: tuple) -> tuple:
     Per body, the 6-tuple ``(Fx, Fy, Fz, Mx, My, Mz)`` (N, N m).
   """
   kinematics = _motion(tr, q, qdot, with_acceleration=True)
-  first_hinge = kinematics[7]
+  load_frame = kinematics[7]
   below = {b for body in bodies for b in range(1, len(tr.parent)) if body in _path(tr, b)}
   terms = _body_terms(tr, kinematics, below)
   out = []
   for body in bodies:
-    frame, anchor = first_hinge[body]
+    frame, anchor = load_frame[body]
     force, moment = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     for b, (c, f, m, jv, jw) in terms.items():
       if body not in _path(tr, b):

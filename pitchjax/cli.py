@@ -29,7 +29,7 @@ import time
 import jax
 import numpy as np
 
-from pitchjax import flight, loads, objective, paper, plots, render, results, sensitivity, sim, solve, studies, sweeps
+from pitchjax import flight, loads, objective, plots, render, results, sensitivity, sim, solve, studies, sweeps
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
 from pitchjax.search import swarm
@@ -53,10 +53,11 @@ def _parser():
   s.add_argument(
     "--timings",
     default="paper",
-    help='"paper" for Table IV, or a JSON file: {"t_on": [...7], "t_off": [...7]} (s) or a saved result',
+    help='"paper" for Table IV (the paper\'s model), or a JSON file: {"t_on": [...], "t_off": [...]} (s, one pair '
+    "per MTG) or a saved result",
   )
   s.add_argument("--json", metavar="OUT.json", help="also write the results to this file")
-  s.add_argument("--duration", type=float, default=paper.DURATION, help="simulated time (s)")
+  s.add_argument("--duration", type=float, default=None, help="simulated time (s; default: the model's)")
   s.add_argument("--dt", type=float, default=sim.DEFAULT_DT, help="integration step (s)")
   s.add_argument("--integrator", choices=sim.INTEGRATORS, default=sim.DEFAULT_INTEGRATOR)
   o = sub.add_parser("optimize", help="optimize the 14 MTG timings for the ball's velocity toward the batter")
@@ -176,6 +177,12 @@ def _parser():
   w.add_argument("--process-id", type=int, default=None, help="with --coordinator: this process's index")
   for p in (s, o, r, ld, t):
     p.add_argument(
+      "--model",
+      choices=tuple(model_lib.MODELS),
+      default=None,
+      help="paper: the paper's arm (default); upper-body: pelvis, trunk and arm from foot contact (docs/upper-body.md)",
+    )
+    p.add_argument(
       "--athlete",
       metavar="FILE",
       default=None,
@@ -185,11 +192,18 @@ def _parser():
 
 
 def _model(args, saved=None):
-  """The arm: ``--athlete``'s, else the one a saved result (or checkpoint) records, else the paper's."""
-  athlete = args.athlete
-  if athlete is None and saved is not None:
-    athlete = results.saved_athlete(saved)
-  model = model_lib.load_model(athlete=athlete)
+  """The model ``--model`` names, else the one a saved result (or checkpoint) records, else the paper's; for
+  ``--athlete``'s athlete, else the saved one's, else the reference's."""
+  athlete, name = args.athlete, args.model
+  if saved is not None:
+    athlete = results.saved_athlete(saved) if athlete is None else athlete
+    recorded = results.saved_model(saved)
+    if name is not None and recorded is not None and name != recorded:
+      raise ValueError(f"{saved} is of the {recorded} model, not {name}")
+    name = name or recorded
+  model = model_lib.load_model(name or model_lib.PAPER.name, athlete=athlete)
+  if model.definition is not model_lib.PAPER:
+    print(f"model: {model.definition.name}")
   if not model.athlete.is_reference:
     print(f"athlete: {model.athlete.label}")
   return model
@@ -209,14 +223,16 @@ def _check_file_folder(path, option):
 
 def _simulate(args):
   if args.timings == "paper":
+    if args.model not in (None, model_lib.PAPER.name):
+      raise ValueError(f"Table IV's timings are the paper's model's: give --timings FILE for the {args.model} model")
     timings = timings_lib.paper_timings()
   else:
     timings = timings_lib.load(args.timings)
   if args.json is not None:
     _check_file_folder(args.json, "--json")
-  model = _model(args)
+  model = _model(args, None if args.timings == "paper" else args.timings)
   traj = sim.simulate(model, timings, duration=args.duration, dt=args.dt, integrator=args.integrator, loads=True)
-  report = results.release_report(traj, timings) | {
+  report = results.release_report(traj, timings, model.definition) | {
     "joint_loads": results.load_report(traj),
     "flight": results.flight_report(model, traj),
     "athlete": model.athlete.to_dict(),
@@ -311,7 +327,8 @@ def _optimize(args):
     overrides["load_limits"] = limits
   state = None
   if args.resume is not None:
-    if overrides or args.preset != "default" or args.out not in (None, args.resume) or args.athlete is not None:
+    given = args.athlete is not None or args.model is not None
+    if overrides or args.preset != "default" or args.out not in (None, args.resume) or given:
       raise ValueError("--resume DIR goes on with the run's own options: give it alone (with --plots if wanted)")
     args.out = args.resume
     state = _read_checkpoint(args.resume)
@@ -336,7 +353,7 @@ def _optimize(args):
     finally:
       bar.close()
     doc = results.result_document(result, model)
-    _report(result, doc)
+    _report(result, doc, model)
     written = _save(args.out, doc, result.trajectory) if args.out is not None else None
     if result.interrupted:
       if written is None:
@@ -358,7 +375,15 @@ def _optimize(args):
       pitch = flight.pitch(model, result.trajectory)
       t_max = model_lib.joint_t_max(model.params)
       paths = plots.save_all(
-        args.out, result.trajectory, result.timings, result.history, sens, config.cost, pitch, t_max=t_max
+        args.out,
+        result.trajectory,
+        result.timings,
+        result.history,
+        sens,
+        config.cost,
+        pitch,
+        t_max=t_max,
+        definition=model.definition,
       )
       print(f"wrote {', '.join(p.name for p in paths)}")
 
@@ -432,7 +457,7 @@ def _plan(model, config):
   return f"plan: {parts}: at most {bound}, {most / rate:.0f} s at the {rate:.0f} rollouts/s measured here"
 
 
-def _report(result, doc):
+def _report(result, doc, model):
   for stage in result.stages:
     print(
       f"{stage['method']}: {stage['iterations']} iterations, {stage['rollouts']} rollouts, "
@@ -446,7 +471,7 @@ def _report(result, doc):
     f"{', '.join(doc['constraints']['active']) or 'none'}"
   )
   print()
-  print(results.table_iv(result.timings))
+  print(results.table_iv(result.timings, model.definition))
   print()
   c = result.config
   source = f"optimized ({c.method}, seed {c.seed})"

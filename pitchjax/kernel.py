@@ -14,8 +14,9 @@ The step is ``sim.step_function``'s, RK4's stages in a loop, with the
 chain's dynamics (``pitchjax.chain``): the same arithmetic as the rollout, the
 MTG set's values folded in as constants (a kernel captures no arrays).  Each
 rollout's step boundaries and each step's activations (``sim.time_grid``, a
-sort) are computed before it by XLA, the activations packed into one number a
-step (a digit in base 3 per MTG).  No loads, no smoothed law, no per-row factors: the search's
+sort) are computed before it by XLA, the activations packed into numbers (a
+digit in base 3 per MTG, ``_DIGITS`` to a number: one for the paper's 7 MTGs,
+two for the upper body's 20).  No loads, no smoothed law, no per-row factors: the search's
 program of the paper's problem and the strike objective (its flight reads the
 end state only).  Off a GPU it runs in Pallas's interpreter: that is how the
 tests check it against the rollout, not a fast path.
@@ -31,14 +32,14 @@ from jax.experimental import pallas as pl
 
 from pitchjax import sim
 from pitchjax.model import Model
-from pitchjax.timings import N_MTG
 
 # Rollouts per program: one per lane of a GPU's warps (4 warps of 32).
 BLOCK = 128
-_N_JOINTS = 5
-# The Summary's rows of the kernel's output, then padding to a power of two (Triton's blocks must be).
+# The Summary's fields, nj rows each, in the kernel's output (padded to a power of two: Triton's blocks must be).
 _FIELDS = ("q_min", "q_max", "qdot_peak", "mtg_peak", "q", "qdot")
-_ROWS = 32
+# Base-3 digits (one MTG's activation, -1, 0 or 1, each) packed in one number: float32 holds the integers below
+# 2^24 exactly, and 3^15 < 2^24 < 3^16.
+_DIGITS = 15
 
 
 def _pow2(n: int) -> int:
@@ -54,27 +55,37 @@ def _folded(model: Model) -> Model:
 
 
 def _pack(active):
-  """Each step's activations (..., 7), each -1, 0 or 1, as one number: their digits in base 3."""
-  return jnp.sum((active + 1) * 3.0 ** np.arange(N_MTG), axis=-1)
+  """Each step's activations (..., nm), each -1, 0 or 1, as numbers (..., W): their digits in base 3, ``_DIGITS`` to
+  a number, W = ceil(nm / _DIGITS)."""
+  words = [active[..., k : k + _DIGITS] for k in range(0, active.shape[-1], _DIGITS)]
+  return jnp.stack([jnp.sum((w + 1) * 3.0 ** np.arange(w.shape[-1]), axis=-1) for w in words], axis=-1)
 
 
-def _unpack(code):
-  """The activations (a tuple of 7) packed in ``code`` by ``_pack``."""
-  return tuple(jnp.floor(code / 3.0**k) % 3 - 1 for k in range(N_MTG))
+def _unpack(codes, n: int):
+  """The ``n`` activations (a tuple) packed in ``codes`` (a sequence of W numbers) by ``_pack``."""
+  return tuple(jnp.floor(codes[k // _DIGITS] / 3.0 ** (k % _DIGITS)) % 3 - 1 for k in range(n))
 
 
-def _kernel(model: Model, n_steps: int, integrator: str, block: int):
-  """The kernel of ``n_steps`` steps: boundaries (n_steps + 1, padded; block) and packed activations (n_steps,
-  padded; block) to the Summary's rows (32, block)."""
+def _rows(model: Model) -> int:
+  """The kernel's output rows: the Summary's fields, nj each, padded to a power of two."""
+  return _pow2(len(_FIELDS) * len(model.joints))
+
+
+def _kernel(model: Model, n_steps: int, integrator: str, block: int, rows_in: int):
+  """The kernel of ``n_steps`` steps: boundaries (n_steps + 1, padded to ``rows_in``; block) and packed activations
+  (W words of n_steps, each padded to ``rows_in``; block) to the Summary's rows (``_rows``, block)."""
   params = model.params
   step = sim.step_function(model, integrator, 0.0, None, None, stages="loop")
   dtype = params.t_max.dtype
+  n_mtg, n_rows = len(model.mtgs), _rows(model)
+  n_words = -(-n_mtg // _DIGITS)
 
   def kernel(time_ref, code_ref, out_ref):
     def body(i, carry):
       q, qdot, q_min, q_max, qdot_peak, mtg_peak = carry
       t0, h = time_ref[i], time_ref[i + 1] - time_ref[i]
-      q, qdot, _, _, peak, _ = step(_unpack(code_ref[i]), t0, h, q, qdot)
+      codes = [code_ref[w * rows_in + i] for w in range(n_words)]
+      q, qdot, _, _, peak, _ = step(_unpack(codes, n_mtg), t0, h, q, qdot)
       # The boundary this step ends at, read as sim.read_boundaries reads it: the last of those at its time.
       t1 = time_ref[i + 1]
       read = (t1 > 0) & ((i == n_steps - 1) | (time_ref[jnp.minimum(i + 2, n_steps)] > t1))
@@ -86,12 +97,12 @@ def _kernel(model: Model, n_steps: int, integrator: str, block: int):
 
     q0 = tuple(jnp.full((block,), v, dtype) for v in model.q0)
     qdot0 = tuple(jnp.full((block,), v, dtype) for v in model.qdot0)
-    zero = tuple(jnp.zeros((block,), dtype) for _ in range(_N_JOINTS))
+    zero = tuple(jnp.zeros((block,), dtype) for _ in model.joints)
     init = (q0, qdot0, q0, q0, tuple(map(jnp.abs, qdot0)), zero)
     q, qdot, q_min, q_max, qdot_peak, mtg_peak = jax.lax.fori_loop(0, n_steps, body, init)
     fields = dict(q_min=q_min, q_max=q_max, qdot_peak=qdot_peak, mtg_peak=mtg_peak, q=q, qdot=qdot)
     rows = [v for name in _FIELDS for v in fields[name]]
-    for r in range(_ROWS):
+    for r in range(n_rows):
       out_ref[r] = rows[r] if r < len(rows) else jnp.zeros((block,), dtype)
 
   return kernel
@@ -99,7 +110,7 @@ def _kernel(model: Model, n_steps: int, integrator: str, block: int):
 
 @functools.cache
 def summaries(model: Model, n_steps: int, dt: float, integrator: str = sim.DEFAULT_INTEGRATOR, interpret=None):
-  """A traceable function of a batch (B, 14) of timing vectors (s) to their rollouts' ``sim.Summary`` (no loads).
+  """A traceable function of a batch (B, 2 nm) of timing vectors (s) to their rollouts' ``sim.Summary`` (no loads).
 
   The same rollout as ``sim.rollout(model, x, n_steps, dt, integrator)``, its
   ``sim.summarize``; the batch is padded to a multiple of ``BLOCK`` inside.
@@ -107,8 +118,9 @@ def summaries(model: Model, n_steps: int, dt: float, integrator: str = sim.DEFAU
   """
   folded = _folded(model)
   interpret = jax.default_backend() != "gpu" if interpret is None else interpret
-  steps = n_steps + 2 * N_MTG  # sim.time_grid's
+  steps = n_steps + model.n_timings  # sim.time_grid's
   rows_in = _pow2(steps + 1)
+  n_joints, n_rows = len(model.joints), _rows(model)
 
   def run(x):
     b = x.shape[0]
@@ -117,21 +129,22 @@ def summaries(model: Model, n_steps: int, dt: float, integrator: str = sim.DEFAU
     xp = jnp.concatenate([x, jnp.repeat(x[-1:], padded - b, axis=0)]) if padded > b else x
     time, active = jax.vmap(lambda xi: sim.time_grid(xi, n_steps, n_steps * dt))(xp)
     time = jnp.concatenate([time, jnp.repeat(time[:, -1:], rows_in - steps - 1, axis=1)], axis=1).T
-    code = _pack(active)
-    code = jnp.concatenate([code, jnp.repeat(code[:, -1:], rows_in - steps, axis=1)], axis=1).T
+    code = _pack(active)  # (padded, steps, W)
+    code = jnp.concatenate([code, jnp.repeat(code[:, -1:], rows_in - steps, axis=1)], axis=1)
+    code = code.transpose(2, 1, 0).reshape(-1, padded)  # word w's step i at row w * rows_in + i
     out = pl.pallas_call(
-      _kernel(folded, steps, integrator, block),
-      out_shape=jax.ShapeDtypeStruct((_ROWS, padded), x.dtype),
+      _kernel(folded, steps, integrator, block, rows_in),
+      out_shape=jax.ShapeDtypeStruct((n_rows, padded), x.dtype),
       grid=(padded // block,),
       in_specs=[
         pl.BlockSpec((rows_in, block), lambda i: (0, i)),
-        pl.BlockSpec((rows_in, block), lambda i: (0, i)),
+        pl.BlockSpec((code.shape[0], block), lambda i: (0, i)),
       ],
-      out_specs=pl.BlockSpec((_ROWS, block), lambda i: (0, i)),
+      out_specs=pl.BlockSpec((n_rows, block), lambda i: (0, i)),
       interpret=interpret,
     )(time, code)
     out = out[:, :b].T
-    fields = {name: out[:, _N_JOINTS * k : _N_JOINTS * (k + 1)] for k, name in enumerate(_FIELDS)}
+    fields = {name: out[:, n_joints * k : n_joints * (k + 1)] for k, name in enumerate(_FIELDS)}
     ball_pos, ball_vel = jax.vmap(functools.partial(sim.ball_state, model))(fields["q"], fields["qdot"])
     return sim.Summary(**fields, load_peak=None, ball_pos=ball_pos, ball_vel=ball_vel)
 

@@ -9,12 +9,14 @@ the joint centre: MuJoCo's interaction force (``cfrc_int`` after
 ``pitchjax.chain.loads`` computes it in the chain's fused arithmetic;
 ``from_mjx`` and ``from_mujoco`` read it from MJX and MuJoCo C.
 
-Each joint's load is expressed in the frame its first hinge turns the distal
-body to (``docs/loads.md`` derives every sign):
+Each joint's load is expressed in the frame its hinges turn the distal body
+to, the last one excepted where it has several: that one is the humerus's
+axial spin (``docs/loads.md`` derives every sign):
 
-* shoulder, the frame of horizontal flexion (it follows the humerus, not its
-  axial spin): x anterior, y superior (the trunk's axis), z along the humerus,
-  distal;
+* shoulder, the frame of horizontal flexion (and, in the upper body, of
+  abduction): it follows the humerus, not its axial spin: x anterior, y
+  superior (the trunk's axis, at the paper's 90 deg of abduction), z along the
+  humerus, distal;
 * elbow, the forearm's frame: x anterior (in the anatomical position), y the
   flexion axis (lateral), z along the forearm, distal.
 
@@ -79,17 +81,19 @@ def anatomical(frame_loads, wanted=NAMES) -> tuple:
   )
 
 
-def _at_first_hinge(m, xp, body, qpos, cfrc_int, subtree_com, xanchor, xmat):
-  """Body ``body``'s ``cfrc_int`` moved to its first hinge's anchor and turned to that hinge's frame: 6 coordinates.
+def _in_load_frame(m, xp, body, qpos, cfrc_int, subtree_com, xanchor, xmat):
+  """Body ``body``'s ``cfrc_int`` moved to its first hinge's anchor and turned to its load frame: 6 coordinates.
 
   ``cfrc_int`` is referred to the subtree centre of mass of the body's root, in
-  world axes; the frame is the body's, with the rotations of its later hinges undone.
+  world axes; the frame is the body's, with the rotation of its last hinge
+  undone if it has several (``pitchjax.chain.loads``).
   """
   j = m.body_jntadr[body]
   force = cfrc_int[body, 3:]
   moment = cfrc_int[body, :3] + xp.cross(subtree_com[m.body_rootid[body]] - xanchor[j], force)
   frame = xmat[body].reshape(3, 3)
-  for k in reversed(range(j + 1, j + m.body_jntnum[body])):
+  if m.body_jntnum[body] > 1:
+    k = j + m.body_jntnum[body] - 1
     angle = qpos[m.jnt_qposadr[k]] - m.qpos0[m.jnt_qposadr[k]]
     frame = frame @ _rotation(xp, np.asarray(m.jnt_axis[k], dtype=float), -angle)
   return xp.concatenate([frame.T @ force, frame.T @ moment])
@@ -108,7 +112,7 @@ def body_ids(m: mujoco.MjModel) -> tuple:
 
 def from_mujoco(m, d) -> np.ndarray:
   """The components (SIZE,) from MuJoCo C data on which ``mj_forward`` and ``mj_rnePostConstraint`` have run."""
-  frame = [_at_first_hinge(m, np, b, d.qpos, d.cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in body_ids(m)]
+  frame = [_in_load_frame(m, np, b, d.qpos, d.cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in body_ids(m)]
   return np.array(anatomical(frame))
 
 
@@ -117,7 +121,7 @@ def from_mjx(mj_model, mjx_model, d):
   d = mjx.rne_postconstraint(mjx_model, d)
   cfrc_int = d._impl.cfrc_int  # MJX 3.17 keeps it with the implementation's fields (Data.cfrc_int is deprecated)
   frame = [
-    _at_first_hinge(mj_model, jnp, b, d.qpos, cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in body_ids(mj_model)
+    _in_load_frame(mj_model, jnp, b, d.qpos, cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in body_ids(mj_model)
   ]
   return jnp.stack(anatomical(frame))
 

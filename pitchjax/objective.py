@@ -42,10 +42,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pitchjax import devices, flight, kernel, loads, paper, sim
+from pitchjax import devices, flight, kernel, loads, sim
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
-from pitchjax.timings import N_MTG
 
 COSTS = ("neg_vx", "inverse")
 _MIN_VX = 1e-2  # m/s: the inverse cost is at most 100 (s/m)
@@ -58,9 +57,9 @@ class Evaluation(NamedTuple):
   Attributes:
     cost: (...,) the value minimized.
     ball_velocity: (..., 3) ball velocity at the end (m/s).
-    rom: (..., 5) peak violation of each joint's range of motion (deg).
-    torque: (..., 5) peak excess of each joint's net MTG torque over its T_max (N m).
-    timing: (..., 7) ``t_on - t_off`` where positive (ms).
+    rom: (..., nj) peak violation of each joint's range of motion (deg).
+    torque: (..., nj) peak excess of each joint's net MTG torque over its T_max (N m).
+    timing: (..., nm) ``t_on - t_off`` where positive (ms).
     load: (..., 12) peak excess of each joint-load component's magnitude over
       its limit (N, N m; ``pitchjax.loads.NAMES``), 0 where there is none.
     aim: (..., 1) how far the ball's flight misses its aim at the plate (cm;
@@ -96,7 +95,7 @@ def evaluate_trajectory(
   load_limits=None,
   aim: flight.Aim | None = None,
 ) -> Evaluation:
-  """The objective for one timing vector (14,) and its (unbatched) trajectory: ``evaluate`` of its summary."""
+  """The objective for one timing vector (2 nm,) and its (unbatched) trajectory: ``evaluate`` of its summary."""
   return evaluate(model, x, sim.summarize(traj), cost, penalty, load_limits, aim)
 
 
@@ -109,7 +108,7 @@ def evaluate(
   load_limits=None,
   aim: flight.Aim | None = None,
 ) -> Evaluation:
-  """The objective for one timing vector (14,) and its rollout's (unbatched) ``sim.Summary``.
+  """The objective for one timing vector (2 nm,) and its rollout's (unbatched) ``sim.Summary``.
 
   ``penalty``: None for the paper's wall (an infeasible point costs more than
   any feasible one); a weight for an exact penalty, the raw cost plus this many
@@ -150,12 +149,12 @@ def constraint_functions(model: model_lib.Model, x, summary: sim.Summary, load_l
   """Every constraint function of one rollout, ``g <= 0`` where met, by term (``CONSTRAINTS``' order and units).
 
   Returns:
-    ``{"rom": (5, 2), "torque": (5,), "timing": (7,), "load": (12,), "aim": (1,)}``: each joint's largest angle over
+    ``{"rom": (nj, 2), "torque": (nj,), "timing": (nm,), "load": (12,), "aim": (1,)}``: each joint's largest angle over
     its ROM's upper end and its ROM's lower end over its smallest angle (deg); the net MTG torque's peak at each joint
     over its T_max (N m); ``t_on - t_off`` (ms); each joint-load component's peak magnitude over its limit (N, N m;
     -inf where none); how far the ball misses its aim at the plate (cm, 0 where it meets it, ``flight.miss``).
   """
-  rom, torque = paper_constraints(model, summary)
+  rom, torque = joint_constraints(model, summary)
   dtype = summary.q.dtype
   if load_limits is None:
     load = jnp.full(loads.SIZE, -jnp.inf, dtype)
@@ -165,29 +164,30 @@ def constraint_functions(model: model_lib.Model, x, summary: sim.Summary, load_l
     miss = jnp.zeros(1, dtype)
   else:
     miss = 100.0 * flight.miss(model, summary.q, summary.qdot, summary.ball_pos, summary.ball_vel, aim)[None]
-  return {"rom": rom, "torque": torque, "timing": 1e3 * (x[:N_MTG] - x[N_MTG:]), "load": load, "aim": miss}
+  n = len(model.mtgs)
+  return {"rom": rom, "torque": torque, "timing": 1e3 * (x[:n] - x[n:]), "load": load, "aim": miss}
 
 
-def constraint_names() -> tuple[str, ...]:
-  """The names of ``Evaluation.constraints``' columns, in order."""
+def constraint_names(model: model_lib.Model) -> tuple[str, ...]:
+  """The names of ``Evaluation.constraints``' columns for ``model``, in order."""
   return (
-    *(f"rom {j} {end}" for j in model_lib.JOINTS for end in ("max", "min")),
-    *(f"torque {j}" for j in model_lib.JOINTS),
-    *(f"timing {m}" for m in model_lib.MTGS),
+    *(f"rom {j} {end}" for j in model.joints for end in ("max", "min")),
+    *(f"torque {j}" for j in model.joints),
+    *(f"timing {m}" for m in model.mtgs),
     *(f"load {n}" for n in loads.NAMES),
     "aim",
   )
 
 
-def paper_constraints(model: model_lib.Model, summary: sim.Summary):
-  """The paper's constraint functions, ``g <= 0`` where met, of a rollout's ``sim.Summary``.
+def joint_constraints(model: model_lib.Model, summary: sim.Summary):
+  """The paper's constraint functions on every joint, ``g <= 0`` where met, of a rollout's ``sim.Summary``.
 
   Returns:
-    ``(rom, torque)``: (..., 5, 2) each joint's largest angle over its ROM's
-    upper end and its ROM's lower end over its smallest angle (deg); (..., 5)
+    ``(rom, torque)``: (..., nj, 2) each joint's largest angle over its ROM's
+    upper end and its ROM's lower end over its smallest angle (deg); (..., nj)
     the net MTG torque's peak at each joint over that joint's T_max (N m).
   """
-  rom_deg = jnp.asarray(paper.ROM_DEG, summary.q.dtype)
+  rom_deg = jnp.asarray(model.rom_deg, summary.q.dtype)
   rom = jnp.stack([jnp.rad2deg(summary.q_max) - rom_deg[:, 1], rom_deg[:, 0] - jnp.rad2deg(summary.q_min)], axis=-1)
   return rom, summary.mtg_peak - model_lib.joint_t_max(model.params).astype(summary.mtg_peak.dtype)
 
@@ -387,16 +387,16 @@ def check_penalty(penalty):
 
 
 class Problem:
-  """The pitch as a batch objective over timing vectors in ``[0, duration]^14``.
+  """The pitch as a batch objective over timing vectors in ``[0, duration]^dim``.
 
-  ``problem.eval(x)`` takes a batch (B, 14) and returns an ``Evaluation``,
+  ``problem.eval(x)`` takes a batch (B, dim) and returns an ``Evaluation``,
   ``problem.linearize(x)`` its values with their derivatives (``Linearization``);
   each call is one jitted, vmapped rollout of the whole batch, split over the
   local devices.
 
   Attributes:
     model: the arm.
-    duration: simulated time (s).
+    duration: simulated time (s); by default the model's.
     dt: step (s).
     integrator: ``"euler"`` or ``"rk4"``.
     cost: ``"neg_vx"`` or ``"inverse"``.
@@ -407,8 +407,8 @@ class Problem:
     aim: where the ball must cross the plate (``flight.Aim``), a constraint;
       None for the paper's problem (``OBJECTIVES``' ``"vx"``).
     kernel: how ``eval`` rolls out, one of ``KERNELS``.
-    lower: (14,) lower bounds (s).
-    upper: (14,) upper bounds (s).
+    lower: (dim,) lower bounds (s), dim = 2 nm.
+    upper: (dim,) upper bounds (s).
   """
 
   def __init__(
@@ -442,19 +442,19 @@ class Problem:
       raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
     if aim is not None:
       flight.check_aim(aim)
-    duration = paper.DURATION if duration is None else duration
+    duration = model.definition.duration if duration is None else duration
     self.aim = aim
     self.model, self.integrator, self.cost, self.penalty = model, integrator, cost, penalty
     self.n_steps, self.dt = sim.steps(duration, dt)
     self.duration = duration
     self.load_limits = None if load_limits is None else loads.limit_vector(load_limits)
-    self.lower = np.zeros(2 * N_MTG)
-    self.upper = np.full(2 * N_MTG, duration)
+    self.lower = np.zeros(model.n_timings)
+    self.upper = np.full(model.n_timings, duration)
     # The search computes the limited components only: what XLA drops costs nothing (docs/loads.md, "Speed").
     self._components = tuple(n for n in loads.NAMES if n in (load_limits or {}))
     self.parameters = tuple(parameters)
     if self.parameters:
-      model_lib.check_factors(dict.fromkeys(self.parameters, 1.0))
+      model_lib.check_factors(model.definition, dict.fromkeys(self.parameters, 1.0))
       if model.dynamics != "chain":
         raise ValueError("parameters scaled per row need the chain dynamics (load_model(dynamics='chain'))")
     if kernel not in KERNELS:
@@ -498,19 +498,19 @@ class Problem:
     return flat, limits, factors, b
 
   def eval(self, x, load_limits=None, factors=None) -> Evaluation:
-    """Evaluates a batch (B, 14) of timing vectors (s); ``load_limits``, (12,) or (B, 12), replace the problem's;
+    """Evaluates a batch (B, dim) of timing vectors (s); ``load_limits``, (12,) or (B, 12), replace the problem's;
     ``factors``, (P,) or (B, P), scale its ``parameters``."""
     *inputs, b = self._inputs(x, load_limits, factors)
     return self._penalized(devices.to_host(self._eval(*inputs), b))
 
   def rollout(self, x, load_limits=None, factors=None) -> tuple[Evaluation, sim.Trajectory]:
-    """Evaluates a batch (B, 14) of timing vectors (s) and returns their trajectories too (``sim.simulate``'s)."""
+    """Evaluates a batch (B, dim) of timing vectors (s) and returns their trajectories too (``sim.simulate``'s)."""
     *inputs, b = self._inputs(x, load_limits, factors)
     ev, traj = devices.to_host(self._rollout(*inputs), b)
     return self._penalized(ev), traj
 
   def device_costs(self):
-    """A traceable function of a batch (B, 14) to its search cost and the paper's (walled) cost, (B,) each, for a
+    """A traceable function of a batch (B, dim) to its search cost and the paper's (walled) cost, (B,) each, for a
     search loop on the device: no sharding, no host work; the problem's own limits, the model as loaded.
 
     The same function for problems of the same settings (a key of them caches it), so that a loop built on it
@@ -523,11 +523,11 @@ class Problem:
     return ev if self.penalty is None else _with_penalty(ev, self.cost, self.penalty)
 
   def linearize(self, x, width: float = 0.0, load_limits=None) -> Linearization:
-    """The values and derivatives of the objective at a batch (B, 14): the release velocity toward the batter and
+    """The values and derivatives of the objective at a batch (B, dim): the release velocity toward the batter and
     every constraint function (``Evaluation.constraints``), differentiated through the rollout.
 
     Args:
-      x: (B, 14) timing vectors (s).
+      x: (B, dim) timing vectors (s).
       width: activation edge width (s); 0, the default, for the exact law, whose
         derivative is one-sided where times meet (``sim.time_grid``).
       load_limits: (12,) or (B, 12), replacing the problem's, as for ``eval``.

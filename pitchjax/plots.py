@@ -31,42 +31,49 @@ FIGURES = (
   "convergence",
   "sensitivity",
 )
-# Each joint's positive direction, as the paper names it (Table V).
-_POSITIVE = ("MAR", "H.FLX", "ER", "E.FLX", "W.EXT")
-# MTGs top to bottom, proximal first: the kinetic chain reads downward.
-_PROXIMAL_FIRST = model_lib.MTGS
+# Every figure of a rollout takes the model it is of (``definition``: its joints, their positive directions, ROM and
+# MTGs; the MTGs listed proximal first, so that the kinetic chain reads downward); the paper's arm by default.
 
 
-def _per_joint(title, draw):
+def _time_label(definition: model_lib.Definition) -> str:
+  return f"time since {definition.start} (ms)"
+
+
+def _per_joint(title, draw, definition: model_lib.Definition):
   """A figure of a panel per joint over the pitch's time, ``draw(ax, j)`` filling panel j."""
-  fig, axes = plt.subplots(len(model_lib.JOINTS), 1, figsize=(7, 9), sharex=True, constrained_layout=True)
+  n = len(definition.joints)
+  fig, axes = plt.subplots(n, 1, figsize=(7, max(9, 1.4 * n)), sharex=True, constrained_layout=True)
   for j, ax in enumerate(axes):
     draw(ax, j)
     ax.grid(alpha=0.3)
   axes[0].legend(loc="upper right", fontsize="small")
-  axes[-1].set_xlabel("time since maximum external rotation (ms)")
+  axes[-1].set_xlabel(_time_label(definition))
   fig.suptitle(title)
   return fig
 
 
-def joint_angles(traj: sim.Trajectory, title="Joint angles"):
-  """A panel per degree of freedom: the angle over time, the range of motion (paper III.A) shaded outside."""
+def _joint_label(definition: model_lib.Definition, j: int) -> str:
+  return definition.joints[j].replace("_", " ")
+
+
+def joint_angles(traj: sim.Trajectory, title="Joint angles", definition: model_lib.Definition = model_lib.PAPER):
+  """A panel per degree of freedom: the angle over time, the range of motion (the paper's: III.A) shaded outside."""
   t, q = _ms(traj.time), np.rad2deg(np.asarray(traj.q, dtype=float))
 
   def draw(ax, j):
-    lo, hi = paper.ROM_DEG[j]
+    lo, hi = definition.rom_deg[j]
     span = max(hi - lo, np.ptp(q[:, j]))
     ax.axhspan(lo - span, lo, color="tab:red", alpha=0.12, lw=0)
     ax.axhspan(hi, hi + span, color="tab:red", alpha=0.12, lw=0, label="outside range of motion" if j == 0 else None)
     ax.plot(t, q[:, j], color="k")
     pad = 0.1 * (max(hi, q[:, j].max()) - min(lo, q[:, j].min()))
     ax.set_ylim(min(lo, q[:, j].min()) - pad, max(hi, q[:, j].max()) + pad)
-    ax.set_ylabel(f"{model_lib.JOINTS[j].replace('_', ' ')}\n(deg, + {_POSITIVE[j]})")
+    ax.set_ylabel(f"{_joint_label(definition, j)}\n(deg, + {definition.positive[j]})")
 
-  return _per_joint(title, draw)
+  return _per_joint(title, draw, definition)
 
 
-def normalized_angles(traj: sim.Trajectory):
+def normalized_angles(traj: sim.Trajectory, definition: model_lib.Definition = model_lib.PAPER):
   """Shoulder rotation and elbow, angle and time as percentages of their maxima: the layout of the paper's Figs. 4-5.
 
   As the paper says (section IV), "both the time and angles were normalized as
@@ -80,10 +87,10 @@ def normalized_angles(traj: sim.Trajectory):
     (axes[0], "shoulder_rotation", "shoulder ER (+) / IR (-), Fig. 4"),
     (axes[1], "elbow", "elbow flexion (+) / extension (-), Fig. 5"),
   ):
-    angle = q[:, model_lib.JOINTS.index(joint)]
+    angle = q[:, definition.joints.index(joint)]
     ax.plot(t, 100 * angle / np.abs(angle).max(), color="k", label="this model")
     ax.axhline(0, color="0.6", lw=0.8)
-    ax.set_xlabel("time (% of the arm acceleration phase)")
+    ax.set_xlabel(f"time (% of the simulated phase, from {definition.start})")
     ax.set_ylabel("angle (% of its maximum magnitude)")
     ax.set_title(label)
     ax.grid(alpha=0.3)
@@ -92,11 +99,18 @@ def normalized_angles(traj: sim.Trajectory):
 
 
 def activation_chart(
-  timings: timings_lib.Timings, duration=paper.DURATION, reference=None, reference_label="reference"
+  timings: timings_lib.Timings,
+  duration=None,
+  reference=None,
+  reference_label="reference",
+  definition: model_lib.Definition = model_lib.PAPER,
 ):
-  """A bar per MTG from t_on to t_off, proximal at the top; ``reference`` (Timings) is drawn hatched beside it."""
-  fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
-  rows = np.arange(len(_PROXIMAL_FIRST))
+  """A bar per MTG from t_on to t_off, proximal at the top, over ``duration`` (s; None: the model's); ``reference``
+  (Timings) is drawn hatched beside it."""
+  duration = definition.duration if duration is None else duration
+  mtgs = definition.mtgs
+  fig, ax = plt.subplots(figsize=(8, max(4, 0.3 * len(mtgs))), constrained_layout=True)
+  rows = np.arange(len(mtgs))
   for timings_, offset, style, label in (
     (timings, -0.18 if reference is not None else 0.0, {"color": "tab:blue"}, "this run"),
     (reference, 0.18, {"facecolor": "none", "edgecolor": "tab:gray", "hatch": "//"}, reference_label),
@@ -109,10 +123,10 @@ def activation_chart(
     for r, a, b in zip(rows + offset, on, off, strict=True):
       if b - a <= 1e-6:  # off for the whole phase: say so, since a bar of zero length shows nothing
         ax.text(a + 0.5, r, "off", va="center", fontsize="small", color=style.get("color", "tab:gray"))
-  ax.set_yticks(rows, _PROXIMAL_FIRST)
+  ax.set_yticks(rows, mtgs)
   ax.invert_yaxis()
   ax.set_xlim(0, 1e3 * duration)
-  ax.set_xlabel("time since maximum external rotation (ms)")
+  ax.set_xlabel(_time_label(definition))
   ax.set_ylabel("muscle torque generator (proximal at the top)")
   ax.set_title("Activation: each MTG from t_on to t_off")
   ax.grid(axis="x", alpha=0.3)
@@ -121,33 +135,39 @@ def activation_chart(
   return fig
 
 
-def net_torques(traj: sim.Trajectory, title="Net MTG torque at each joint", t_max=model_lib.JOINT_T_MAX):
+def net_torques(
+  traj: sim.Trajectory,
+  title="Net MTG torque at each joint",
+  t_max=None,
+  definition: model_lib.Definition = model_lib.PAPER,
+):
   """A panel per joint: each step's peak |net MTG torque| (the torque limits' reading) under the joint's T_max.
 
-  ``t_max``: (5,) the limits drawn (N m), the paper's unless an athlete's
-  (``pitchjax.model.joint_t_max``).
+  ``t_max``: (nj,) the limits drawn (N m), an athlete's (``pitchjax.model.joint_t_max``); None for the model's
+  reference athlete's.
 
   The peak is over every point the integrator evaluates the torque
   (``Trajectory.mtg_peak``), drawn as a step over each step's span, so that
   the spike of an onset against the joint's motion shows at full height.
   """
   t, peak = _ms(traj.time), np.asarray(traj.mtg_peak, dtype=float)
+  t_max = np.asarray(model_lib.joint_t_max(definition) if t_max is None else t_max, dtype=float)
 
   def draw(ax, j):
     limit = float(t_max[j])
     ax.stairs(peak[:, j], t, color="k", baseline=None, label="peak in each step")
-    ax.axhline(limit, color="tab:red", ls="--", label="T_max (paper III.A)")
+    ax.axhline(limit, color="tab:red", ls="--", label="T_max (the limit, paper III.A)")
     ax.set_ylim(0, 1.1 * max(limit, peak[:, j].max()))
-    ax.set_ylabel(f"{model_lib.JOINTS[j].replace('_', ' ')}\n(N m)")
+    ax.set_ylabel(f"{_joint_label(definition, j)}\n(N m)")
 
-  return _per_joint(title, draw)
+  return _per_joint(title, draw, definition)
 
 
 # The components drawn by ``joint_loads``: the ones injury is read from (``pitchjax.literature``).
 _DRAWN_LOADS = ("elbow_varus", "shoulder_proximal_force")
 
 
-def joint_loads(traj: sim.Trajectory, title="Joint loads"):
+def joint_loads(traj: sim.Trajectory, title="Joint loads", definition: model_lib.Definition = model_lib.PAPER):
   """The elbow's varus moment and the shoulder's proximal force over the pitch, the published peaks marked.
 
   Each step's mean (``Trajectory.loads``) as a line at the step's midpoint,
@@ -168,7 +188,7 @@ def joint_loads(traj: sim.Trajectory, title="Joint loads"):
     ax.set_ylabel(f"{name.replace('_', ' ')}\n({loads.COMPONENTS[name].unit})")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize="small")
-  axes[-1].set_xlabel("time since maximum external rotation (ms)")
+  axes[-1].set_xlabel(_time_label(definition))
   fig.suptitle(title)
   return fig
 
@@ -200,15 +220,16 @@ def front(front, title=None):
   return fig
 
 
-def ball_velocity(traj: sim.Trajectory):
-  """The ball's velocity components and speed over time, the paper's at release marked."""
+def ball_velocity(traj: sim.Trajectory, definition: model_lib.Definition = model_lib.PAPER):
+  """The ball's velocity components and speed over time, the paper's at release marked (for the paper's model)."""
   t, v = _ms(traj.time), np.asarray(traj.ball_vel, dtype=float)
   fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
   for i, name in enumerate(("x (toward the batter)", "y (up)", "z")):
     ax.plot(t, v[:, i], label=f"v_{name}")
   ax.plot(t, np.linalg.norm(v, axis=-1), color="k", label="speed")
-  ax.plot([t[-1]], [paper.BALL_SPEED], "k*", ms=10, label=f"paper's release speed ({paper.BALL_SPEED} m/s)")
-  ax.set_xlabel("time since maximum external rotation (ms)")
+  if definition is model_lib.PAPER:
+    ax.plot([t[-1]], [paper.BALL_SPEED], "k*", ms=10, label=f"paper's release speed ({paper.BALL_SPEED} m/s)")
+  ax.set_xlabel(_time_label(definition))
   ax.set_ylabel("ball velocity (m/s)")
   ax.set_title("Ball velocity")
   ax.grid(alpha=0.3)
@@ -251,13 +272,14 @@ def best_so_far(curves, title, legend_title, rollouts_label="rollouts", time_lab
   return fig
 
 
-def sensitivity(s, title="Sensitivity of the ball to each timing"):
+def sensitivity(s, title="Sensitivity of the ball to each timing", definition: model_lib.Definition = model_lib.PAPER):
   """d(ball speed)/d(timing) and d(v_x)/d(timing) per MTG, for t_on and t_off (m/s per ms)."""
-  fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True, constrained_layout=True)
-  rows = np.arange(timings_lib.N_MTG)
+  n = len(definition.mtgs)
+  fig, axes = plt.subplots(1, 2, figsize=(10, max(4, 0.3 * n)), sharey=True, constrained_layout=True)
+  rows = np.arange(n)
   for ax, part, label in (
-    (axes[0], slice(0, timings_lib.N_MTG), "t_on"),
-    (axes[1], slice(timings_lib.N_MTG, None), "t_off"),
+    (axes[0], slice(0, n), "t_on"),
+    (axes[1], slice(n, None), "t_off"),
   ):
     ax.barh(rows - 0.2, np.asarray(s.speed)[part], height=0.4, label="ball speed")
     ax.barh(rows + 0.2, np.asarray(s.vx)[part], height=0.4, label="v_x toward the batter")
@@ -265,7 +287,7 @@ def sensitivity(s, title="Sensitivity of the ball to each timing"):
     ax.set_title(f"later {label}")
     ax.set_xlabel("change of the ball (m/s per ms later)")
     ax.grid(axis="x", alpha=0.3)
-  axes[0].set_yticks(rows, _PROXIMAL_FIRST)
+  axes[0].set_yticks(rows, definition.mtgs)
   axes[0].invert_yaxis()
   axes[1].legend(fontsize="small")
   fig.suptitle(title)
@@ -364,33 +386,39 @@ def save_all(
   sens=None,
   cost="neg_vx",
   pitch: flight_lib.Pitch | None = None,
-  t_max=model_lib.JOINT_T_MAX,
+  t_max=None,
+  definition: model_lib.Definition = model_lib.PAPER,
 ):
   """Writes the ``FIGURES`` that apply as PNGs and returns their paths.
 
   Convergence needs ``history`` (``Result.history`` or its JSON), sensitivity ``sens``,
   the joint loads a trajectory that has them (``simulate(..., loads=True)``), the
   flight ``pitch`` (``flight.pitch`` of ``traj``); ``t_max``: the torque limits
-  (``net_torques``).
+  (``net_torques``); ``definition``: the model (the paper's: Table IV beside the activations).
   """
   folder = pathlib.Path(folder)
+  paper_model = definition is model_lib.PAPER
   figures = {
-    "joint_angles": joint_angles(traj),
-    "normalized_angles": normalized_angles(traj),
+    "joint_angles": joint_angles(traj, definition=definition),
+    "normalized_angles": normalized_angles(traj, definition=definition),
     "activation": activation_chart(
-      timings, float(traj.time[-1]), reference=timings_lib.paper_timings(), reference_label="paper, Table IV"
+      timings,
+      float(traj.time[-1]),
+      reference=timings_lib.paper_timings() if paper_model else None,
+      reference_label="paper, Table IV",
+      definition=definition,
     ),
-    "net_torques": net_torques(traj, t_max=t_max),
+    "net_torques": net_torques(traj, t_max=t_max, definition=definition),
   }
   if traj.loads is not None:
-    figures["joint_loads"] = joint_loads(traj)
-  figures["ball_velocity"] = ball_velocity(traj)
+    figures["joint_loads"] = joint_loads(traj, definition=definition)
+  figures["ball_velocity"] = ball_velocity(traj, definition=definition)
   if pitch is not None:
     figures["flight"] = flight(pitch)
   if history:
     figures["convergence"] = convergence(history, cost)
   if sens is not None:
-    figures["sensitivity"] = sensitivity(sens)
+    figures["sensitivity"] = sensitivity(sens, definition=definition)
   paths = []
   for name, fig in figures.items():
     paths.append(folder / f"{name}.png")

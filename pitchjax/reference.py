@@ -15,28 +15,25 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from pitchjax import loads, paper
-from pitchjax.model import JOINTS, MTG_JOINT, MTG_SIGN, Model
-
-_JOINT = np.array([JOINTS.index(j) for j in MTG_JOINT])
-_SIGN = np.array(MTG_SIGN)
+from pitchjax import loads
+from pitchjax.model import Model
 
 
 def _grid(x, n_steps, duration):
-  """The step boundaries (N + 1,) and each step's activations (N, 7), as ``pitchjax.sim.time_grid`` has them: the
+  """The step boundaries (N + 1,) and each step's activations (N, nm), as ``pitchjax.sim.time_grid`` has them: the
   regular grid and the switches sorted (ties: the first grid point, the onsets, the offsets, the other grid
   points), an MTG acting between its onset and its offset in that order (-1 between them for a pair out of order)."""
   regular = np.linspace(0.0, duration, n_steps + 1)
   values = np.concatenate([regular[:1], np.clip(x, 0.0, duration), regular[1:]])
   order = np.argsort(values, kind="stable")
   place = np.argsort(order, kind="stable")
-  on, off = place[1:8], place[8:15]
+  n = len(x) // 2
+  on, off = place[1 : 1 + n], place[1 + n : 1 + 2 * n]
   step = np.arange(len(values) - 1)[:, None]
   return values[order], ((on <= step) & (step < off)).astype(float) - ((off <= step) & (step < on))
 
 
-def _force_velocity(w, w_max):
-  r, tr, s = paper.SHAPE_R, paper.ECCENTRIC_TR, paper.SLOPE_S
+def _force_velocity(w, w_max, r, tr, s):
   out = np.empty_like(w)
   con = w >= 0
   wc = np.minimum(w[con], w_max[con])
@@ -47,12 +44,15 @@ def _force_velocity(w, w_max):
 
 
 def torques(model: Model, activation, q, qdot):
-  """Generalized torque (5,) with the 7 MTGs' ``activation`` (7,) at a state, and the net MTG torque (5,)."""
+  """Generalized torque (nj,) with the MTGs' ``activation`` (nm,) at a state, and the net MTG torque (nj,)."""
   p = model.params
-  fv = _force_velocity(_SIGN * qdot[_JOINT], np.asarray(p.omega_max, dtype=float))
-  active = _SIGN * np.asarray(p.t_max, dtype=float) * activation * fv
-  net = np.zeros(len(JOINTS))
-  np.add.at(net, _JOINT, active)
+  joint = np.argmax(np.asarray(p.mtg_to_joint), axis=0)  # each MTG's joint
+  sign = np.asarray(p.sign, dtype=float)
+  shape = (float(p.r), float(p.tr), float(p.s))
+  fv = _force_velocity(sign * qdot[joint], np.asarray(p.omega_max, dtype=float), *shape)
+  active = sign * np.asarray(p.t_max, dtype=float) * activation * fv
+  net = np.zeros(len(model.joints))
+  np.add.at(net, joint, active)
   k1, k2, k3, k4, th1, th2 = np.asarray(p.passive, dtype=float).T
   return net + k1 * np.exp(-k2 * (q - th1)) - k3 * np.exp(-k4 * (th2 - q)) - float(p.c1) * qdot, net
 
@@ -121,8 +121,7 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
       mujoco.mj_step(m, d)
     else:
       q, v = d.qpos.copy(), d.qvel.copy()
-      dq, dv = np.zeros(len(JOINTS)), np.zeros(len(JOINTS))
-      sum_q, sum_v, peak = np.zeros(len(JOINTS)), np.zeros(len(JOINTS)), np.zeros(len(JOINTS))
+      dq, dv, sum_q, sum_v, peak = (np.zeros(m.nv) for _ in range(5))
       load_peak = np.zeros(loads.SIZE)
       for c, w in ((0.0, 1 / 6), (0.5, 1 / 3), (0.5, 1 / 3), (1.0, 1 / 6)):
         d.qpos[:], d.qvel[:] = q + c * h * dq, v + c * h * dv

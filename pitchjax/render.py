@@ -47,7 +47,6 @@ _SKY = 200.0  # m from the camera, past a ballpark's fences (400 ft to centre fi
 # The eye that watches the flight, m behind the plate's back point and above its ground: at a crouching catcher's
 # eye height, backed off behind the umpire so that the pitcher and the zone share the frame (a choice, no rule).
 _BEHIND_PLATE = (4.0, 1.3)
-_CHAIN = ("trunk", "upper_arm", "forearm", "hand", "ball")  # bodies of the stick figure, proximal first
 
 
 class Frames(NamedTuple):
@@ -325,17 +324,22 @@ class _GLContext:
 
 
 def _stick_figure(model, shots, scenery, arm, width, height):
-  """Matplotlib frames: the chain hip-neck-shoulder-elbow-wrist-ball in 3-D, with the ball's path traced; after
-  the first ``arm`` frames, the scenery's segments (the plate and the zone), the whole field in view."""
+  """Matplotlib frames: the model's stick figure (``Definition.stick_figure``: the paper's hip-neck-shoulder-elbow-
+  wrist-ball) in 3-D, with the ball's path traced; after the first ``arm`` frames, the scenery's segments (the plate
+  and the zone), the whole field in view."""
   m, d = model.mj_model, mujoco.MjData(model.mj_model)
-  bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in _CHAIN]
+  bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in model.definition.stick_figure]
 
   def figure(pose):
     d.qpos[:] = pose
     mujoco.mj_kinematics(m, d)
-    hip = d.xpos[bodies[0]]
-    neck = hip + [0, m.body_pos[bodies[1], 1], 0]  # the shoulder line's height on the trunk (its axis is y)
-    return np.concatenate([[hip, neck], d.xpos[bodies[1:]]])
+    points = [d.xpos[bodies[0]]]
+    for parent, child in zip(bodies, bodies[1:], strict=False):
+      offset = m.body_pos[child]
+      if offset[1] > 0 and np.any(offset[[0, 2]]):  # above the parent, off its axis (y): that axis's point first
+        points.append(d.xpos[parent] + d.xmat[parent].reshape(3, 3) @ [0.0, offset[1], 0.0])
+      points.append(d.xpos[child])
+    return np.array(points)
 
   points = [figure(pose) for pose, _, _ in shots]
 

@@ -111,8 +111,11 @@ def header(env: dict | None = None) -> str:
   )
 
 
-def release_report(traj: sim.Trajectory, timings: timings_lib.Timings) -> dict:
-  """Ball velocity, speed and joint angles at release, and the timings, for one unbatched trajectory."""
+def release_report(
+  traj: sim.Trajectory, timings: timings_lib.Timings, definition: model_lib.Definition = model_lib.PAPER
+) -> dict:
+  """Ball velocity, speed and joint angles at release, and the timings, for one unbatched trajectory of the model
+  ``definition``."""
   v = np.asarray(traj.ball_vel[-1], dtype=float)
   speed = float(np.linalg.norm(v))
   angles = np.rad2deg(np.asarray(traj.q[-1], dtype=float))
@@ -120,7 +123,8 @@ def release_report(traj: sim.Trajectory, timings: timings_lib.Timings) -> dict:
     "ball_velocity": v.tolist(),
     "ball_speed": speed,
     "ball_speed_mph": speed / MPH,
-    "release_angles_deg": dict(zip(model_lib.JOINTS, angles.tolist(), strict=True)),
+    "model": definition.name,
+    "release_angles_deg": dict(zip(definition.joints, angles.tolist(), strict=True)),
     "duration": float(traj.time[-1]),
     "timings": timings.to_dict(),
   }
@@ -205,13 +209,12 @@ def flight_table(report: dict, source: str) -> str:
   return "\n".join(lines)
 
 
-def result_document(result: solve.Result, model: model_lib.Model | None = None) -> dict:
-  """The JSON form of an optimization result, with its configuration and environment (and its flight, given the
-  model)."""
+def result_document(result: solve.Result, model: model_lib.Model) -> dict:
+  """The JSON form of an optimization result of ``model``, with its flight, configuration and environment."""
   ev = result.evaluation
   return {
-    **release_report(result.trajectory, result.timings),
-    **({} if model is None else {"flight": flight_report(model, result.trajectory)}),
+    **release_report(result.trajectory, result.timings, model.definition),
+    "flight": flight_report(model, result.trajectory),
     "cost": float(ev.cost),
     "feasible": bool(objective.feasible_within_tolerance(ev)),
     "feasible_tolerance": objective.REPORT_TOLERANCE,
@@ -236,7 +239,7 @@ def result_document(result: solve.Result, model: model_lib.Model | None = None) 
     ],
     "config": dataclasses.asdict(result.config),
     "dynamics": result.dynamics,
-    **({} if model is None else {"athlete": model.athlete.to_dict()}),
+    "athlete": model.athlete.to_dict(),
     "environment": environment(),
   }
 
@@ -247,34 +250,32 @@ ACTIVE_MARGIN_NM = 1.0
 
 
 def active_constraints(
-  result: solve.Result, model: model_lib.Model | None = None, margin_deg=ACTIVE_MARGIN_DEG, margin_nm=ACTIVE_MARGIN_NM
+  result: solve.Result, model: model_lib.Model, margin_deg=ACTIVE_MARGIN_DEG, margin_nm=ACTIVE_MARGIN_NM
 ):
-  """The names of the constraints within a margin of binding at the optimum: ROM limits, joint torque limits (the
-  ``model``'s, the paper's if None), load limits, bounds."""
+  """The names of the constraints within a margin of binding at the optimum of ``model``: ROM limits, joint torque
+  limits, load limits, bounds."""
   out, traj = [], result.trajectory
   q = np.rad2deg(np.asarray(traj.q, dtype=float))
-  for j, name in enumerate(model_lib.JOINTS):
-    lo, hi = paper.ROM_DEG[j]
+  for j, name in enumerate(model.joints):
+    lo, hi = model.rom_deg[j]
     if q[:, j].min() - lo < margin_deg:
       out.append(f"ROM {name} >= {lo} deg")
     if hi - q[:, j].max() < margin_deg:
       out.append(f"ROM {name} <= {hi} deg")
   peak = np.asarray(traj.mtg_peak, dtype=float).max(axis=0)
-  t_max = model_lib.JOINT_T_MAX if model is None else np.asarray(model_lib.joint_t_max(model.params), dtype=float)
-  for j, name in enumerate(model_lib.JOINTS):
+  t_max = np.asarray(model_lib.joint_t_max(model.params), dtype=float)
+  for j, name in enumerate(model.joints):
     if t_max[j] - peak[j] < margin_nm:
       out.append(f"|torque {name}| <= {t_max[j]:g} N m")
   load_peak = np.asarray(traj.load_peak, dtype=float).max(axis=0)
   for name, limit in (result.config.load_limits or {}).items():
     if limit - load_peak[loads.NAMES.index(name)] < margin_nm:
       out.append(f"|{name}| <= {limit:g} {loads.COMPONENTS[name].unit}")
-  x = np.concatenate([result.timings.t_on, result.timings.t_off])
-  for i, t in enumerate(x):
-    kind, mtg = (
-      ("t_on", model_lib.MTGS[i]) if i < timings_lib.N_MTG else ("t_off", model_lib.MTGS[i - timings_lib.N_MTG])
-    )
-    if t <= 1e-6 or t >= result.config.duration - 1e-6:
-      out.append(f"{kind} {mtg} at bound {t:g} s")
+  duration = float(traj.time[-1])
+  for kind, times in result.timings._asdict().items():
+    for mtg, t in zip(model.mtgs, np.asarray(times, dtype=float), strict=True):
+      if t <= 1e-6 or t >= duration - 1e-6:
+        out.append(f"{kind} {mtg} at bound {t:g} s")
   return out
 
 
@@ -295,6 +296,15 @@ def simulation_config(path) -> dict:
   return {k: config[k] for k in ("duration", "dt", "integrator") if k in config}
 
 
+def saved_model(path) -> str | None:
+  """The model a saved result (or checkpoint) was made with (``model.MODELS``' name); None for bare timings, and the
+  paper's for a result from before the upper body."""
+  doc = json.loads(pathlib.Path(path).read_text())
+  if not isinstance(doc, dict) or not ({"config", "model"} & doc.keys()):
+    return None
+  return doc.get("model", model_lib.PAPER.name)
+
+
 def saved_athlete(path) -> athlete_lib.Athlete | None:
   """The athlete a saved result (or checkpoint) was made for; None for bare timings or a result from before athletes.
 
@@ -306,36 +316,49 @@ def saved_athlete(path) -> athlete_lib.Athlete | None:
 
 
 def release_table(report: dict, source: str) -> str:
-  """The ball velocity and the joint angles at release of a ``release_report``, beside the paper's (Table V)."""
+  """The ball velocity and the joint angles at release of a ``release_report``, for the paper's model beside the
+  paper's (section IV, Table V)."""
   v, speed = report["ball_velocity"], report["ball_speed"]
+  paper_model = report.get("model", model_lib.PAPER.name) == model_lib.PAPER.name
+  definition = model_lib.MODELS[report.get("model", model_lib.PAPER.name)]
   lines = [
     f"Ball velocity at release (t = {report['duration']:.3f} s), timings: {source}",
     f"  {'':8}{'x':>9}{'y':>9}{'z':>9}{'speed':>9}",
     f"  {'m/s':8}" + "".join(f"{c:9.2f}" for c in (*v, speed)),
     f"  {'mph':8}" + "".join(f"{c / MPH:9.2f}" for c in (*v, speed)),
-    f"  {'paper':8}" + "".join(f"{c:9.2f}" for c in (*paper.BALL_VELOCITY, paper.BALL_SPEED)) + "  m/s (sec. IV)",
-    "",
-    "Joint angles at release (deg; + is MAR, H.FLX, ER, E.FLX, W.EXT)",
-    f"  {'joint':22}{'this model':>12}{'paper sim':>12}{'literature':>12}   (Table V)",
   ]
-  for name, sim_deg, lit_deg in zip(
-    model_lib.JOINTS, paper.TABLE_V_SIMULATION_DEG, paper.TABLE_V_LITERATURE_DEG, strict=True
-  ):
-    lines.append(f"  {name:22}{report['release_angles_deg'][name]:12.1f}{sim_deg:12.1f}{lit_deg:12.1f}")
+  if paper_model:
+    lines.append(
+      f"  {'paper':8}" + "".join(f"{c:9.2f}" for c in (*paper.BALL_VELOCITY, paper.BALL_SPEED)) + "  m/s (sec. IV)"
+    )
+  lines += ["", f"Joint angles at release (deg; + is {', '.join(definition.positive)})"]
+  if paper_model:
+    lines.append(f"  {'joint':22}{'this model':>12}{'paper sim':>12}{'literature':>12}   (Table V)")
+    for name, sim_deg, lit_deg in zip(
+      definition.joints, paper.TABLE_V_SIMULATION_DEG, paper.TABLE_V_LITERATURE_DEG, strict=True
+    ):
+      lines.append(f"  {name:22}{report['release_angles_deg'][name]:12.1f}{sim_deg:12.1f}{lit_deg:12.1f}")
+  else:
+    lines.append(f"  {'joint':22}{'this model':>12}")
+    lines += [f"  {name:22}{report['release_angles_deg'][name]:12.1f}" for name in definition.joints]
   return "\n".join(lines)
 
 
-def table_iv(t: timings_lib.Timings) -> str:
-  """Timings (ms) laid out as the paper's Table IV, the paper's below each row."""
+def table_iv(t: timings_lib.Timings, definition: model_lib.Definition = model_lib.PAPER) -> str:
+  """Timings (ms) laid out as the paper's Table IV, for the paper's model the paper's below each row."""
+  paper_model = definition is model_lib.PAPER
   lines = [
     "Optimized timings (ms), laid out as the paper's Table IV",
-    f"  {'':10}" + "".join(f"{name:>8}" for name in model_lib.MTGS),
+    f"  {'':12}" + "".join(f"{name:>{max(8, len(name) + 1)}}" for name in definition.mtgs),
   ]
+  widths = [max(8, len(name) + 1) for name in definition.mtgs]
   for label, ours, theirs in (
     ("t_on", t.t_on, paper.TABLE_IV_T_ON_MS),
     ("t_off", t.t_off, paper.TABLE_IV_T_OFF_MS),
   ):
-    lines.append(f"  {label:10}" + "".join(f"{1e3 * v:8.1f}" for v in ours))
-    lines.append(f"  {'  paper':10}" + "".join(f"{v:8.1f}" for v in theirs))
-  lines.append(f"  {'on for':10}" + "".join(f"{1e3 * (b - a):8.1f}" for a, b in zip(t.t_on, t.t_off, strict=True)))
+    lines.append(f"  {label:12}" + "".join(f"{1e3 * v:{w}.1f}" for v, w in zip(ours, widths, strict=True)))
+    if paper_model:
+      lines.append(f"  {'  paper':12}" + "".join(f"{v:{w}.1f}" for v, w in zip(theirs, widths, strict=True)))
+  on_for = [1e3 * (b - a) for a, b in zip(t.t_on, t.t_off, strict=True)]
+  lines.append(f"  {'on for':12}" + "".join(f"{v:{w}.1f}" for v, w in zip(on_for, widths, strict=True)))
   return "\n".join(lines)

@@ -1,7 +1,7 @@
 """Which timing, and which model parameter, matters most: derivatives of the ball's velocity.
 
-``sensitivity``: with respect to the 14 timings.  ``parameters``: with respect
-to the model's parameters (``pitchjax.model.PARAMETERS``), read two ways (below).
+``sensitivity``: with respect to the timings.  ``parameters``: with respect
+to the model's parameters (``Definition.parameters``), read two ways (below).
 
 At a solution, ``sensitivity`` differentiates the release ball speed and the
 velocity toward the batter through the rollout (``pitchjax.sim.rollout``).
@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from pitchjax import model as model_lib
-from pitchjax import objective, paper, results, sim
+from pitchjax import objective, results, sim
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
 
@@ -47,8 +47,8 @@ class Sensitivity(NamedTuple):
   """Derivatives at one timing vector, ``pitchjax.timings`` order (seven t_on, then seven t_off).
 
   Attributes:
-    speed: (14,) d(ball speed at release)/d(timing) (m/s per ms).
-    vx: (14,) d(ball velocity toward the batter)/d(timing) (m/s per ms).
+    speed: (2 nm,) d(ball speed at release)/d(timing) (m/s per ms).
+    vx: (2 nm,) d(ball velocity toward the batter)/d(timing) (m/s per ms).
   """
 
   speed: np.ndarray
@@ -66,8 +66,9 @@ def _jacobian(model, n_steps, dt, integrator):
   return jax.jit(jax.jacfwd(release))
 
 
-def _settings(timings, validate, duration, dt, integrator):
-  """One timing vector (14,) (s), checked as asked, and the step count and step of the simulation.
+def _settings(model: Model, timings, validate, duration, dt, integrator):
+  """One timing vector (2 nm,) (s), checked as asked, and the duration, step count and step of the simulation
+  (``duration`` None: the model's).
 
   Raises:
     ValueError: an unknown integrator, bad timings (if ``validate``), not one vector, a bad duration or step.
@@ -76,11 +77,12 @@ def _settings(timings, validate, duration, dt, integrator):
     raise ValueError(f"integrator must be one of {sim.INTEGRATORS}, got {integrator!r}")
   x = timings_lib.as_array(timings)
   if validate:
-    x = timings_lib.validate(x)
+    x = timings_lib.validate(x, model.mtgs)
   x = np.asarray(x, dtype=float)
-  if x.shape != (timings_lib.SIZE,):
-    raise ValueError(f"one timing vector of {timings_lib.SIZE} numbers, got shape {x.shape}")
-  return (x, *sim.steps(duration, dt))
+  if x.shape != (model.n_timings,):
+    raise ValueError(f"one timing vector of {model.n_timings} numbers, got shape {x.shape}")
+  duration = model.definition.duration if duration is None else duration
+  return (x, duration, *sim.steps(duration, dt))
 
 
 def sensitivity(
@@ -88,7 +90,7 @@ def sensitivity(
   timings,
   *,
   width: float = 0.0,
-  duration: float = paper.DURATION,
+  duration: float | None = None,
   dt: float = sim.DEFAULT_DT,
   integrator: str = sim.DEFAULT_INTEGRATOR,
   validate: bool = True,
@@ -97,7 +99,7 @@ def sensitivity(
 
   Args:
     model: the arm.
-    timings: a ``Timings`` or a (14,) array (s).
+    timings: a ``Timings`` or a (2 nm,) array (s).
     width: activation edge width (s) of the smoothed law, or 0, the default,
       for the paper's exact law (the derivative of the model itself; the
       smoothed law's differs from it by 3 to 50 % at the timings in
@@ -115,7 +117,7 @@ def sensitivity(
   """
   if not (np.isfinite(width) and width >= 0):
     raise ValueError(f"width must be a finite number of seconds >= 0, got {width!r}")
-  x, n_steps, dt = _settings(timings, validate, duration, dt, integrator)
+  x, _, n_steps, dt = _settings(model, timings, validate, duration, dt, integrator)
   dtype = model.params.t_max.dtype
   jac = np.asarray(_jacobian(model, n_steps, dt, integrator)(jnp.asarray(x, dtype), jnp.asarray(width, dtype)))
   return Sensitivity(speed=1e-3 * jac[0], vx=1e-3 * jac[1])
@@ -130,7 +132,7 @@ class ParameterSensitivity(NamedTuple):
   """v_x's derivatives with respect to the model's parameters, per 1 % of each.
 
   Attributes:
-    names: the parameters (``pitchjax.model.PARAMETERS``).
+    names: the parameters (``model.definition.parameters``).
     fixed: (P,) d v_x per 1 % at fixed timings (m/s).
     optimum: (P,) the same with the timings re-optimizing (the envelope
       theorem; m/s), or None where not asked for.
@@ -150,19 +152,18 @@ class ParameterSensitivity(NamedTuple):
   vx: float
 
 
-def constraint_names() -> tuple:
+def constraint_names(model: Model) -> tuple:
   """The constraint functions ``parameters`` reads at an optimum, in ``_outputs``' order (after v_x)."""
   rom = [
-    (f"ROM {j} <= {hi} deg", f"ROM {j} >= {lo} deg")
-    for j, (lo, hi) in zip(model_lib.JOINTS, paper.ROM_DEG, strict=True)
+    (f"ROM {j} <= {hi} deg", f"ROM {j} >= {lo} deg") for j, (lo, hi) in zip(model.joints, model.rom_deg, strict=True)
   ]
-  return (*(n for pair in rom for n in pair), *(f"|torque {j}| <= T_max" for j in model_lib.JOINTS))
+  return (*(n for pair in rom for n in pair), *(f"|torque {j}| <= T_max" for j in model.joints))
 
 
 def _outputs(model: Model, x, n_steps, dt, integrator):
-  """v_x at release, then every constraint function g (<= 0 where met; deg, N m), as one (1 + 15,) vector."""
+  """v_x at release, then every constraint function g (<= 0 where met; deg, N m), as one (1 + 3 nj,) vector."""
   summary = sim.summarize(sim.rollout(model, x, n_steps, dt, integrator))
-  rom, torque = objective.paper_constraints(model, summary)
+  rom, torque = objective.joint_constraints(model, summary)
   return jnp.concatenate([summary.ball_vel[:1], rom.reshape(-1), torque])
 
 
@@ -186,7 +187,7 @@ def parameters(
   *,
   names: tuple | None = None,
   at_optimum: bool = True,
-  duration: float = paper.DURATION,
+  duration: float | None = None,
   dt: float = sim.DEFAULT_DT,
   integrator: str = sim.DEFAULT_INTEGRATOR,
   validate: bool = True,
@@ -195,9 +196,9 @@ def parameters(
 
   Args:
     model: the arm (the chain dynamics).
-    timings: a ``Timings`` or a (14,) array (s), for the second reading an
+    timings: a ``Timings`` or a (2 nm,) array (s), for the second reading an
       optimum (feasible; its active constraints are read off it).
-    names: the parameters (``pitchjax.model.PARAMETERS``); by default every
+    names: the parameters (``model.definition.parameters``); by default every
       one whose value is not 0 (a relative change of 0 is none).
     at_optimum: also the envelope reading (the paper's constraints: ROM and
       torque limits; with fewer free timings than active constraints, the
@@ -212,15 +213,16 @@ def parameters(
   Raises:
     ValueError: an unknown parameter, MJX's dynamics, bad timings or simulation settings.
   """
+  known = model.definition.parameters
   if names is None:
-    names = tuple(n for n in model_lib.PARAMETERS if model_lib.parameter_value(model, n) != 0)
+    names = tuple(n for n in known if model_lib.parameter_value(model, n) != 0)
   names = tuple(names)
   for n in names:
-    if n not in model_lib.PARAMETERS:
-      raise ValueError(f"unknown parameter {n!r}; the parameters are {model_lib.PARAMETERS}")
+    if n not in known:
+      raise ValueError(f"unknown parameter {n!r}; the parameters are {known}")
   if model.dynamics != "chain":
     raise ValueError("parameters needs the chain dynamics (load_model(dynamics='chain'))")
-  x, n_steps, dt = _settings(timings, validate, duration, dt, integrator)
+  x, duration, n_steps, dt = _settings(model, timings, validate, duration, dt, integrator)
   dtype = model.params.t_max.dtype
   fn = _parameter_jacobian(model, names, n_steps, dt, integrator)
   out, (jx, jp) = fn(jnp.asarray(x, dtype), jnp.zeros(len(names), dtype))
@@ -229,13 +231,14 @@ def parameters(
   if not at_optimum:
     return ParameterSensitivity(names, fixed, None, (), np.zeros(0), 0.0, float(out[0]))
   g = out[1:]
-  n_rom = 2 * len(model_lib.JOINTS)
+  n_rom = 2 * len(model.joints)
   margin = np.where(np.arange(g.size) < n_rom, results.ACTIVE_MARGIN_DEG, results.ACTIVE_MARGIN_NM)
   free = (x > _AT_BOUND) & (x < duration - _AT_BOUND)
-  free[: timings_lib.N_MTG] &= x[: timings_lib.N_MTG] < x[timings_lib.N_MTG :] - _AT_BOUND  # an MTG never on
-  free[timings_lib.N_MTG :] &= x[: timings_lib.N_MTG] < x[timings_lib.N_MTG :] - _AT_BOUND
+  n = len(model.mtgs)
+  free[:n] &= x[:n] < x[n:] - _AT_BOUND  # an MTG never on
+  free[n:] &= x[:n] < x[n:] - _AT_BOUND
   optimum, active, lam, residual = envelope(jx[0], jp[0], g, jx[1:], jp[1:], free, margin)
-  all_names = constraint_names()
+  all_names = constraint_names(model)
   return ParameterSensitivity(
     names, fixed, 0.01 * optimum, tuple(all_names[i] for i in active), lam, residual, float(out[0])
   )

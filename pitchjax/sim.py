@@ -28,11 +28,10 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
-from pitchjax import chain, devices, mtg, paper
+from pitchjax import chain, devices, mtg
 from pitchjax import loads as loads_lib
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
-from pitchjax.timings import N_MTG
 
 INTEGRATORS = ("euler", "rk4")
 DEFAULT_INTEGRATOR = "rk4"
@@ -52,20 +51,21 @@ _RK4_W = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
 class Trajectory(NamedTuple):
   """A rollout, sampled at the N + 1 step boundaries; leading batch dims first.
 
-  N is the regular step count plus 14: the steps start at every switch
-  (``time_grid``), so the boundaries are not evenly spaced.
+  N is the regular step count plus the timing vector's length (2 nm, nm the
+  model's MTGs): the steps start at every switch (``time_grid``), so the
+  boundaries are not evenly spaced.  nj is the model's joint count.
 
   Attributes:
     time: (..., N + 1) time (s).
-    q: (..., N + 1, 5) joint angles (rad), ``pitchjax.model.JOINTS`` order.
-    qdot: (..., N + 1, 5) joint velocities (rad/s).
+    q: (..., N + 1, nj) joint angles (rad), ``Model.joints`` order.
+    qdot: (..., N + 1, nj) joint velocities (rad/s).
     ball_pos: (..., N + 1, 3) world position of the ball's centre (m).
     ball_vel: (..., N + 1, 3) world linear velocity of the ball's centre (m/s).
-    mtg_torque: (..., N, 7) each MTG's torque on its joint over each step (N m),
+    mtg_torque: (..., N, nm) each MTG's torque on its joint over each step (N m),
       signed in joint coordinates (for RK4, the weighted mean of its stages).
-    joint_torque: (..., N, 5) total torque on each joint over each step (N m),
+    joint_torque: (..., N, nj) total torque on each joint over each step (N m),
       active and passive.
-    mtg_peak: (..., N, 5) the largest magnitude of the net MTG torque at each
+    mtg_peak: (..., N, nj) the largest magnitude of the net MTG torque at each
       joint among the integrator's evaluations in each step (N m): what the
       torque limits are checked on (``pitchjax.objective``).
     loads: (..., N, 12) each joint-load component over each step (N, N m;
@@ -93,13 +93,13 @@ class Summary(NamedTuple):
   """What the objective reads of a rollout (``summarize``; ``pitchjax.kernel`` computes it without the trajectory).
 
   Attributes:
-    q_min, q_max: (..., 5) each joint's extreme angles over the step boundaries (rad).
-    qdot_peak: (..., 5) each joint's largest velocity magnitude there (rad/s).
-    mtg_peak: (..., 5) the net MTG torque's largest magnitude at each joint
+    q_min, q_max: (..., nj) each joint's extreme angles over the step boundaries (rad).
+    qdot_peak: (..., nj) each joint's largest velocity magnitude there (rad/s).
+    mtg_peak: (..., nj) the net MTG torque's largest magnitude at each joint
       among all the integrator's evaluations (N m).
     load_peak: (..., 12) each joint-load component's largest magnitude among
       them (N, N m), or None for a rollout that computed no loads.
-    q, qdot: (..., 5) the state at the end.
+    q, qdot: (..., nj) the state at the end.
     ball_pos, ball_vel: (..., 3) the ball's centre at the end (m, m/s).
   """
 
@@ -164,8 +164,8 @@ def steps(duration, dt) -> tuple[int, float]:
 def time_grid(x, n_steps: int, duration: float):
   """The rollout's step boundaries, ``n_steps`` equal steps split at every switch, and each step's MTG activations.
 
-  The regular grid's ``n_steps + 1`` points merged with the 14 switch times of
-  ``x`` (held to ``[0, duration]``), sorted: ``n_steps + 14`` steps, so that
+  The regular grid's ``n_steps + 1`` points merged with the 2 nm switch times of
+  ``x`` (held to ``[0, duration]``), sorted: ``n_steps + 2 nm`` steps, so that
   the step count is static and each step lies between two switches.  An MTG
   acts in the steps between its onset and its offset *in that order*: the
   paper's law in the limit of its nanosecond time constants (``mtg.activation``;
@@ -181,22 +181,23 @@ def time_grid(x, n_steps: int, duration: float):
   negatively between its offset and its onset, as the paper's law does.
 
   Args:
-    x: (14,) timing vector (s).
+    x: (2 nm,) timing vector (s).
     n_steps: number of regular steps (static).
     duration: simulated time (s, static).
 
   Returns:
-    ``(time, active)``: (n_steps + 15,) times (s), from 0 to ``duration``, and
-    (n_steps + 14, 7) each MTG's activation in each step (1, 0 or -1).
+    ``(time, active)``: (n_steps + 2 nm + 1,) times (s), from 0 to ``duration``,
+    and (n_steps + 2 nm, nm) each MTG's activation in each step (1, 0 or -1).
   """
+  n = x.shape[-1] // 2
   regular = jnp.asarray(np.linspace(0.0, duration, n_steps + 1), x.dtype)
   # Held to the bounds with selects (a clip's derivative at a bound is halved), the tangent kept at the bound.
   held = jnp.where(x < 0.0, 0.0, jnp.where(x > duration, duration, x))
   values = jnp.concatenate([regular[:1], held, regular[1:]])
   order = jnp.argsort(values, stable=True)
   place = jnp.argsort(order)  # where each value lands in the sorted grid
-  on, off = place[1 : 1 + N_MTG], place[1 + N_MTG : 1 + 2 * N_MTG]
-  step = jnp.arange(n_steps + 2 * N_MTG)[:, None]
+  on, off = place[1 : 1 + n], place[1 + n : 1 + 2 * n]
+  step = jnp.arange(n_steps + 2 * n)[:, None]
   active = ((on <= step) & (step < off)).astype(x.dtype) - ((off <= step) & (step < on)).astype(x.dtype)
   return values[order], active
 
@@ -211,12 +212,12 @@ def rollout(
   unroll_stages: bool = False,
   loads: bool | tuple = False,
 ) -> Trajectory:
-  """One rollout from Table II's state, traceable (no checks on the values of ``x``).
+  """One rollout from the model's initial state (the paper's: Table II's), traceable (no checks on the values of ``x``).
 
   Args:
-    model: the arm.
-    x: (14,) timing vector (s).
-    n_steps: number of regular steps (static); the rollout takes 14 more, one
+    model: the model.
+    x: (2 nm,) timing vector (s).
+    n_steps: number of regular steps (static); the rollout takes 2 nm more, one
       starting at each switch (``time_grid``).
     dt: the regular step (s, static).
     integrator: ``"euler"`` or ``"rk4"`` (static).
@@ -235,7 +236,8 @@ def rollout(
   """
   params = model.params
   dtype = params.t_max.dtype
-  t_on, t_off = x[:N_MTG], x[N_MTG:]
+  n = len(model.mtgs)
+  t_on, t_off = x[:n], x[n:]
   wanted = loads_lib.NAMES if loads is True else tuple(loads or ())
   step = step_function(model, integrator, width, t_on, t_off, "unroll" if unroll_stages else "scan", wanted)
 
@@ -249,7 +251,7 @@ def rollout(
   # the state: every step's is computed at once, outside the sequential scan.
   time, a = time_grid(x, n_steps, n_steps * dt)
   t0, h = time[:-1], jnp.diff(time)
-  a = tuple(a[:, k] for k in range(N_MTG))
+  a = tuple(a[:, k] for k in range(n))
   # Rematerialized per step: reverse mode keeps only each step's carry, not
   # every intermediate of the forward dynamics; the forward pass is unchanged.
   _, steps = jax.lax.scan(jax.checkpoint(body), (q0, qdot0), (a, t0, h))
@@ -273,8 +275,8 @@ def step_function(model: Model, integrator: str, width, t_on, t_off, stages: str
   """The rollout's step, ``(a, t, h, q, qdot) -> (q1, qdot1, tau, act, peak, records)``, traceable.
 
   The state, torques and activations are tuples of scalars (``mtg.joint_torques``
-  says why).  ``a``: the 7 exact-law activations of the step ``[t, t + h]``;
-  ``t_on``, ``t_off``: the 7 switch times each, read only by the smoothed law
+  says why).  ``a``: the nm exact-law activations of the step ``[t, t + h]``;
+  ``t_on``, ``t_off``: the nm switch times each, read only by the smoothed law
   (``width`` > 0).  Returns the state after the step, each joint's and each
   MTG's torque over it (RK4: its stages' weighted mean), the net MTG torque's
   largest magnitude at each joint among its evaluations, and per evaluation
@@ -304,11 +306,11 @@ def step_function(model: Model, integrator: str, width, t_on, t_off, stages: str
     return tau, act, tuple(jnp.abs(n) for n in mtg.on_joints(params, act))
 
   def activation(a, t):
-    """The 7 activations at time t of a step whose exact law's activation is ``a``: that, or the smoothed law at t."""
+    """The nm activations at time t of a step whose exact law's activation is ``a``: that, or the smoothed law at t."""
     if isinstance(width, (int, float)) and width == 0:  # Problem.eval's: the smoothed law is not traced at all
       return a
     smooth = mtg.smooth_activation(t, t_on, t_off, jnp.where(width > 0, width, 1.0))
-    return tuple(jnp.where(width > 0, smooth[k], a[k]) for k in range(N_MTG))
+    return tuple(jnp.where(width > 0, smooth[k], a[k]) for k in range(len(a)))
 
   def euler(a, t, h, q, qdot):
     tau, act, net = torques(activation(a, t), q, qdot)
@@ -337,7 +339,7 @@ def step_function(model: Model, integrator: str, width, t_on, t_off, stages: str
         return k, jax.tree.map(jnp.add, total, weighted), tuple(map(jnp.maximum, peak, net))
 
       zeros = tuple(jnp.zeros_like(q[0]) for _ in q)
-      init = ((zeros, zeros), (zeros, zeros, zeros, (jnp.zeros_like(q[0]),) * N_MTG), zeros)
+      init = ((zeros, zeros), (zeros, zeros, zeros, (jnp.zeros_like(q[0]),) * len(model.mtgs)), zeros)
       _, mean, peak = jax.lax.fori_loop(0, len(_RK4_W), one, init)
       records = ()
     elif stages == "unroll":
@@ -394,7 +396,7 @@ def joint_loads(model: Model, wanted, q, qdot, qacc):
   Args:
     model: the arm.
     wanted: the components to compute (static).
-    q, qdot, qacc: (5,) joint angles (rad), velocities (rad/s) and accelerations (rad/s^2).
+    q, qdot, qacc: (nj,) joint angles (rad), velocities (rad/s) and accelerations (rad/s^2).
   """
   bodies = loads_lib.body_ids(model.mj_model)
   if model.dynamics == "chain":
@@ -442,7 +444,7 @@ def _forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
 
 
 def ball_state(model: Model, q, qdot):
-  """World position (3,) and linear velocity (3,) of the ball's centre at state (q, qdot), (5,) arrays."""
+  """World position (3,) and linear velocity (3,) of the ball's centre at state (q, qdot), (nj,) arrays."""
   if model.dynamics == "chain":
     return tuple(jnp.stack(c) for c in chain.site_state(model.tree, q, qdot))
   d = mjx.make_data(model.mj_model).replace(qpos=q, qvel=qdot)
@@ -459,7 +461,7 @@ def _ball(model: Model, d: mjx.Data):
 
 @functools.cache
 def trajectories(model: Model, n_steps: int, dt: float, integrator: str):
-  """The jitted, vmapped rollout of a flat batch (B, 14) at a traced width, every joint load with it, closing over
+  """The jitted, vmapped rollout of a flat batch (B, 2 nm) at a traced width, every joint load with it, closing over
   the model: the one trajectory program of ``simulate`` (with or without its loads) and
   ``objective.Problem.rollout``, so that a process compiles it once per configuration."""
   fn = functools.partial(rollout, model, n_steps=n_steps, dt=dt, integrator=integrator, loads=True)
@@ -470,20 +472,20 @@ def simulate(
   model: Model,
   timings,
   *,
-  duration: float = paper.DURATION,
+  duration: float | None = None,
   dt: float = DEFAULT_DT,
   integrator: str = DEFAULT_INTEGRATOR,
   width: float = 0.0,
   validate: bool = True,
   loads: bool = False,
 ) -> Trajectory:
-  """Simulates the arm acceleration phase for one timing vector or a batch of them.
+  """Simulates the model (the paper's: the arm acceleration phase) for one timing vector or a batch of them.
 
   Args:
     model: from ``pitchjax.load_model``.
-    timings: a ``Timings`` or an array of shape (..., 14) (s): seven t_on, then
-      seven t_off, ``pitchjax.model.MTGS`` order.  Any leading batch shape.
-    duration: simulated time (s); the paper's 0.06 by default.
+    timings: a ``Timings`` or an array of shape (..., 2 nm) (s): the nm t_on,
+      then the nm t_off, ``Model.mtgs`` order.  Any leading batch shape.
+    duration: simulated time (s); by default the model's (the paper's 0.06).
     dt: the step (s), adjusted to divide ``duration`` evenly.
     integrator: ``"euler"`` or ``"rk4"``.
     width: activation edge width (s) of the smoothed law; 0, the default, is the
@@ -505,15 +507,16 @@ def simulate(
     raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
   if not (np.isfinite(width) and width >= 0):
     raise ValueError(f"width must be a finite number of seconds >= 0, got {width!r}")
-  n_steps, dt = steps(duration, dt)
+  n_steps, dt = steps(model.definition.duration if duration is None else duration, dt)
   x = timings_lib.as_array(timings)
-  if x.shape[-1:] != (timings_lib.SIZE,):
-    raise ValueError(f"a timing vector has {timings_lib.SIZE} numbers, got shape {x.shape}")
+  size = model.n_timings
+  if x.shape[-1:] != (size,):
+    raise ValueError(f"a timing vector of the {model.definition.name} model has {size} numbers, got shape {x.shape}")
   if validate and not isinstance(x, jax.core.Tracer):
-    x = timings_lib.validate(x)
+    x = timings_lib.validate(x, model.mtgs)
   batch = x.shape[:-1]
   dtype = model.params.t_max.dtype
-  flat, b = devices.shard(jnp.reshape(jnp.asarray(x, dtype), (-1, timings_lib.SIZE)))
+  flat, b = devices.shard(jnp.reshape(jnp.asarray(x, dtype), (-1, size)))
   traj = trajectories(model, n_steps, dt, integrator)(flat, jnp.asarray(width, dtype))
   if not loads:
     traj = traj._replace(loads=None, load_peak=None)

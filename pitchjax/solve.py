@@ -21,7 +21,7 @@ from collections.abc import Callable
 import jax
 import numpy as np
 
-from pitchjax import flight, loads, objective, paper, sim
+from pitchjax import flight, loads, objective, sim
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
 from pitchjax.optim import pattern_search, pso
@@ -107,7 +107,7 @@ class Config:
     target: with ``"strike"``: None for anywhere in the zone, else a spot
       (``flight.target_of``: ``"middle"``, ``"low-away"``, ``"X,Z"`` in m)
       that the ball's centre must pass within ``target_tolerance`` (m) of.
-    integrator, dt, duration: the simulation.
+    integrator, dt, duration: the simulation (duration None: the model's, ``Definition.duration``).
   """
 
   method: str = "pso+patternsearch"
@@ -137,7 +137,7 @@ class Config:
   target_tolerance: float = 0.05
   integrator: str = sim.DEFAULT_INTEGRATOR
   dt: float = sim.DEFAULT_DT
-  duration: float = paper.DURATION
+  duration: float | None = None
 
   def __post_init__(self):
     stages = self.method.split("+") if isinstance(self.method, str) else [None]
@@ -187,7 +187,7 @@ class Config:
     if self.target is not None and self.objective != "strike":
       raise ValueError("a target is for the strike objective: give objective='strike' (--objective strike)")
     aim_of(self)
-    sim.steps(self.duration, self.dt)
+    sim.steps(self.dt if self.duration is None else self.duration, self.dt)  # None: the model's, checked with it
 
   @property
   def stages(self) -> list[str]:
@@ -317,6 +317,8 @@ def optimize(
     if config is not None or overrides:
       raise ValueError("a resumed run keeps its own configuration: give no config or overrides")
     config = checkpoint_config(resume)
+    if resume.get("model", "paper") != model.definition.name:
+      raise ValueError(f"the checkpoint is of the {resume['model']} model: load that one (--model {resume['model']})")
     if resume.get("athlete", model.athlete.to_dict()) != model.athlete.to_dict():
       raise ValueError(f"the checkpoint is of another athlete ({resume['athlete']}): load that one's model")
   config = dataclasses.replace(config or preset("default"), **overrides)
@@ -569,7 +571,7 @@ def checkpoint_config(state: dict) -> Config:
     raise ValueError(f"not a pitchjax checkpoint: {e}") from None
 
 
-def plan(config: Config, dim: int = timings_lib.SIZE) -> list[tuple[str, int]]:
+def plan(config: Config, dim: int) -> list[tuple[str, int]]:
   """The stages of a run of ``config`` over ``dim`` timings, each with the most rollouts it can take (before
   ``Config.budget``; a linearization counted at ``Config.gradient_price``).
 

@@ -240,7 +240,7 @@ def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) ->
     found = [solve.optimize(_model(vs[0]), vs[0].config, progress=search_progress)]
   else:
     reference = model_lib.load_model()
-    values = model_lib.segment_values(reference.mj_model)
+    values = model_lib.segment_values(reference.definition, reference.mj_model)
     factors = [v.athlete.factors(values) for v in vs]
     progress = None
     if search_progress is not None:
@@ -281,12 +281,12 @@ def _as_json(doc: dict) -> dict:
   return json.loads(json.dumps(doc))
 
 
-# The table's columns after the variant's name and values.
+# The table's columns after the variant's name and values (and each joint's angle at release, ``release_<joint>_deg``,
+# after ``feasible``: the model's joints).
 COLUMNS = (
   "vx",
   "ball_speed",
   "feasible",
-  *(f"release_{j}_deg" for j in model_lib.JOINTS),
   "elbow_varus_peak",
   "shoulder_proximal_force_peak",
   "height",
@@ -306,7 +306,7 @@ def row(v: Variant, doc: dict) -> dict:
     "vx": doc["ball_velocity"][0],
     "ball_speed": doc["ball_speed"],
     "feasible": doc["feasible"],
-    **{f"release_{j}_deg": angles[j] for j in model_lib.JOINTS},
+    **{f"release_{j}_deg": a for j, a in angles.items()},
     "elbow_varus_peak": loads["elbow_varus"]["peak"],
     "shoulder_proximal_force_peak": loads["shoulder_proximal_force"]["peak"],
     "height": v.athlete.height,
@@ -316,9 +316,14 @@ def row(v: Variant, doc: dict) -> dict:
   }
 
 
+def _is_angle(column: str) -> bool:
+  return column.startswith("release_") and column.endswith("_deg")
+
+
 def table(rows: list[dict]) -> str:
   """The rows as CSV, the columns in their first appearance's order (every variant's values, then ``COLUMNS``)."""
-  fields = list(dict.fromkeys(k for r in rows for k in r if k not in COLUMNS)) + list(COLUMNS)
+  fields = list(dict.fromkeys(k for r in rows for k in r if k not in COLUMNS and not _is_angle(k)))
+  fields += [*COLUMNS[:3], *dict.fromkeys(k for r in rows for k in r if _is_angle(k)), *COLUMNS[3:]]
   buf = io.StringIO()
   writer = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
   writer.writeheader()

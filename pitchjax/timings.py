@@ -1,9 +1,11 @@
-"""Timing vectors: the 7 activation and 7 deactivation times of the MTGs.
+"""Timing vectors: the activation and deactivation times of a model's MTGs.
 
-A timing vector is 14 numbers in seconds, the seven ``t_on`` then the seven
-``t_off``, in ``pitchjax.model.MTGS`` order (Table IV's).  In JSON it is
-``{"t_on": [...7], "t_off": [...7]}``.  ``t_on == t_off`` means the MTG never acts
-(Table IV's E.FLX).
+A timing vector is 2 nm numbers in seconds, the nm ``t_on`` then the nm
+``t_off``, in the model's MTG order (``Model.mtgs``; the paper's: Table IV's, 7
+MTGs, 14 numbers).  In JSON it is ``{"t_on": [...], "t_off": [...]}``.
+``t_on == t_off`` means the MTG never acts (Table IV's E.FLX).  Nothing here
+knows a model: a vector's MTG count is its length's half, and ``validate`` takes
+the MTG names it checks against.
 """
 
 import json
@@ -15,18 +17,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from pitchjax import paper
-from pitchjax.model import MTGS
-
-N_MTG = len(MTGS)
-SIZE = 2 * N_MTG
 
 
 class Timings(NamedTuple):
   """A timing pytree; either field may carry leading batch dimensions.
 
   Attributes:
-    t_on: (..., 7) activation times (s).
-    t_off: (..., 7) deactivation times (s).
+    t_on: (..., nm) activation times (s).
+    t_off: (..., nm) deactivation times (s).
   """
 
   t_on: jax.Array
@@ -38,15 +36,16 @@ class Timings(NamedTuple):
 
 
 def as_array(timings) -> jax.Array:
-  """A ``Timings`` or an array of shape (..., 14), as an array of shape (..., 14)."""
+  """A ``Timings`` or an array of shape (..., 2 nm), as an array of shape (..., 2 nm)."""
   if isinstance(timings, Timings):
     return jnp.concatenate(jnp.broadcast_arrays(timings.t_on, timings.t_off), axis=-1)
   return jnp.asarray(timings)
 
 
 def split(x) -> Timings:
-  """An array of shape (..., 14) as ``Timings``."""
-  return Timings(x[..., :N_MTG], x[..., N_MTG:])
+  """An array of shape (..., 2 nm) as ``Timings``."""
+  n = x.shape[-1] // 2
+  return Timings(x[..., :n], x[..., n:])
 
 
 def paper_timings() -> Timings:
@@ -55,44 +54,48 @@ def paper_timings() -> Timings:
 
 
 def from_pairs(t) -> np.ndarray:
-  """Timing vectors (n, 14) from two times per MTG (n, 2, 7): each pair sorted, so that t_on <= t_off."""
+  """Timing vectors (n, 2 nm) from two times per MTG (n, 2, nm): each pair sorted, so that t_on <= t_off."""
   t = np.sort(np.asarray(t), axis=1)
-  return t.reshape(len(t), SIZE)
+  return t.reshape(len(t), -1)
 
 
-def random_valid(seed: int, n: int, duration: float = paper.DURATION) -> np.ndarray:
-  """``n`` random timing vectors (n, 14), each t_on <= t_off, uniform in [0, duration] (s); for tests and benchmarks."""
-  return from_pairs(np.random.default_rng(seed).uniform(0, duration, (n, 2, N_MTG)))
+def random_valid(
+  seed: int, n: int, n_mtg: int = len(paper.TABLE_IV_T_ON_MS), duration: float = paper.DURATION
+) -> np.ndarray:
+  """``n`` random timing vectors (n, 2 n_mtg), each t_on <= t_off, uniform in [0, duration] (s); for tests and
+  benchmarks (by default the paper's 7 MTGs and 60 ms)."""
+  return from_pairs(np.random.default_rng(seed).uniform(0, duration, (n, 2, n_mtg)))
 
 
-def validate(timings) -> np.ndarray:
-  """Checks concrete timings and returns them as a float array of shape (..., 14).
+def validate(timings, mtgs: tuple) -> np.ndarray:
+  """Checks concrete timings for a model of MTGs ``mtgs`` and returns them as a float array of shape (..., 2 nm).
 
   Raises:
-    ValueError: naming the first problem: a shape that does not end in 14, a
+    ValueError: naming the first problem: a shape that does not end in 2 nm, a
       non-finite or negative time, or an MTG with ``t_on > t_off``.
   """
+  n = len(mtgs)
   if isinstance(timings, Timings):
     t_on, t_off = np.asarray(timings.t_on, dtype=float), np.asarray(timings.t_off, dtype=float)
-    if t_on.shape[-1:] != (N_MTG,) or t_off.shape[-1:] != (N_MTG,):
-      raise ValueError(f"t_on and t_off need {N_MTG} times each, got shapes {t_on.shape} and {t_off.shape}")
+    if t_on.shape[-1:] != (n,) or t_off.shape[-1:] != (n,):
+      raise ValueError(f"t_on and t_off need {n} times each, got shapes {t_on.shape} and {t_off.shape}")
     x = np.concatenate(np.broadcast_arrays(t_on, t_off), axis=-1)
   else:
     try:
       x = np.asarray(timings, dtype=float)
     except (TypeError, ValueError):
       raise ValueError(f"timings must be numbers, got {timings!r}") from None
-  if x.ndim == 0 or x.shape[-1] != SIZE:
-    raise ValueError(f"a timing vector has {SIZE} numbers ({N_MTG} t_on then {N_MTG} t_off), got shape {x.shape}")
+  if x.ndim == 0 or x.shape[-1] != 2 * n:
+    raise ValueError(f"a timing vector has {2 * n} numbers ({n} t_on then {n} t_off), got shape {x.shape}")
   if not np.all(np.isfinite(x)):
     raise ValueError("timings must be finite, found NaN or inf")
   if np.any(x < 0):
     raise ValueError(f"timings must be >= 0 s, found {x.min():g}")
-  late = x[..., :N_MTG] > x[..., N_MTG:]
+  late = x[..., :n] > x[..., n:]
   if np.any(late):
     *batch, i = np.argwhere(late)[0]
-    on, off = x[(*batch, i)], x[(*batch, N_MTG + i)]
-    raise ValueError(f"t_on > t_off for MTG {MTGS[i]} ({on:g} s > {off:g} s)")
+    on, off = x[(*batch, i)], x[(*batch, n + i)]
+    raise ValueError(f"t_on > t_off for MTG {mtgs[i]} ({on:g} s > {off:g} s)")
   return x
 
 
@@ -104,7 +107,8 @@ def load(path) -> Timings:
 
   Raises:
     ValueError: a missing or unreadable file, not JSON, no timings in it, or
-      not 7 numbers for each of t_on and t_off.
+      t_on and t_off not lists of as many numbers (``pitchjax.simulate`` checks
+      their count against the model's MTGs).
   """
   path = pathlib.Path(path)
   try:
@@ -124,6 +128,8 @@ def load(path) -> Timings:
   for key in ("t_on", "t_off"):
     v = doc[key]
     numbers = isinstance(v, list) and all(isinstance(e, (int, float)) and not isinstance(e, bool) for e in v)
-    if not numbers or len(v) != N_MTG:
-      raise ValueError(f"{path}: {key} must be a list of {N_MTG} numbers")
+    if not numbers or not v:
+      raise ValueError(f"{path}: {key} must be a list of numbers")
+  if len(doc["t_on"]) != len(doc["t_off"]):
+    raise ValueError(f"{path}: t_on has {len(doc['t_on'])} numbers and t_off {len(doc['t_off'])}: one pair per MTG")
   return Timings(np.asarray(doc["t_on"], dtype=float), np.asarray(doc["t_off"], dtype=float))

@@ -174,6 +174,7 @@ class Run:
     self.checkpoint(
       {
         "config": dataclasses.asdict(self.config),
+        "model": self.problem.model.definition.name,
         "athlete": self.problem.model.athlete.to_dict(),
         "rollouts": self.rollouts,
         "gradients": self.gradients,
