@@ -51,7 +51,7 @@ from pitchjax import athlete as athlete_lib
 from pitchjax import model as model_lib
 from pitchjax import results, solve
 
-_SPEC_KEYS = ("name", "preset", "config", "athlete", "grid", "variants")
+_SPEC_KEYS = ("name", "model", "preset", "config", "athlete", "grid", "variants")
 _ATHLETE_KEYS = tuple(k for k in athlete_lib.TOP_KEYS if k != "name")
 _NAME = re.compile(r"[A-Za-z0-9_.=,+-]+")
 _CONFIG_KEYS = tuple(f.name for f in dataclasses.fields(solve.Config))
@@ -65,13 +65,15 @@ class Variant:
     name: its folder's name, unique in the sweep.
     values: what it sets, as the spec gave it (the table's columns).
     config: the search.
-    athlete: the arm.
+    athlete: the athlete.
+    model: the model's name (``pitchjax.model.MODELS``; the spec's ``model``, the paper's by default).
   """
 
   name: str
   values: dict
   config: solve.Config
   athlete: athlete_lib.Athlete
+  model: str = model_lib.PAPER.name
 
 
 def load_spec(path) -> dict:
@@ -94,6 +96,9 @@ def variants(spec: dict) -> list[Variant]:
   for key in spec:
     if key not in _SPEC_KEYS:
       raise ValueError(f"unknown sweep key {key!r}; the keys are {_SPEC_KEYS}")
+  model = spec.get("model", model_lib.PAPER.name)
+  if model not in model_lib.MODELS:
+    raise ValueError(f"unknown model {model!r}; the models are {', '.join(model_lib.MODELS)}")
   if ("grid" in spec) == ("variants" in spec):
     raise ValueError("a sweep spec has either a [grid] or a list of variants")
   if "grid" in spec:
@@ -126,7 +131,7 @@ def variants(spec: dict) -> list[Variant]:
     config = solve.preset(
       spec.get("preset", "default"), **(base_config | {k: row[k] for k in row if k in _CONFIG_KEYS})
     )
-    out.append(Variant(name, row, config, _athlete(base_athlete | athlete_keys, name)))
+    out.append(Variant(name, row, config, _athlete(base_athlete | athlete_keys, name), model))
   names = [v.name for v in out]
   if len(set(names)) != len(names):
     raise ValueError(f"two variants named {next(n for n in names if names.count(n) > 1)!r}")
@@ -164,8 +169,8 @@ def _groups(vs: list[Variant]) -> list[list[int]]:
 
 
 def _model(v: Variant) -> model_lib.Model:
-  """The variant's arm (the packaged one for the paper's athlete, else MjSpec's): what its result records."""
-  return model_lib.load_model(athlete=v.athlete)
+  """The variant's model (the packaged one for the reference athlete, else MjSpec's): what its result records."""
+  return model_lib.load_model(v.model, athlete=v.athlete)
 
 
 def run(
@@ -239,7 +244,7 @@ def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) ->
   if len(vs) == 1:
     found = [solve.optimize(_model(vs[0]), vs[0].config, progress=search_progress)]
   else:
-    reference = model_lib.load_model()
+    reference = model_lib.load_model(vs[0].model)
     values = model_lib.segment_values(reference.definition, reference.mj_model)
     factors = [v.athlete.factors(values) for v in vs]
     progress = None
@@ -263,7 +268,9 @@ def _read(folder: pathlib.Path, v: Variant) -> dict | None:
   if not path.is_file():
     return None
   doc = json.loads(path.read_text())
-  recorded = {k: doc.get(k) for k in ("variant", "config", "athlete")}
+  recorded = {k: doc.get(k) for k in ("variant", "config", "athlete")} | {
+    "model": doc.get("model", model_lib.PAPER.name)
+  }
   return doc if recorded == _as_json(_record(v)) else None
 
 
@@ -273,6 +280,7 @@ def _record(v: Variant) -> dict:
     "variant": {"name": v.name, "values": v.values},
     "config": dataclasses.asdict(v.config),
     "athlete": v.athlete.to_dict(),
+    "model": v.model,
   }
 
 

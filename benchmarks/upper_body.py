@@ -1,0 +1,102 @@
+"""The upper-body model (issue 33): its cost against the paper's arm, and its optimum against measured pitchers.
+
+Part 1, the price of the bigger model, both models in this process on this machine: the first call of the
+search's batch program (``Problem.eval``: trace and compile) and its time per batch afterwards, for the chain
+dynamics (the default) and MJX's stages.  Part 2, for each result file given: the pitch simulated with its loads,
+its constraints checked finer than the search sees them (MuJoCo C, RK4 at 1e-5 s: the torque and ROM excesses),
+and the ``pitchjax.validation`` table against ``literature.PITCHERS``.
+
+    python benchmarks/upper_body.py [--result runs/ub/result.json ...] [--batch 100] [--no-mjx]
+        [--out benchmarks/results/upper_body.md]
+"""
+
+import argparse
+import pathlib
+import time
+
+import jax
+import numpy as np
+
+import pitchjax
+from pitchjax import objective, reference, results, timings, validation
+
+_RESULTS = pathlib.Path(__file__).parent / "results"
+_FINE_DT = 1e-5
+
+
+def _price(name: str, dynamics: str, batch: int) -> tuple[float, float]:
+  """The first call of ``Problem.eval`` on a batch (s) and the best of three later calls (s)."""
+  model = pitchjax.load_model(name, dynamics=dynamics)
+  problem = objective.Problem(model)
+  batches = [timings.random_valid(k, batch, len(model.mtgs), problem.duration) for k in range(4)]
+  t0 = time.perf_counter()
+  jax.block_until_ready(problem.eval(batches[0]))
+  first = time.perf_counter() - t0
+  later = []
+  for x in batches[1:]:
+    t0 = time.perf_counter()
+    jax.block_until_ready(problem.eval(x))
+    later.append(time.perf_counter() - t0)
+  return first, min(later)
+
+
+def _fine_check(model, x) -> tuple[np.ndarray, np.ndarray]:
+  """Per joint, the peak net MTG torque's excess over T_max (N m) and the ROM excess (deg), MuJoCo C at 1e-5 s."""
+  duration = model.definition.duration
+  n = int(round(duration / _FINE_DT))
+  ref = reference.rollout(model, x, n, duration / n, "rk4")
+  t_max = np.asarray(pitchjax.model.joint_t_max(model.params), dtype=float)
+  q = np.rad2deg(ref.q)
+  rom = np.maximum(np.maximum(model.rom_deg[:, 0] - q.min(0), q.max(0) - model.rom_deg[:, 1]), 0)
+  return np.maximum(ref.mtg_peak.max(0) - t_max, 0), rom
+
+
+def main():
+  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--result", nargs="*", default=[], help="result.json files of the upper-body model")
+  parser.add_argument("--batch", type=int, default=100)
+  parser.add_argument("--no-mjx", action="store_true", help="skip MJX's stages in part 1")
+  parser.add_argument("--no-price", action="store_true", help="skip part 1")
+  parser.add_argument("--out", default=str(_RESULTS / "upper_body.md"))
+  args = parser.parse_args()
+  lines = ["# The upper-body model (issue 33)", "", results.header(), ""]
+  if not args.no_price:
+    lines += [
+      f"## The price of the bigger model: `Problem.eval` on a batch of {args.batch}",
+      "",
+      "| model | dynamics | steps | first call (s) | per batch (ms) | rollouts/s |",
+      "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in ("paper", "upper-body"):
+      for dynamics in ("chain",) if args.no_mjx else ("chain", "mjx"):
+        first, later = _price(name, dynamics, args.batch)
+        model = pitchjax.load_model(name)
+        steps = objective.Problem(model).n_steps + model.n_timings
+        lines.append(f"| {name} | {dynamics} | {steps} | {first:.1f} | {1e3 * later:.0f} | {args.batch / later:.0f} |")
+        print(lines[-1], flush=True)
+    lines.append("")
+  for path in args.result:
+    model = pitchjax.load_model("upper-body")
+    x = timings.as_array(timings.load(path))
+    traj = pitchjax.simulate(model, x, validate=False, loads=True)
+    values = validation.quantities(model, traj)
+    torque, rom = _fine_check(model, np.asarray(x, dtype=float))
+    lines += [
+      f"## {path}",
+      "",
+      f"Release: v_x {values['ball_velocity_x']:.2f} m/s, speed {values['ball_speed']:.2f} m/s, height "
+      f"{values['release_height']:.2f} m, {values['release_x']:.2f} m ahead of the lead hip.",
+      "",
+      "MuJoCo C at 1e-5 s (RK4), per joint "
+      f"({', '.join(model.joints)}): torque over T_max (N m) {np.round(torque, 1).tolist()}; "
+      f"ROM excess (deg) {np.round(rom, 2).tolist()}.",
+      "",
+      *validation.table(values),
+      "",
+    ]
+  pathlib.Path(args.out).write_text("\n".join(lines) + "\n")
+  print("\n".join(lines))
+
+
+if __name__ == "__main__":
+  main()

@@ -1,0 +1,190 @@
+"""The upper-body model (issue 33): its definition against its MJCF and sources, its directions, and parity of the
+chain dynamics, the loads and the rollout with MuJoCo C."""
+
+import jax
+import mujoco
+import numpy as np
+import pytest
+
+import pitchjax
+from pitchjax import chain, loads, objective, reference, sim, timings, upper_body, validation
+from pitchjax import model as model_lib
+
+_UB = model_lib.UPPER_BODY
+# float64: the same quantities as MuJoCo C's in another order of arithmetic (tests/test_chain.py, test_loads.py).
+_TOL_64 = 1e-9
+
+
+@pytest.fixture(scope="module")
+def ub():
+  return pitchjax.load_model("upper-body")
+
+
+def _posed(m, q):
+  d = mujoco.MjData(m)
+  d.qpos[:] = q
+  mujoco.mj_kinematics(m, d)
+  return d
+
+
+def test_the_definition_is_the_sources_and_the_mjcf(ub):
+  m = ub.mj_model
+  assert tuple(m.joint(i).name for i in range(m.njnt)) == _UB.joints == upper_body.JOINTS
+  assert len(_UB.mtgs) == 20 and _UB.n_timings == 40
+  # An MTG pair at every joint, opposite signs.
+  for j in _UB.joints:
+    signs = sorted(s for k, s in zip(_UB.mtg_joint, _UB.mtg_sign, strict=True) if k == j)
+    assert signs == [-1.0, 1.0], j
+  # The state at foot contact lies inside the ROM, and every passive breakpoint sits at a ROM end (the paper's rule,
+  # docs/upper-body.md 4) but the elbow's, as the paper prints it.
+  rom = np.asarray(_UB.rom_deg)
+  assert np.all((rom[:, 0] < _UB.q0_deg) & (np.asarray(_UB.q0_deg) < rom[:, 1]))
+  theta = np.rad2deg(np.asarray(_UB.passive)[:, 4:])
+  for j, name in enumerate(_UB.joints):
+    if name not in ("elbow", "shoulder_horizontal"):
+      np.testing.assert_allclose(theta[j], rom[j], atol=0.2, err_msg=name)
+  # The modelled mass: de Leva's pelvis, trunk, head and one arm (60.3 % of 73 kg) plus the glove arm's lump, the
+  # throwing arm and the ball (docs/upper-body.md 2.2: 44.0 kg and the ball).
+  np.testing.assert_allclose(m.body_mass.sum() - 0.145, 44.0, atol=0.01)
+  np.testing.assert_allclose(np.rad2deg(ub.q0), _UB.q0_deg)
+  np.testing.assert_array_equal(ub.qdot0, 0.0)
+
+
+def test_neutral_pose_is_the_papers():
+  # q = 0: trunk upright and square, humerus horizontal along +z, arm straight, palm down (the paper's pose).
+  m = pitchjax.load_model("upper-body").mj_model
+  d = _posed(m, np.zeros(m.nq))
+  shoulder, elbow, wrist = (d.xpos[m.body(b).id] for b in ("upper_arm", "forearm", "hand"))
+  np.testing.assert_allclose((elbow - shoulder) / np.linalg.norm(elbow - shoulder), [0, 0, 1], atol=1e-12)
+  np.testing.assert_allclose((wrist - elbow) / np.linalg.norm(wrist - elbow), [0, 0, 1], atol=1e-12)
+  np.testing.assert_allclose(d.xmat[m.body("hand").id].reshape(3, 3) @ [0, -1, 0], [0, -1, 0], atol=1e-12)
+  np.testing.assert_allclose(d.xpos[m.body("thorax").id][[0, 2]], [0, 0.0822], atol=1e-12)  # over MIDH
+
+
+@pytest.mark.parametrize(
+  "joint, body, local, toward",
+  [
+    ("pelvis_rotation", "upper_arm", (0, 0, 0), [1, 0, 0]),  # opening: the throwing shoulder toward the plate
+    ("lumbar_flexion", "thorax", (0, 0.5, 0), [1, 0, 0]),  # flexion: the head toward the plate
+    ("lumbar_lateral", "thorax", (0, 0.5, 0), [0, 0, -1]),  # contralateral tilt: the head toward the glove side
+    ("lumbar_rotation", "upper_arm", (0, 0, 0), [1, 0, 0]),  # toward the plate
+    ("shoulder_horizontal", "forearm", (0, 0, 0), [1, 0, 0]),  # horizontal flexion: the elbow forward
+    ("shoulder_abduction", "forearm", (0, 0, 0), [0, 1, 0]),  # abduction: the elbow up
+    ("elbow", "hand", (0, 0, 0), [1, 0, 0]),  # flexion carries the forearm from +z toward +x
+    ("forearm_rotation", "hand", (0.05, 0, 0), [0, -1, 0]),  # pronation: the thumb side (+x) toward -y
+    ("wrist", "ball", (0, 0, 0), [0, 1, 0]),  # extension moves the hand away from the palm (-y)
+  ],
+)
+def test_positive_directions(joint, body, local, toward):
+  m = pitchjax.load_model("upper-body").mj_model
+
+  def point(q):
+    d = _posed(m, q)
+    b = m.body(body).id
+    return d.xpos[b] + d.xmat[b].reshape(3, 3) @ local
+
+  q = np.zeros(m.nq)
+  p0 = point(q)
+  q[_UB.joints.index(joint)] = 1e-3
+  p1 = point(q)
+  assert np.dot(p1 - p0, toward) > 0.9 * np.linalg.norm(p1 - p0)
+
+
+def test_chain_and_loads_match_mujoco_c(x64, ub):
+  m = ub.mj_model
+  tr = chain.tree(m, ub.ball_site)
+  bodies = tuple(b for b in range(1, m.nbody) if m.body_jntnum[b])
+  rng = np.random.default_rng(0)
+  for _ in range(4):  # eagerly: the fused expression compiles for longer than it runs a few times
+    q, qdot, tau = rng.normal(size=m.nv), rng.normal(size=m.nv) * 10, rng.normal(size=m.nv) * 50
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:], d.qfrc_applied[:] = q, qdot, tau
+    mujoco.mj_forward(m, d)
+    mujoco.mj_rnePostConstraint(m, d)
+    qacc = np.asarray(chain.forward(tr, q, qdot, tau))
+    np.testing.assert_allclose(qacc, d.qacc, atol=_TOL_64 * np.abs(d.qacc).max())
+    got = np.asarray(chain.loads(tr, q, qdot, qacc, bodies))
+    want = np.array(
+      [loads._in_load_frame(m, np, b, d.qpos, d.cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in bodies]
+    )
+    np.testing.assert_allclose(got, want, atol=_TOL_64 * np.abs(want).max())
+
+
+def test_the_shoulder_load_frame_follows_abduction_not_axial_spin(x64, ub):
+  # The shoulder's frame: horizontal flexion and abduction, without the humerus's spin (pitchjax.loads): its z axis
+  # along the humerus whatever the spin, its y axis the trunk's at 90 deg of anatomical abduction (q = 0).
+  m = ub.mj_model
+  b = m.body("upper_arm").id
+  q = np.zeros(m.nq)
+  q[_UB.joints.index("shoulder_abduction")] = 0.4
+  q[_UB.joints.index("shoulder_rotation")] = 1.3
+  d = _posed(m, q)
+  force = np.zeros_like(d.cfrc_int)
+  force[b, 3:] = d.xmat[b].reshape(3, 3)[:, 2]  # a unit force along the humerus
+  frame = loads._in_load_frame(m, np, b, d.qpos, force, d.subtree_com, d.xanchor, d.xmat)
+  np.testing.assert_allclose(frame[:3], [0, 0, 1], atol=1e-12)
+
+
+def test_rollout_matches_mujoco_c(x64):
+  ub = pitchjax.load_model("upper-body")
+  x = timings.random_valid(4, 1, len(ub.mtgs), _UB.duration)[0]
+  n_steps = 145
+  ref = reference.rollout(ub, x, n_steps, _UB.duration / n_steps, "rk4", with_loads=True)
+  traj = pitchjax.simulate(ub, x, dt=_UB.duration / n_steps, loads=True)
+  np.testing.assert_allclose(traj.time, ref.time, atol=1e-15)
+  np.testing.assert_allclose(traj.q, ref.q, atol=1e-9)
+  np.testing.assert_allclose(traj.qdot, ref.qdot, atol=1e-7)
+  np.testing.assert_allclose(traj.ball_vel[-1], ref.ball_vel, atol=1e-9)
+  np.testing.assert_allclose(traj.mtg_peak, ref.mtg_peak, atol=1e-6)
+  np.testing.assert_allclose(traj.load_peak, ref.load_peak, atol=1e-6 * np.abs(ref.load_peak).max())
+  # The objective reads the model's ROM, joints and MTGs (40 timings, 10 joints).
+  ev = objective.Problem(ub, dt=_UB.duration / n_steps).eval(x[None])
+  assert ev.rom.shape == (1, 10) and ev.timing.shape == (1, 20)
+  np.testing.assert_allclose(ev.ball_velocity[0], ref.ball_vel, atol=1e-9)
+
+
+def test_timings_of_the_other_model_are_refused(ub, paper_x):
+  with pytest.raises(ValueError, match="upper-body model has 40 numbers"):
+    sim.simulate(ub, paper_x)
+
+
+def test_load_model_names_the_models():
+  with pytest.raises(ValueError, match="unknown model 'lower-body'; the models are paper, upper-body"):
+    pitchjax.load_model("lower-body")
+  assert jax.tree.structure(pitchjax.load_model("upper-body").params) == jax.tree.structure(
+    pitchjax.load_model().params
+  )
+
+
+def test_validation_reads_segment_spins_tilts_and_times(ub):
+  # Two states: at rest, then the pelvis opening at 1 rad/s, the thorax turning 2 rad/s on it, flexed 0.3 rad and
+  # tilted 0.2 rad toward the glove side (flexion first: the tilt is about the flexed frame's -x, so read without
+  # flexion), the arm abducted 0.1 rad above horizontal.
+  j = {name: i for i, name in enumerate(_UB.joints)}
+  q, qdot = np.zeros((2, 10)), np.zeros((2, 10))
+  q[1, j["lumbar_lateral"]], q[1, j["shoulder_abduction"]] = 0.2, 0.1
+  qdot[1, j["pelvis_rotation"]], qdot[1, j["lumbar_rotation"]] = 1.0, 2.0
+  traj = sim.Trajectory(
+    time=np.array([0.0, 0.1]),
+    q=q,
+    qdot=qdot,
+    ball_pos=np.zeros((2, 3)),
+    ball_vel=np.array([[0.0, 0, 0], [30.0, 0, 40.0]]),
+    mtg_torque=np.zeros((1, 20)),
+    joint_torque=np.zeros((1, 10)),
+    mtg_peak=np.zeros((1, 10)),
+    loads=np.zeros((1, loads.SIZE)),
+    load_peak=np.arange(loads.SIZE, dtype=float)[None],
+  )
+  v = validation.quantities(ub, traj)
+  assert v["ball_speed"] == pytest.approx(50.0)
+  assert v["peak_pelvis_angular_velocity"] == pytest.approx(np.rad2deg(1.0))
+  # The lumbar axis is the thorax's, tilted 0.2 rad off the vertical.
+  assert v["peak_thorax_angular_velocity"] == pytest.approx(np.rad2deg(1.0 + 2.0 * np.cos(0.2)))
+  assert v["trunk_lateral_tilt_at_release"] == pytest.approx(np.rad2deg(0.2))
+  assert v["trunk_forward_tilt_at_release"] == pytest.approx(0.0, abs=1e-9)
+  assert v["shoulder_abduction_at_release"] == pytest.approx(90 + np.rad2deg(0.1))
+  assert v["time_of_peak_pelvis"] == pytest.approx(1.0)
+  assert v["elbow_varus"] == loads.NAMES.index("elbow_varus")
+  with pytest.raises(ValueError, match="not the paper model"):
+    validation.quantities(pitchjax.load_model(), traj)
