@@ -37,9 +37,12 @@ from pitchjax.model import Model
 BLOCK = 128
 # The Summary's fields, nj rows each, in the kernel's output (padded to a power of two: Triton's blocks must be).
 _FIELDS = ("q_min", "q_max", "qdot_peak", "mtg_peak", "q", "qdot")
-# Base-3 digits (one MTG's activation, -1, 0 or 1, each) packed in one number: float32 holds the integers below
-# 2^24 exactly, and 3^15 < 2^24 < 3^16.
-_DIGITS = 15
+# Base-3 digits (one MTG's activation, -1, 0 or 1, each) packed in one float32 number.  Unpacking divides by 3^k,
+# which XLA may compute as a product by a rounded reciprocal: a quotient below 3^(D - k) is off by up to 1.2e-7 of
+# it, and must stay nearer its true value than 3^-k (the gap to the next integer) for its floor to be right, so 3^D
+# must stay well below 8e6.  D = 15 (3^15 < 2^24, every code exact) lost 13 digits of 5120
+# (tests/test_upper_body.py); 12 leaves a margin of 16.
+_DIGITS = 12
 
 
 def _pow2(n: int) -> int:

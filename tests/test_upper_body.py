@@ -188,3 +188,16 @@ def test_validation_reads_segment_spins_tilts_and_times(ub):
   assert v["elbow_varus"] == loads.NAMES.index("elbow_varus")
   with pytest.raises(ValueError, match="not the paper model"):
     validation.quantities(pitchjax.load_model(), traj)
+
+
+def test_the_kernel_packs_twenty_activations_exactly():
+  # Base-3 digits, 12 to a float32 word: the upper body's 20 MTGs take two words, every digit back (with 15 to a
+  # word, 13 of these 5120 digits came back wrong: kernel._DIGITS says why).
+  from pitchjax import kernel
+
+  active = np.random.default_rng(0).integers(-1, 2, size=(256, 20)).astype(np.float32)
+  codes = kernel._pack(jax.numpy.asarray(active))
+  assert codes.shape == (256, 2) and codes.dtype == np.float32
+  back = np.stack(kernel._unpack([codes[:, 0], codes[:, 1]], 20), axis=-1)
+  np.testing.assert_array_equal(back, active)
+  assert float(codes.max()) < 2**24
