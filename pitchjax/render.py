@@ -35,8 +35,10 @@ _RUBBER_RGBA = np.array([0.95, 0.95, 0.95, 1.0], np.float32)  # the two plates, 
 _SKY_RGBA = np.array([0.26, 0.36, 0.45, 1.0], np.float32)  # half the sky's colour: it glows, and the lights add as much
 _SKY_GLOW = 1.0  # the sky's own light (MuJoCo's emission): about the same sky (within 15 %) from any camera
 _LINE_PIXELS = 3  # the width of the ball's path and of the field's lines
-# What of the MJCF is drawn: all but its static geoms (its patch of floor), the field being drawn in their place.
-_DRAWN = mujoco.mjtCatBit.mjCAT_DYNAMIC | mujoco.mjtCatBit.mjCAT_DECOR
+# What of the MJCF is drawn: all but its patch of floor (the geom named ``ground``), the field being drawn in its
+# place; its other static geoms are drawn (the upper body's braced lead leg).
+_DRAWN = mujoco.mjtCatBit.mjCAT_ALL
+_FLOOR = "ground"
 # The field's sizes, after the Official Baseball Rules: the mound (2.01 and its diagram), the pitcher's plate (2.04);
 # home plate's (2.02), the two plates' places and the mound's height are flight.Field's.  The mound is a dome here, its
 # top at the rubber's height: the rules' flat top and slope of 1 in per ft toward the plate are not drawn.
@@ -262,6 +264,7 @@ class _GLContext:
   def __init__(self, model, name, width, height):
     self.m, self.d = model.mj_model, mujoco.MjData(model.mj_model)
     self.ball = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_GEOM, "ball")
+    self.floor = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_GEOM, _FLOOR)
     self.gl = importlib.import_module(f"mujoco.{name}").GLContext(width, height)
     self.gl.make_current()
     self.scene = mujoco.MjvScene(self.m, maxgeom=2000)
@@ -297,6 +300,8 @@ class _GLContext:
     for geom in (self.scene.geoms[k] for k in range(self.scene.ngeom)):
       if geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and geom.objid == self.ball:
         geom.pos[:] = trace[-1]  # in the hand until release, then in flight
+      elif geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and geom.objid == self.floor:
+        geom.rgba[3] = 0.0
     for kind, size, pos, mat, rgba in solids:
       self._geom(kind, size, pos, mat, rgba).specular = 0.0  # grass, dirt and rubber are matte
     # The sky: a wall across the view, _SKY ahead, facing the eye.
