@@ -118,7 +118,7 @@ def main():
     q, q_ref = np.rad2deg(np.asarray(traj.q)), np.rad2deg(ref.q)
     rom = np.asarray(paper.ROM_DEG)
     past = max(0.0, float(np.max(np.maximum(q_ref - rom[:, 1], rom[:, 0] - q_ref))))
-    over_all = sum(_over(ref.time, ref.mtg_peak[:, j], t_max[j])[0] for j in range(len(model.JOINTS)))
+    over_all = sum(_over(ref.time, ref.mtg_peak[:, j], t_max[j])[0] for j in range(len(arm.joints)))
     lines.append(
       f"| {name} | {arm.athlete.label} | {duration * 1e3:g} | {float(traj.ball_vel[-1, 0]):.3f} | "
       f"{ref.ball_vel[0]:.3f} | {float(np.max(ref_peak - t_max)):+.2f} | {over_all:.2f} | {past:.3f} | "
@@ -134,7 +134,7 @@ def main():
       "| ROM (deg) | min / max (deg) | reference min / max (deg) |",
       "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for j, joint in enumerate(model.JOINTS):
+    for j, joint in enumerate(arm.joints):
       limit = t_max[j]
       over, start = _over(ref.time, ref.mtg_peak[:, j], limit)
       lo, hi = paper.ROM_DEG[j]
@@ -143,15 +143,15 @@ def main():
         f"{'' if start is None else f'{start:.2f}'} | {lo:g} .. {hi:g} | {q[:, j].min():.2f} / {q[:, j].max():.2f} | "
         f"{q_ref[:, j].min():.2f} / {q_ref[:, j].max():.2f} |"
       )
-    rotation = model.JOINTS.index("shoulder_rotation")
+    rotation = arm.joints.index("shoulder_rotation")
     peak_er = np.argmax(ref.q[:, rotation])
     t = timings.split(x)
-    used = {m: 1e3 * (b - a) for m, a, b in zip(model.MTGS, t.t_on, t.t_off, strict=True)}
+    used = {m: 1e3 * (b - a) for m, a, b in zip(arm.mtgs, t.t_on, t.t_off, strict=True)}
     details += [
       "",
       f"The shoulder's external rotation peaks ({q_ref[peak_er, rotation]:.1f} deg) at {1e3 * ref.time[peak_er]:.2f} "
       f"ms; IR is on from "
-      f"{1e3 * t.t_on[model.MTGS.index('IR')]:.2f} ms. MTGs on for (ms): "
+      f"{1e3 * t.t_on[arm.mtgs.index('IR')]:.2f} ms. MTGs on for (ms): "
       + ", ".join(f"{m} {d:.1f}" for m, d in used.items())
       + ".",
     ]

@@ -17,7 +17,6 @@ import mujoco
 import numpy as np
 
 import pitchjax
-from pitchjax import model as model_lib
 from pitchjax import mtg, paper, results
 
 
@@ -60,7 +59,8 @@ def main():
   ke0 = segment_kinetic_energy(m, traj.q[0], traj.qdot[0])
   ke1 = segment_kinetic_energy(m, traj.q[-1], traj.qdot[-1])
   dq = np.diff(traj.q, axis=0)
-  joint = np.array([model_lib.JOINTS.index(j) for j in model_lib.MTG_JOINT])
+  definition = arm.definition
+  joint = np.array([definition.joints.index(j) for j in definition.mtg_joint])
   work = np.sum(traj.mtg_torque * dq[:, joint], axis=0)
   passive = traj.joint_torque - traj.mtg_torque @ np.asarray(arm.params.mtg_to_joint).T
   passive_work = float(np.sum(passive * dq))
@@ -69,11 +69,12 @@ def main():
   on_time = np.clip(x[7:], 0, paper.DURATION) - np.clip(x[:7], 0, paper.DURATION)
   t_max, w_max = np.asarray(arm.params.t_max), np.asarray(arm.params.omega_max)
   bound = np.array([t_max[i] * peak_power_factor(w_max[i]) * on_time[i] for i in range(7)])
-  # Any timing: at each joint the net active torque is at most that joint's T_max,
-  # so its power is at most T_max times the peak power factor, for 60 ms.
+  # Any timing: at each joint the net active torque is at most that joint's T_max (its MTGs' largest),
+  # so its power is at most T_max times the peak power factor (its MTGs' largest), for 60 ms.
+  per_mtg = [t * peak_power_factor(w) for t, w in zip(definition.t_max, definition.omega_max, strict=True)]
   any_timing = sum(
-    t * peak_power_factor(w) * paper.DURATION
-    for t, w in zip(model_lib.JOINT_T_MAX, model_lib.JOINT_OMEGA_MAX, strict=True)
+    max(p for p, at in zip(per_mtg, definition.mtg_joint, strict=True) if at == j) * paper.DURATION
+    for j in definition.joints
   )
   speed = float(np.linalg.norm(traj.ball_vel[-1]))
   ball_mass = m.body_mass[m.body("ball").id]
@@ -94,7 +95,7 @@ def main():
     "| --- | --- | --- | --- |",
   ]
   lines += [
-    f"| {name} | {1e3 * on_time[i]:.1f} | {work[i]:.1f} | {bound[i]:.1f} |" for i, name in enumerate(model_lib.MTGS)
+    f"| {name} | {1e3 * on_time[i]:.1f} | {work[i]:.1f} | {bound[i]:.1f} |" for i, name in enumerate(definition.mtgs)
   ]
   gain = sum(ke1.values()) - sum(ke0.values())
   lines += [

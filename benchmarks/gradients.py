@@ -35,7 +35,7 @@ def accuracy(points):
   with jax.enable_x64(True):
     arm = pitchjax.load_model()
     problem = objective.Problem(arm, load_limits={"elbow_varus": 1.0})
-    names = ("v_x", *objective.constraint_names())
+    names = ("v_x", *objective.constraint_names(arm))
     for label, x, one_sided in points:
       d = x.size
       steps = (H_SIDE if one_sided else H) * np.eye(d)

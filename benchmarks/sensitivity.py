@@ -85,7 +85,8 @@ def main():
     "",
     results.header(),
     f"At the best known optimum (results/best_known.json), v_x {s.vx:.3f} m/s; {len(s.names)} parameters "
-    f"(model.PARAMETERS whose value is not 0), forward mode: {compile_s:.1f} s with its compile, {run_s:.2f} s a call.",
+    f"(the model's parameters, Definition.parameters, whose value is not 0), forward mode: {compile_s:.1f} s with "
+    f"its compile, {run_s:.2f} s a call.",
     f"Active constraints: {', '.join(s.active)}; multipliers (m/s per deg or N m): "
     f"{', '.join(f'{v:.4f}' for v in s.multipliers)}; stationarity residual {s.residual:.3f} of |grad v_x| "
     "in the free timings.",

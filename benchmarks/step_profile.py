@@ -144,7 +144,7 @@ def main():
       assert 'jacobian="sparse"' in text, "the MJCF no longer asks for the sparse mass matrix"
       f.write(text.replace('jacobian="sparse"', 'jacobian="dense"'))
       f.flush()
-      variants.append(_compiled(pitchjax.load_model(f.name, dynamics="mjx"), x, n, dt, {}))
+      variants.append(_compiled(pitchjax.load_model(path=f.name, dynamics="mjx"), x, n, dt, {}))
   steps = _STEPS[args.dynamics]
   for _, patch in steps:
     patches = {**patches, **patch}
@@ -155,7 +155,7 @@ def main():
   saved = -np.diff([full, *ablated])
   rows = [(label, t) for (label, _), t in zip(steps, saved, strict=True)]
   rows.append(("what is left: the scan, the RK4 arithmetic", ablated[-1]))
-  us = 1e6 / (b * (n + timings.SIZE))  # s per batch -> us per step (the regular ones and the switches') per rollout
+  us = 1e6 / (b * (n + arm.n_timings))  # s per batch -> us per step (the regular ones and the switches') per rollout
   variants_note = ""
   if args.dynamics == "mjx":
     whole_forward, dense = times[1:3]
@@ -173,7 +173,7 @@ def main():
       "",
       results.header(),
       f"{args.dynamics} dynamics, "
-      f"batch {b}, {arm.params.t_max.dtype}, {problem.integrator} {n + timings.SIZE} steps, best of {args.repeats}, "
+      f"batch {b}, {arm.params.t_max.dtype}, {problem.integrator} {n + arm.n_timings} steps, best of {args.repeats}, "
       "interleaved. "
       "Each row: what taking that piece out of the rollout (on top of the rows above it) saved.",
       "",

@@ -97,9 +97,9 @@ def _switch_steps_cost(arm, batch):
   started at every switch: their ratio is what the 14 added steps cost.
   """
   default = objective.Problem(arm)
-  fewer = objective.Problem(arm, dt=default.duration / (default.n_steps - timings.SIZE))
+  fewer = objective.Problem(arm, dt=default.duration / (default.n_steps - arm.n_timings))
   times = _interleaved((default, fewer), batch)
-  return tuple((p.n_steps + timings.SIZE, t) for p, t in zip((default, fewer), times, strict=True))
+  return tuple((p.n_steps + arm.n_timings, t) for p, t in zip((default, fewer), times, strict=True))
 
 
 def _stages_cost(arm, batch) -> str:
@@ -127,7 +127,8 @@ def _constraint_costs(arm, batch) -> list[str]:
   """The lines that say what a load limit, the strike objective and athletes side by side cost per rollout, against
   the plain objective."""
   # What an athlete changes (pitchjax.athlete): every segment, the hips, T_max and the passive torques.
-  athlete_parameters = tuple(sorted(athlete.Athlete(height=1.9, mass=95.0).factors(model.segment_values(arm.mj_model))))
+  values = model.segment_values(arm.definition, arm.mj_model)
+  athlete_parameters = tuple(sorted(athlete.Athlete(height=1.9, mass=95.0).factors(values)))
   plain, limited, strike, athletes = (
     objective.Problem(arm),
     objective.Problem(arm, load_limits={"elbow_varus": 100.0}),
@@ -169,7 +170,7 @@ def main():
     results.write_table(args.out, [title, "", results.header(), "", *constraints])
     return
   problem = objective.Problem(arm)
-  n_steps = problem.n_steps + timings.SIZE  # the regular steps and one from each switch
+  n_steps = problem.n_steps + arm.n_timings  # the regular steps and one from each switch
   evals = n_steps * _STAGES[problem.integrator]
 
   x1 = timings.random_valid(0, 1)[0]
@@ -238,7 +239,7 @@ def main():
   lines += [
     "",
     f"The steps from every switch (chain, batch {args.switch_batch}, best of 5 each, interleaved): the default's "
-    f"{n} steps take {with_switches * 1e3:.2f} ms, the same program with {n_plain} ({n_plain - timings.SIZE} "
+    f"{n} steps take {with_switches * 1e3:.2f} ms, the same program with {n_plain} ({n_plain - arm.n_timings} "
     f"regular) {without * 1e3:.2f} ms: {with_switches / without:.3f}x, for {n / n_plain:.3f}x the steps.",
     "",
     _stages_cost(arm, args.switch_batch),

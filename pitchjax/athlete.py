@@ -108,7 +108,7 @@ class Athlete:
     return f"{self.name or 'athlete'} ({self.height:g} m, {self.mass:g} kg{extra})"
 
   def factors(self, reference: dict) -> dict:
-    """The athlete as factors on the reference model's values, ``pitchjax.model.PARAMETERS`` named.
+    """The athlete as factors on the reference model's values, ``Definition.parameters`` named.
 
     Args:
       reference: per ``(segment, field)`` of every segment the model scales,

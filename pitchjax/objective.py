@@ -427,7 +427,7 @@ class Problem:
   ):
     """``load_limits``: ``{component: limit}`` (``pitchjax.loads.NAMES``; N, N m), bounds on each one's magnitude.
 
-    ``parameters``: names of ``pitchjax.model.PARAMETERS`` (or its groups) that
+    ``parameters``: names of ``model.definition.parameters`` (or its groups) that
     each row of a batch may scale by its own factors (``eval``'s ``factors``,
     ``pitchjax.model.scaled``), so that one batch holds several athletes; ()
     for the model as loaded.

@@ -11,7 +11,7 @@ The style guide puts these in ``model.py``; they live here because
 
 Angles here are in the paper's units (degrees) where the paper gives degrees,
 and are converted once, where they are used.  Joint order is
-``pitchjax.model.JOINTS``; MTG order is Table IV's, ``pitchjax.model.MTGS``.
+``pitchjax.model.PAPER.joints``; MTG order is Table IV's, ``PAPER.mtgs``.
 """
 
 # Section II.A: the average male whose segments Table I gives (de Leva 1996):

@@ -418,7 +418,7 @@ class SideBySide:
   ):
     """``progress``: called after every batch as ``progress(searches done, searches, rollouts, seconds)``, the
     rollouts and seconds since the searches were made.  ``factors``: per search, ``{parameter: factor}`` on
-    ``model`` (``pitchjax.model.PARAMETERS`` or its groups; the chain dynamics), or None: the model as it is.
+    ``model`` (``model.definition.parameters`` or its groups; the chain dynamics), or None: the model as it is.
 
     Raises:
       ValueError: no configurations, configurations that differ in more than their seeds and load limits,

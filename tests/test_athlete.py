@@ -32,8 +32,11 @@ def test_the_reference_athlete_rebuilds_the_packaged_mjcf_exactly():
 def test_an_athlete_scales_segments_by_height_and_mass_and_keeps_the_ball():
   ref, pro = pitchjax.load_model(), pitchjax.load_model(athlete=_PRO)
   lam, mu = 1.90 / paper.REFERENCE_HEIGHT, 95.0 / paper.REFERENCE_MASS
-  before, after = model_lib.segment_values(ref.mj_model), model_lib.segment_values(pro.mj_model)
-  for s in athlete.SEGMENTS:
+  paper_model = model_lib.PAPER
+  before, after = (model_lib.segment_values(paper_model, m.mj_model) for m in (ref, pro))
+  segments = tuple(s.body for s in paper_model.segments)
+  assert segments == ("trunk", "upper_arm", "forearm", "hand")
+  for s in segments:
     np.testing.assert_allclose(after[s, "length"], lam * before[s, "length"], rtol=1e-12)
     np.testing.assert_allclose(after[s, "mass"], mu * before[s, "mass"], rtol=1e-12)
     np.testing.assert_allclose(after[s, "inertia"], mu * lam**2 * before[s, "inertia"], rtol=1e-12)
@@ -42,16 +45,18 @@ def test_an_athlete_scales_segments_by_height_and_mass_and_keeps_the_ball():
   assert r.pos[1] == b.pos[1] and np.isclose(r.pos[2], lam * b.pos[2])  # one radius off the palm, further along
   assert pro.mj_model.geom("ball").size[0] == ref.mj_model.geom("ball").size[0]
   # Strength with mass (Jaric 2002); the joints' torque limits follow it; the top speeds stay.
-  np.testing.assert_allclose(model_lib.joint_t_max(pro.params), mu * np.asarray(model_lib.JOINT_T_MAX), rtol=1e-6)
+  np.testing.assert_allclose(
+    model_lib.joint_t_max(pro.params), mu * np.asarray(model_lib.joint_t_max(paper_model)), rtol=1e-6
+  )
   np.testing.assert_array_equal(pro.params.omega_max, ref.params.omega_max)
   np.testing.assert_array_equal(pro.qdot0, ref.qdot0)
 
 
 def test_measured_segments_replace_the_scaled_ones():
   a = athlete.from_dict({"height": 1.9, "mass": 95, "forearm": {"length": 0.3, "mass": 1.5}, "t_max_scale": 1.1})
-  values = model_lib.segment_values(pitchjax.load_model(athlete=a).mj_model)
+  values = model_lib.segment_values(model_lib.PAPER, pitchjax.load_model(athlete=a).mj_model)
   assert np.isclose(values["forearm", "length"], 0.3) and np.isclose(values["forearm", "mass"], 1.5)
-  ref = model_lib.segment_values(pitchjax.load_model().mj_model)
+  ref = model_lib.segment_values(model_lib.PAPER, pitchjax.load_model().mj_model)
   # Its inertia follows the given mass and length, as Table I's would.
   expected = ref["forearm", "inertia"] * (1.5 / ref["forearm", "mass"]) * (0.3 / ref["forearm", "length"]) ** 2
   assert np.isclose(values["forearm", "inertia"], expected)
@@ -63,7 +68,7 @@ def test_scaled_factors_give_the_built_athletes_dynamics(x64):
   # in the MjSpec-built MJCF: the chain's tree, and its accelerations against mj_forward.
   ref = pitchjax.load_model()
   pro = pitchjax.load_model(athlete=_PRO)
-  factors = _PRO.factors(model_lib.segment_values(ref.mj_model))
+  factors = _PRO.factors(model_lib.segment_values(ref.definition, ref.mj_model))
   traced = model_lib.scaled(ref, {k: jnp.asarray(v) for k, v in factors.items()})
   for a, b in zip(jax.tree.leaves(traced.tree), jax.tree.leaves(pro.tree), strict=True):
     np.testing.assert_allclose(a, b, rtol=1e-14)
@@ -106,10 +111,9 @@ def test_athlete_round_trips_through_its_dict_and_a_file(tmp_path):
     ({"mass": "heavy"}, "mass must be"),
     ({"mass": True}, "mass must be"),
     ({"weight": 80}, "unknown athlete key 'weight'"),
-    ({"elbow": {"length": 0.3}}, "unknown athlete key 'elbow'"),
     ({"forearm": {"lenght": 0.3}}, "unknown field 'lenght'"),
     ({"forearm": {"mass": -1}}, "forearm mass must be a positive"),
-    ({"forearm": 0.3}, "must be a table"),
+    ({"forearm": 0.3}, "unknown athlete key 'forearm'.* and tables of segments'"),  # a segment's is a table
     ({"t_max_scale": 0}, "t_max_scale must be"),
     ({"omega_max_scale": float("inf")}, "omega_max_scale must be"),
   ],
@@ -117,6 +121,14 @@ def test_athlete_round_trips_through_its_dict_and_a_file(tmp_path):
 def test_bad_athletes_are_refused(doc, message):
   with pytest.raises(ValueError, match=message):
     athlete.from_dict(doc)
+
+
+@pytest.mark.parametrize("model, segment", [("paper", "elbow"), ("upper-body", "trunk")])
+def test_an_unknown_segment_is_refused_when_the_model_is_loaded(model, segment):
+  # A table of a body the model does not scale: read, then refused by the model it is loaded for, named.
+  a = athlete.from_dict({"height": 1.9, segment: {"length": 0.3}})
+  with pytest.raises(ValueError, match=rf"unknown segments \['{segment}'\]"):
+    pitchjax.load_model(model, athlete=a)
 
 
 def test_unknown_parameters_and_mjx_are_refused_by_scaled(arm):

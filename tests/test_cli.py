@@ -25,7 +25,7 @@ def test_simulate_paper_prints_and_writes_json(tmp_path, capsys, arm):
   text = capsys.readouterr().out
   doc = json.loads(out.read_text())
   assert _KEYS <= doc.keys()
-  assert set(doc["release_angles_deg"]) == set(pitchjax.JOINTS)
+  assert set(doc["release_angles_deg"]) == set(arm.joints)
   assert doc["timings"] == pitchjax.paper_timings().to_dict()
   # The JSON holds what the library computes ...
   traj = pitchjax.simulate(arm, pitchjax.paper_timings())
@@ -34,7 +34,7 @@ def test_simulate_paper_prints_and_writes_json(tmp_path, capsys, arm):
   assert doc["ball_speed_mph"] == pytest.approx(doc["ball_speed"] / 0.44704)
   # ... and the table shows it beside the paper's numbers.
   assert f"{doc['ball_speed']:.2f}" in text and f"{paper.BALL_SPEED:.2f}" in text
-  for name in pitchjax.JOINTS:
+  for name in arm.joints:
     assert name in text
   # The flight to the plate, as flight.report has it, and its table.
   want = results.flight_report(arm, traj)
@@ -68,7 +68,18 @@ _GOOD_OFF = [0.0509, 0.06, 0.0491, 0.0, 0.036, 0.0111, 0.0396]
     (lambda p: ["simulate", "--timings", str(p / "missing.json")], "no such file"),
     (lambda p: ["simulate", "--timings", _timing_file(p, "not json")], "not JSON"),
     (lambda p: ["simulate", "--timings", _timing_file(p, '{"a": 1}')], "not a timing file"),
-    (lambda p: ["simulate", "--timings", _timing_file(p, json.dumps({"t_on": _GOOD_ON[:6], "t_off": _GOOD_OFF}))], "7"),
+    (
+      lambda p: ["simulate", "--timings", _timing_file(p, json.dumps({"t_on": _GOOD_ON[:6], "t_off": _GOOD_OFF}))],
+      "t_on has 6 numbers and t_off 7",
+    ),
+    (
+      lambda p: [
+        "simulate",
+        "--timings",
+        _timing_file(p, json.dumps({"t_on": _GOOD_ON[:6], "t_off": _GOOD_OFF[:6]})),
+      ],
+      "paper model has 14 numbers",
+    ),
     (
       lambda p: [
         "simulate",

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import pitchjax
-from pitchjax import flight, objective, paper, sensitivity, sim, solve, timings
-from pitchjax.timings import N_MTG
+from pitchjax import flight, model, objective, paper, sensitivity, sim, solve, timings
+
+N_MTG = len(model.PAPER.mtgs)
 
 # Central differences with h = 1e-6 s in float64, at a point where no time meets another (within h): truncation
 # (h^2 f'''/6) and round-off (eps/h) are both about 1e-9 of a derivative here.  Measured: 2e-8 relative at worst
@@ -41,7 +42,7 @@ def test_every_derivative_matches_central_differences(x64, random_x):
   # constraint function, the ROM's extremes, the torque peaks, a joint load's peak, the miss at the plate.
   arm = pitchjax.load_model()
   problem = _problem(arm)
-  names = objective.constraint_names()
+  names = objective.constraint_names(arm)
   x = random_x[0]
   points = np.concatenate([x[None], x + _H * np.eye(x.size), x - _H * np.eye(x.size)])
   for width, rtol in ((0.0, _FD_RTOL), (1e-4, _FD_RTOL_SMOOTH)):
@@ -130,7 +131,7 @@ def test_the_gradient_stage_descends_and_counts_what_it_asks_for(arm):
   start_cost = objective.walled_cost(objective.Problem(arm).eval(x0))
   assert float(r.evaluation.cost) < start_cost.min()
   x = np.concatenate([r.timings.t_on, r.timings.t_off])
-  assert np.all((x >= 0) & (x <= r.config.duration))
+  assert np.all((x >= 0) & (x <= arm.definition.duration))
 
 
 @pytest.mark.end_to_end

@@ -35,7 +35,8 @@ def _c_loads(m, q, qdot, tau):
 
 @pytest.mark.parametrize("which", ["arm", "tree"])
 def test_loads_match_mujoco_c(x64, which):
-  """Every body's load from its parent, at its first hinge, in that hinge's frame; on the arm, the 12 components."""
+  """Every body's load from its parent, at its first hinge, in its load frame (its hinges', the last undone where it
+  has several); on the arm, the 12 components."""
   m, site = model_and_site(which)
   tr = chain.tree(m, site)
   bodies = tuple(b for b in range(1, m.nbody) if m.body_jntnum[b])
@@ -50,7 +51,7 @@ def test_loads_match_mujoco_c(x64, which):
     d = _c_loads(m, q, qdot, tau)
     got = np.asarray(forward(q, qdot, tau))
     want = np.array(
-      [loads._at_first_hinge(m, np, b, d.qpos, d.cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in bodies]
+      [loads._in_load_frame(m, np, b, d.qpos, d.cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in bodies]
     )
     np.testing.assert_allclose(got, want, atol=_TOL_64 * np.abs(want).max())
     if which == "arm":
@@ -175,7 +176,8 @@ def test_a_window_closing_at_release_reads_no_load_after_it(arm):
   """docs/model.md: a window closing at the end is on through release; closing 0.1 ms before it, the step after it
   reads the load its torque's going leaves (the best known point under a varus limit of 90 N m: 38.6 N m, else 95)."""
   x = np.array(timings.as_array(timings.load(_DATA / "optimum_varus90_22944.json")), float)
-  closing = timings.N_MTG + np.flatnonzero(np.float32(x[timings.N_MTG :]) == np.float32(paper.DURATION))
+  n_mtg = len(arm.mtgs)
+  closing = n_mtg + np.flatnonzero(np.float32(x[n_mtg:]) == np.float32(paper.DURATION))
   assert closing.size == 2  # E_EXT and W_EXT stay on to the end (saved in float32: at the bound, in any precision)
   x[closing] = paper.DURATION
   earlier = x.copy()

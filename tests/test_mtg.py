@@ -95,16 +95,22 @@ def test_passive_torque_table_iii(joint, q, expected):
   assert float(mtg.passive_torque(q, 10.0, *k)) == pytest.approx(expected - 1.0, rel=_TOL)
 
 
+# Per joint, the paper's maximum isometric torque (N m) (section II.B).
+_JOINT_T_MAX = (paper.T_MAX_TRUNK, paper.T_MAX_SHOULDER, paper.T_MAX_SHOULDER, paper.T_MAX_ELBOW, paper.T_MAX_WRIST)
+
+
 def test_joint_torques_maps_mtgs_to_joints():
-  params = model.mtg_params()
-  q = jnp.asarray(model.Q0, jnp.float32)
+  definition = model.PAPER
+  params = model.mtg_params(definition)
+  q = jnp.asarray(np.deg2rad(definition.q0_deg), jnp.float32)
   qdot = jnp.zeros(5)
   passive = mtg.passive_torque(q, qdot, *params.passive.T)
-  for i, name in enumerate(model.MTGS):
+  np.testing.assert_array_equal(model.joint_t_max(definition), _JOINT_T_MAX)  # each joint's limit, its MTGs' largest
+  for i, name in enumerate(definition.mtgs):
     activation = jnp.where(jnp.arange(7) == i, 1.0, 0.0)  # MTG i alone on
     tau, torques = map(np.asarray, mtg.joint_torques(params, activation, q, qdot))
-    j = model.JOINTS.index(model.MTG_JOINT[i])
-    expected = model.MTG_SIGN[i] * model.JOINT_T_MAX[j]  # isometric (qdot = 0), fully on
+    j = definition.joints.index(definition.mtg_joint[i])
+    expected = definition.mtg_sign[i] * _JOINT_T_MAX[j]  # isometric (qdot = 0), fully on
     assert float(torques[i]) == pytest.approx(expected, rel=_TOL), name
     np.testing.assert_allclose(np.delete(torques, i), 0.0, atol=_TOL)
     np.testing.assert_allclose(tau - passive, np.eye(5)[j] * expected, rtol=_TOL, atol=1e-3)

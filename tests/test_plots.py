@@ -19,7 +19,7 @@ def paper_traj(arm):
 
 def test_joint_angles_a_panel_per_dof_with_the_rom(paper_traj):
   fig = plots.joint_angles(paper_traj)
-  assert len(fig.axes) == len(model_lib.JOINTS)
+  assert len(fig.axes) == len(model_lib.PAPER.joints)
   for j, ax in enumerate(fig.axes):
     (line,) = ax.get_lines()
     np.testing.assert_allclose(line.get_ydata(), np.rad2deg(np.asarray(paper_traj.q[:, j])), rtol=1e-6)
@@ -42,14 +42,15 @@ def test_normalized_angles_are_percentages(paper_traj):
 
 def test_net_torques_show_each_steps_peak_under_the_limit(paper_traj):
   fig = plots.net_torques(paper_traj)
-  assert len(fig.axes) == len(model_lib.JOINTS)
+  t_max = (paper.T_MAX_TRUNK, paper.T_MAX_SHOULDER, paper.T_MAX_SHOULDER, paper.T_MAX_ELBOW, paper.T_MAX_WRIST)
+  assert len(fig.axes) == len(model_lib.PAPER.joints)
   for j, ax in enumerate(fig.axes):
     (stairs,) = [p for p in ax.patches if hasattr(p, "get_data")]
     np.testing.assert_allclose(stairs.get_data().values, np.asarray(paper_traj.mtg_peak[:, j]), rtol=1e-6)
     np.testing.assert_allclose(stairs.get_data().edges, 1e3 * np.asarray(paper_traj.time), rtol=1e-6)
     (limit,) = ax.get_lines()
-    assert limit.get_ydata()[0] == model_lib.JOINT_T_MAX[j]
-    assert ax.get_ylim()[1] > max(model_lib.JOINT_T_MAX[j], float(paper_traj.mtg_peak[:, j].max()))
+    assert limit.get_ydata()[0] == t_max[j]
+    assert ax.get_ylim()[1] > max(t_max[j], float(paper_traj.mtg_peak[:, j].max()))
   plt.close(fig)
 
 
@@ -57,7 +58,7 @@ def test_activation_chart_bars_span_t_on_to_t_off():
   t = pitchjax.paper_timings()
   fig = plots.activation_chart(t)
   (ax,) = fig.axes
-  assert [label.get_text() for label in ax.get_yticklabels()] == list(model_lib.MTGS)
+  assert [label.get_text() for label in ax.get_yticklabels()] == list(model_lib.PAPER.mtgs)
   bars = ax.patches
   np.testing.assert_allclose([b.get_x() for b in bars], 1e3 * np.asarray(t.t_on), atol=1e-9)
   np.testing.assert_allclose([b.get_width() for b in bars], 1e3 * (np.asarray(t.t_off) - t.t_on), atol=1e-9)

@@ -76,7 +76,7 @@ def test_positive_directions(joint, body, toward):
   m, d0 = _posed(np.zeros(5))
   p0, _ = _body_frame(m, d0, body)
   q = np.zeros(5)
-  q[model.JOINTS.index(joint)] = 1e-3
+  q[model.PAPER.joints.index(joint)] = 1e-3
   m, d1 = _posed(q)
   p1, _ = _body_frame(m, d1, body)
   assert np.dot(p1 - p0, toward) > 0.9 * np.linalg.norm(p1 - p0)
@@ -98,7 +98,8 @@ def test_initial_state_is_table_ii_and_the_cocked_arm(arm, paper_x):
   traj = pitchjax.simulate(arm, paper_x)
   np.testing.assert_allclose(np.rad2deg(traj.q[0]), paper.Q0_DEG, atol=1e-4)
   np.testing.assert_allclose(np.rad2deg(traj.qdot[0]), paper.QDOT0_DEG, atol=1e-3)
-  m, d = _posed(model.Q0)
+  m, d = _posed(arm.q0)
+  np.testing.assert_array_equal(arm.q0, np.deg2rad(paper.Q0_DEG))
   shoulder, _ = _body_frame(m, d, "upper_arm")
   elbow, _ = _body_frame(m, d, "forearm")
   wrist, hand = _body_frame(m, d, "hand")
@@ -168,7 +169,7 @@ def test_peaks_match_a_fine_mujoco_c_rollout(arm, random_x, name):
   np.testing.assert_allclose(q.max(axis=0), q_ref.max(axis=0), atol=_PEAK_TOL_DEG)
   np.testing.assert_allclose(q.min(axis=0), q_ref.min(axis=0), atol=_PEAK_TOL_DEG)
   if name != "random":  # the optimum of the 0.5 ms grid breaks shoulder rotation's limit (160 N m) by 29 N m
-    assert ref.mtg_peak[:, 2].max() > model.JOINT_T_MAX[2] + 20
+    assert ref.mtg_peak[:, 2].max() > paper.T_MAX_SHOULDER + 20
 
 
 def test_batched_equals_unbatched(arm, random_x):
@@ -267,7 +268,7 @@ def test_random_timings_are_valid_pairs():
   t = pitchjax.timings.split(pitchjax.timings.from_pairs(pairs))
   np.testing.assert_array_equal(t.t_on, pairs.min(axis=1))
   np.testing.assert_array_equal(t.t_off, pairs.max(axis=1))
-  pitchjax.timings.validate(x)  # raises on any bad vector
+  pitchjax.timings.validate(x, model.PAPER.mtgs)  # raises on any bad vector
 
 
 @pytest.mark.parametrize(
@@ -286,11 +287,11 @@ def test_bad_options_raise(arm, paper_x, kwargs, message):
 
 def test_load_model_errors(tmp_path):
   with pytest.raises(ValueError, match="no MJCF file"):
-    pitchjax.load_model(tmp_path / "missing.xml")
+    pitchjax.load_model(path=tmp_path / "missing.xml")
   bad = tmp_path / "bad.xml"
   bad.write_text("<mujoco><worldbody><body><joint name='j'/><geom size='0.1'/></body></worldbody></mujoco>")
   with pytest.raises(ValueError, match="expected hinge joints"):
-    pitchjax.load_model(bad)
+    pitchjax.load_model(path=bad)
 
 
 _PAIR = '<contact><pair geom1="head" geom2="hand"/></contact>'
@@ -319,10 +320,10 @@ def test_load_model_refuses_what_the_dynamics_leave_out(tmp_path, edits, refused
   path = tmp_path / "arm.xml"
   path.write_text(text)
   if refused is None:
-    pitchjax.load_model(path)
+    pitchjax.load_model(path=path)
   else:
     with pytest.raises(ValueError, match=f"leave out {refused}"):
-      pitchjax.load_model(path)
+      pitchjax.load_model(path=path)
 
 
 @pytest.mark.float64  # its two processes in float64: the float64 pass alone runs it (.ci/run)

@@ -28,7 +28,7 @@ def test_hybrid_improves_on_the_swarm_and_is_feasible(arm):
   assert bool(objective.feasible_within_tolerance(r.evaluation))
   assert r.n_rollouts == pso_stage["rollouts"] + ps_stage["rollouts"]
   x = np.concatenate([r.timings.t_on, r.timings.t_off])
-  assert np.all((x >= 0) & (x <= r.config.duration))
+  assert np.all((x >= 0) & (x <= arm.definition.duration))
   # The optimum's trajectory, from the optimizer's own batch, is the one simulate gives (float32 round-off).
   traj = pitchjax.simulate(arm, r.timings, validate=False)
   for name in ("q", "qdot", "ball_vel", "mtg_torque"):
