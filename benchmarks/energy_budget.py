@@ -7,7 +7,8 @@ time it was on (its isometric torque times the peak of ``omega f(omega)``, the
 torque-velocity law's power curve).  The balance closes to the integration
 error, and the bound shows which ball speeds the MTG laws allow at all.
 
-    python benchmarks/energy_budget.py [--timings FILE.json] [--out benchmarks/results/energy_budget.md]
+    python benchmarks/energy_budget.py [--model paper | upper-body] [--timings FILE.json]
+        [--out benchmarks/results/energy_budget.md]
 """
 
 import argparse
@@ -18,6 +19,8 @@ import numpy as np
 
 import pitchjax
 from pitchjax import mtg, paper, results
+
+_DT = 2.5e-5  # s: the step (2400 steps over the paper's 60 ms)
 
 
 def segment_kinetic_energy(m, q, qdot):
@@ -48,33 +51,35 @@ def peak_power_factor(omega_max, r=paper.SHAPE_R):
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-  parser.add_argument("--timings", default="paper")
+  parser.add_argument("--model", choices=tuple(pitchjax.MODELS), default="paper")
+  parser.add_argument("--timings", default="paper", help='"paper" (Table IV, the paper\'s model) or a timing file')
   parser.add_argument("--out", default="benchmarks/results/energy_budget.md")
   args = parser.parse_args()
   jax.config.update("jax_enable_x64", True)
-  arm = pitchjax.load_model()
+  arm = pitchjax.load_model(args.model)
   timings = pitchjax.paper_timings() if args.timings == "paper" else pitchjax.timings.load(args.timings)
-  traj = jax.tree.map(np.asarray, pitchjax.simulate(arm, timings, dt=paper.DURATION / 2400))
+  definition = arm.definition
+  duration, n_mtg = definition.duration, len(definition.mtgs)
+  steps = int(round(duration / _DT))
+  traj = jax.tree.map(np.asarray, pitchjax.simulate(arm, timings, dt=duration / steps, validate=False))
   m = arm.mj_model
   ke0 = segment_kinetic_energy(m, traj.q[0], traj.qdot[0])
   ke1 = segment_kinetic_energy(m, traj.q[-1], traj.qdot[-1])
   dq = np.diff(traj.q, axis=0)
-  definition = arm.definition
   joint = np.array([definition.joints.index(j) for j in definition.mtg_joint])
   work = np.sum(traj.mtg_torque * dq[:, joint], axis=0)
   passive = traj.joint_torque - traj.mtg_torque @ np.asarray(arm.params.mtg_to_joint).T
   passive_work = float(np.sum(passive * dq))
   gravity_work = potential_energy(m, traj.q[0]) - potential_energy(m, traj.q[-1])
   x = np.asarray(pitchjax.timings.as_array(timings))
-  on_time = np.clip(x[7:], 0, paper.DURATION) - np.clip(x[:7], 0, paper.DURATION)
+  on_time = np.clip(x[n_mtg:], 0, duration) - np.clip(x[:n_mtg], 0, duration)
   t_max, w_max = np.asarray(arm.params.t_max), np.asarray(arm.params.omega_max)
-  bound = np.array([t_max[i] * peak_power_factor(w_max[i]) * on_time[i] for i in range(7)])
+  bound = np.array([t_max[i] * peak_power_factor(w_max[i]) * on_time[i] for i in range(n_mtg)])
   # Any timing: at each joint the net active torque is at most that joint's T_max (its MTGs' largest),
-  # so its power is at most T_max times the peak power factor (its MTGs' largest), for 60 ms.
+  # so its power is at most T_max times the peak power factor (its MTGs' largest), for the whole duration.
   per_mtg = [t * peak_power_factor(w) for t, w in zip(definition.t_max, definition.omega_max, strict=True)]
   any_timing = sum(
-    max(p for p, at in zip(per_mtg, definition.mtg_joint, strict=True) if at == j) * paper.DURATION
-    for j in definition.joints
+    max(p for p, at in zip(per_mtg, definition.mtg_joint, strict=True) if at == j) * duration for j in definition.joints
   )
   speed = float(np.linalg.norm(traj.ball_vel[-1]))
   ball_mass = m.body_mass[m.body("ball").id]
@@ -82,8 +87,8 @@ def main():
   lines = [
     "# Energy budget (benchmarks/energy_budget.py)",
     "",
-    f"Timings: {args.timings}; RK4, 2400 steps, float64. Ball speed at release {speed:.2f} m/s "
-    f"(the paper reports {paper.BALL_SPEED} m/s).",
+    f"Model: {definition.name}. Timings: {args.timings}; RK4, {steps} steps, float64. Ball speed at release "
+    f"{speed:.2f} m/s (the paper reports {paper.BALL_SPEED} m/s for its model).",
     "",
     "| segment | kinetic energy at start (J) | at release (J) |",
     "| --- | --- | --- |",
@@ -109,7 +114,7 @@ def main():
     f"here it carries {ke1['ball']:.1f} J. With every MTG of these timings at its peak power for as long as it is on, "
     f"the arm could gain at most {bound.sum():.0f} J on top of the {sum(ke0.values()):.0f} J it starts with; "
     f"with any timing, at most {any_timing:.0f} J (every joint at its peak power for the whole "
-    f"{paper.DURATION} s). Here the ball carries {ke1['ball'] / sum(ke1.values()):.0%} of the kinetic energy "
+    f"{duration} s). Here the ball carries {ke1['ball'] / sum(ke1.values()):.0%} of the kinetic energy "
     f"at release and the hand {ke1['hand'] / sum(ke1.values()):.0%}.",
   ]
   results.write_table(args.out, lines)

@@ -140,7 +140,7 @@ def main():
   if args.dynamics == "mjx":
     variants.append(_compiled(arm, x, n, dt, {"forward": mjx.forward}))
     with tempfile.NamedTemporaryFile("w", suffix=".xml") as f:
-      text = model.default_path().read_text()
+      text = model.default_path(model.PAPER.asset).read_text()
       assert 'jacobian="sparse"' in text, "the MJCF no longer asks for the sparse mass matrix"
       f.write(text.replace('jacobian="sparse"', 'jacobian="dense"'))
       f.flush()

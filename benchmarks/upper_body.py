@@ -4,7 +4,8 @@ Part 1, the price of the bigger model, both models in this process on this machi
 search's batch program (``Problem.eval``: trace and compile) and its time per batch afterwards, for the chain
 dynamics (the default) and MJX's stages.  Part 2, for each result file given: the pitch simulated with its loads,
 its constraints checked finer than the search sees them (MuJoCo C, RK4 at 1e-5 s: the torque and ROM excesses),
-and the ``pitchjax.validation`` table against ``literature.PITCHERS``.
+the ``pitchjax.validation`` table against ``literature.PITCHERS``, and what v_x is worth per 1 % of each estimated
+parameter (docs/upper-body.md 3.5: the marks E; ``sensitivity.parameters``, at fixed timings and re-optimized).
 
     python benchmarks/upper_body.py [--result runs/ub/result.json ...] [--batch 100] [--no-mjx]
         [--out benchmarks/results/upper_body.md]
@@ -18,10 +19,23 @@ import jax
 import numpy as np
 
 import pitchjax
-from pitchjax import objective, reference, results, timings, validation
+from pitchjax import objective, reference, results, sensitivity, timings, validation
 
 _RESULTS = pathlib.Path(__file__).parent / "results"
 _FINE_DT = 1e-5
+# The estimated parameters (docs/upper-body.md 3.5) that are parameters of the model: the pelvis's and lumbar MTGs'
+# strengths and the trunk's shortening rate, the shoulder's abduction and adduction, the initial velocities, the
+# root's height, the thorax's inertia (the glove arm's posture), the pelvis's passive law.
+_ESTIMATES = (
+  *(f"{m}.t_max" for m in ("PEL_OPEN", "TR_LAT_G", "TR_LAT_T", "TR_ROT_OPEN", "TR_ROT_CLOSE", "SH_ABD", "SH_ADD")),
+  *(f"{m}.omega_max" for m in ("PEL_OPEN", "TR_ROT_OPEN", "TR_LAT_G")),
+  "pelvis_rotation.qdot0",
+  "shoulder_rotation.qdot0",
+  "hip_height",
+  "thorax.inertia",
+  "pelvis_rotation.k1",
+  "pelvis_rotation.k3",
+)
 
 
 def _price(name: str, dynamics: str, batch: int) -> tuple[float, float]:
@@ -81,6 +95,7 @@ def main():
     traj = pitchjax.simulate(model, x, validate=False, loads=True)
     values = validation.quantities(model, traj)
     torque, rom = _fine_check(model, np.asarray(x, dtype=float))
+    sens = sensitivity.parameters(model, x, names=_ESTIMATES, validate=False)
     lines += [
       f"## {path}",
       "",
@@ -92,6 +107,13 @@ def main():
       f"ROM excess (deg) {np.round(rom, 2).tolist()}.",
       "",
       *validation.table(values),
+      "",
+      f"What v_x ({sens.vx:.2f} m/s) is worth per 1 % of each estimated parameter (m/s): at these timings, and with",
+      f"them re-optimized (the envelope theorem; active: {', '.join(sens.active) or 'none'}).",
+      "",
+      "| parameter | fixed timings | re-optimized |",
+      "| --- | --- | --- |",
+      *(f"| {n} | {f:+.3f} | {o:+.3f} |" for n, f, o in zip(sens.names, sens.fixed, sens.optimum, strict=True)),
       "",
     ]
   pathlib.Path(args.out).write_text("\n".join(lines) + "\n")

@@ -3,14 +3,13 @@
 A model is a ``Definition`` (its joints, MTGs and their numbers, limits,
 initial state and duration: the data its MJCF does not hold, from
 ``pitchjax.paper`` for the paper's arm and ``pitchjax.upper_body`` for issue
-33's upper body) and an MJCF in ``assets/``.  ``load_model`` reads the MJCF on the host (for an athlete, edited
-with ``mujoco.MjSpec`` first: ``pitchjax.athlete``), checks that it has the
-joints and the ball this package relies on, puts it on the device with
-``mjx.put_model(m, impl="jax")`` and reads its tree for ``pitchjax.chain``.
-The paper's numbers come from ``pitchjax.paper``; this module turns them into
-the arrays the simulator uses.  ``scaled`` changes a loaded model's parameters
-(``Definition.parameters``) by factors that may be traced: what the parameter sensitivity
-differentiates.
+33's upper body) and an MJCF in ``assets/``.  ``load_model`` reads the MJCF on
+the host (for an athlete, edited with ``mujoco.MjSpec`` first:
+``pitchjax.athlete``), checks that it has the definition's joints and the ball
+this package relies on, puts it on the device with ``mjx.put_model(m,
+impl="jax")`` and reads its tree for ``pitchjax.chain``.  ``scaled`` changes a
+loaded model's parameters (``Definition.parameters``) by factors that may be
+traced: what the parameter sensitivity differentiates.
 """
 
 import contextlib
@@ -216,15 +215,15 @@ BALL_SITE = "ball"
 DYNAMICS = ("chain", "mjx")
 
 
-def default_path(asset: str = PAPER.asset) -> pathlib.Path:
-  """A packaged MJCF: in an installed wheel, an editable install, or a checkout on sys.path."""
+def default_path(asset: str) -> pathlib.Path:
+  """The packaged MJCF ``asset``: in an installed wheel, an editable install, or a checkout on sys.path."""
   try:
     return pathlib.Path(str(importlib.resources.files("pitchjax.assets").joinpath(asset)))
   except ModuleNotFoundError:  # not installed: the checkout's top-level assets/
     return pathlib.Path(__file__).resolve().parents[1] / "assets" / asset
 
 
-def mtg_params(definition: Definition = PAPER, dtype=None) -> mtg.Params:
+def mtg_params(definition: Definition, dtype=None) -> mtg.Params:
   """A model's MTG set as arrays of ``dtype``: its MTGs and passive laws, the paper's law (section II.B, Table III)."""
   joint = np.array([definition.joints.index(j) for j in definition.mtg_joint])
   mtg_to_joint = (np.arange(len(definition.joints))[:, None] == joint[None, :]).astype(float)

@@ -117,7 +117,7 @@ def test_joint_torques_maps_mtgs_to_joints():
 
 
 def test_no_nan_for_extreme_finite_inputs():
-  params = model.mtg_params()
+  params = model.mtg_params(model.PAPER)
 
   def total(q, qdot, t_on, t_off, dt, width):
     exact = mtg.activation(0.02 + dt / 2, t_on, t_off)

@@ -313,7 +313,7 @@ _COLLIDE = ('<geom contype="0" conaffinity="0"', '<geom contype="1" conaffinity=
 )
 def test_load_model_refuses_what_the_dynamics_leave_out(tmp_path, edits, refused):
   # sim._forward skips actuation, constraints and passive forces: an MJCF that has any is refused.
-  text = model.default_path().read_text()
+  text = model.default_path(model.PAPER.asset).read_text()
   for old, new in edits:
     assert old in text
     text = text.replace(old, new)
