@@ -14,7 +14,11 @@ read).  The observed order is log2 of the error's ratio from n to 2n steps.
 The time per rollout is one unbatched, jitted float32 rollout on this machine,
 compile time excluded.
 
-    python benchmarks/convergence.py [--out benchmarks/results/convergence.md]
+The same study for the upper body (``--model upper-body``: its 0.145 s at the same steps, the timing set its
+optimum files given with ``--timings`` and the random vectors).
+
+    python benchmarks/convergence.py [--model paper | upper-body] [--timings A.json ...]
+        [--out benchmarks/results/convergence.md]
 """
 
 import argparse
@@ -34,10 +38,14 @@ _OLD_BEST = pathlib.Path(__file__).parent / "results" / "best_known_regular_grid
 _SPEED_TOL, _ANGLE_TOL_DEG, _PEAK_TOL_NM = 1e-3, 0.1, 1.0
 
 
-def _timing_set(seed=0):
-  fixed = [pitchjax.timings.paper_timings(), pitchjax.timings.load(_OLD_BEST)]
-  random = pitchjax.timings.random_valid(seed, _N_RANDOM)
-  return np.concatenate([np.stack([pitchjax.timings.as_array(t) for t in fixed]), random])
+def _timing_set(model, files, seed=0):
+  """The paper's: Table IV and the old best known; another model's: ``files``; then random valid vectors."""
+  if model.definition.name == "paper":
+    fixed = [pitchjax.timings.paper_timings(), pitchjax.timings.load(_OLD_BEST)]
+  else:
+    fixed = [pitchjax.timings.load(f) for f in files]
+  random = pitchjax.timings.random_valid(seed, _N_RANDOM, len(model.mtgs), model.definition.duration)
+  return np.concatenate([*(np.asarray(pitchjax.timings.as_array(t))[None] for t in fixed), random])
 
 
 def _errors(traj, ref):
@@ -58,35 +66,47 @@ def _errors(traj, ref):
 
 
 def _order(rows, integrator, column):
-  """log2 of the error ratio for each doubling of the step count among the rows of ``integrator``."""
+  """log2 of the error ratio for each doubling of the step count among the rows of ``integrator`` (to a step: the
+  paper's counts scaled to another duration round)."""
   errors = {n: row[column] for i, n, *row in rows if i == integrator}
-  return {n: np.log2(errors[n] / errors[2 * n]) for n in errors if 2 * n in errors}
+  doubled = {n: m for n in errors for m in errors if abs(m - 2 * n) <= 1}
+  return {n: np.log2(errors[n] / errors[m]) for n, m in doubled.items()}
 
 
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--model", choices=tuple(pitchjax.MODELS), default="paper")
+  parser.add_argument("--timings", nargs="*", default=[], help="another model's optima, for its timing set")
   parser.add_argument("--out", default="benchmarks/results/convergence.md")
   args = parser.parse_args()
-  x = _timing_set()
+  model32 = pitchjax.load_model(args.model)
+  x = _timing_set(model32, args.timings)
+  # The paper's steps over its 60 ms, the same step for another duration.
+  duration = model32.definition.duration
+  scale = duration / paper.DURATION
+  reference_steps = int(round(_REFERENCE_STEPS * scale))
+  candidates = {i: tuple(int(round(n * scale)) for n in ns) for i, ns in _CANDIDATES.items()}
   with jax.enable_x64(True):
-    model64 = pitchjax.load_model()
-    ref = pitchjax.simulate(model64, x, integrator="rk4", dt=paper.DURATION / _REFERENCE_STEPS)
-    half = pitchjax.simulate(model64, x, integrator="rk4", dt=paper.DURATION / (_REFERENCE_STEPS // 2))
+    model64 = pitchjax.load_model(args.model)
+    kw = {"validate": False}
+    ref = pitchjax.simulate(model64, x, integrator="rk4", dt=duration / reference_steps, **kw)
+    half = pitchjax.simulate(model64, x, integrator="rk4", dt=duration / (reference_steps // 2), **kw)
     ref_check = _errors(half, ref)
     rows = []
-    for integrator, ns in _CANDIDATES.items():
+    for integrator, ns in candidates.items():
       for n in ns:
-        traj = pitchjax.simulate(model64, x, integrator=integrator, dt=paper.DURATION / n)
+        traj = pitchjax.simulate(model64, x, integrator=integrator, dt=duration / n, **kw)
         rows.append((integrator, n, *_errors(traj, ref)))
         print(rows[-1], flush=True)
-  model32 = pitchjax.load_model()
   lines = [
     "# Convergence of the rollout (benchmarks/convergence.py)",
     "",
     results.header(),
-    f"Timing set: Table IV, the best known optimum before issue 18 and {_N_RANDOM} random valid vectors (seed 0); "
-    "errors are the max over the set. Steps: the regular ones split at the 14 switches (14 more).",
-    f"Reference: RK4, {_REFERENCE_STEPS} steps, float64; against {_REFERENCE_STEPS // 2} steps it differs by "
+    f"Model: {args.model}, {duration} s. Timing set: "
+    + ("Table IV, the best known optimum before issue 18" if args.model == "paper" else ", ".join(args.timings))
+    + f" and {_N_RANDOM} random valid vectors (seed 0); errors are the max over the set. Steps: the regular ones "
+    f"split at the {model32.n_timings} switches ({model32.n_timings} more).",
+    f"Reference: RK4, {reference_steps} steps, float64; against {reference_steps // 2} steps it differs by "
     f"{ref_check[0]:.1e} in ball speed, {ref_check[2]:.1e} deg in any joint angle and {ref_check[4]:.1e} N m "
     "in any peak torque.",
     "Time per rollout: one unbatched jitted float32 rollout (`pitchjax.simulate`), compile excluded, best of 20.",
@@ -98,20 +118,21 @@ def main():
   ]
   for integrator, n, e_speed, e_final, e_max, e_ext, e_peak in rows:
     ok = e_speed <= _SPEED_TOL and e_max <= _ANGLE_TOL_DEG and e_ext <= _ANGLE_TOL_DEG
-    dt = paper.DURATION / n
+    dt = duration / n
     seconds = results.best_of(
-      lambda i=integrator, dt=dt: jax.block_until_ready(pitchjax.simulate(model32, x[0], integrator=i, dt=dt)), 21
+      lambda i=integrator, dt=dt: jax.block_until_ready(pitchjax.simulate(model32, x[0], integrator=i, dt=dt, **kw)),
+      21,
     )
     lines.append(
       f"| {integrator} | {n} | {dt:.3g} | {e_speed:.2e} | {e_final:.3f} | {e_max:.3f} | {e_ext:.3f} | {e_peak:.3f} "
       f"| {'yes' if ok else 'no'} | {'yes' if e_peak <= _PEAK_TOL_NM else 'no'} | {1e3 * seconds:.1f} |"
     )
   lines += ["", "Observed order, log2(error(n) / error(2n)):", ""]
-  for integrator in _CANDIDATES:
+  for integrator in candidates:
     for column, name in ((0, "ball speed"), (2, "max joint angle"), (4, "peak torque")):
       order = _order(rows, integrator, column)
-      lines.append(f"- {integrator}, {name}: " + ", ".join(f"{n} -> {2 * n}: {p:.1f}" for n, p in order.items()))
-  default = pitchjax.simulate(model32, x)
+      lines.append(f"- {integrator}, {name}: " + ", ".join(f"{n} -> 2x: {p:.1f}" for n, p in order.items()))
+  default = pitchjax.simulate(model32, x, **kw)
   e32 = _errors(default, ref)
   lines += [
     "",
