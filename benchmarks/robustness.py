@@ -23,6 +23,7 @@ from pitchjax import objective, results, solve, timings
 
 CONFIGS = {
   "matlab": {},
+  "default": solve.DEFAULT,
   "s400": {"swarm_size": 400},
   "r4": {"restarts": 4},
   "s200r2": {"swarm_size": 200, "restarts": 2},
