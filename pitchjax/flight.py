@@ -62,9 +62,11 @@ class Field(NamedTuple):
   """The field around the pitcher (Official Baseball Rules 2.01-2.02, unless said; metres).
 
   Attributes:
-    stride: the rubber's distance behind the trunk's axis at release (a
-      parameter of this arm-only model; MLB's average release extension,
-      about 1.9 m, is a check on it: ``report``'s ``release_extension``).
+    stride: the rubber's distance behind the model's origin at release:
+      the paper's arm-only model's trunk axis, a parameter of that model
+      (MLB's average release extension, about 1.9 m, is a check on it:
+      ``report``'s ``release_extension``); a model that places its rubber
+      (``Model.stride``) replaces it (``field_of``).
     rubber_to_plate: the rubber to the plate's front edge: 60 ft 6 in to the
       plate's back point less its 17 in depth.
     mound: the mound's height above the plate's ground, 10 in.
@@ -86,6 +88,11 @@ class Field(NamedTuple):
 
 
 AIR, FIELD = Air(), Field()
+
+
+def field_of(model: Model) -> Field:
+  """The field around ``model``'s pitcher: ``FIELD``, its rubber where the model places it (``Model.stride``)."""
+  return FIELD if model.stride is None else FIELD._replace(stride=model.stride)
 
 
 class Ball(NamedTuple):
@@ -142,7 +149,7 @@ def pitch(
   rpm: float = 2300.0,
   axis: float = 180.0,
   air: Air = AIR,
-  field: Field = FIELD,
+  field: Field | None = None,
   n_steps: int = N_STEPS,
 ) -> "Pitch":
   """The flight of each rollout's ball (over ``traj``'s leading dims) to the plate, and without spin beside it.
@@ -155,7 +162,7 @@ def pitch(
       fingertips spinning faster); ``"given"``, ``rpm`` about Statcast's
       ``spin_axis`` ``axis`` (deg; 180: backspin), transverse to the release
       velocity (a four-seam fastball: about 2200-2400 rpm); ``"none"``.
-    air, field: the aerodynamics and the field.
+    air, field: the aerodynamics and the field (None: the model's, ``field_of``).
     n_steps: RK4 steps in x.
 
   Returns:
@@ -164,6 +171,7 @@ def pitch(
   Raises:
     ValueError: an unknown spin, a negative spin rate, or a field that makes no sense.
   """
+  field = field_of(model) if field is None else field
   check_aim(Aim(spin=spin, rpm=rpm, axis=axis, air=air, field=field))
   ball = _spun(release(model, traj), spin, rpm, axis)
   mass, radius, gravity = ball_constants(model)
@@ -205,7 +213,7 @@ class Aim(NamedTuple):
       Statcast's catcher's view (to the catcher's right, above the plate's
       ground): the ball's centre within ``tolerance`` of it.
     tolerance: m.
-    spin, rpm, axis, air, field: the flight's (``pitch``).
+    spin, rpm, axis, air, field: the flight's (``pitch``; field None: the model's).
   """
 
   target: tuple | None = None
@@ -214,7 +222,7 @@ class Aim(NamedTuple):
   rpm: float = 2300.0
   axis: float = 180.0
   air: Air = AIR
-  field: Field = FIELD
+  field: Field | None = None
 
 
 def target_of(spot, field: Field = FIELD) -> tuple:
@@ -248,9 +256,10 @@ def check_aim(aim: Aim):
     raise ValueError(f"spin must be one of {SPINS}, got {aim.spin!r}")
   if not (np.isfinite(aim.rpm) and aim.rpm >= 0):
     raise ValueError(f"the spin rate must be a number of rpm >= 0, got {aim.rpm!r}")
-  check_field(aim.field)
+  field = FIELD if aim.field is None else aim.field
+  check_field(field)
   if aim.target is not None:
-    target_of(",".join(map(str, aim.target)), aim.field)
+    target_of(",".join(map(str, aim.target)), field)
   if not (np.isfinite(aim.tolerance) and aim.tolerance > 0):
     raise ValueError(f"the target's tolerance must be a distance > 0 (m), got {aim.tolerance!r}")
 
@@ -262,11 +271,12 @@ def miss(model: Model, q, qdot, ball_pos, ball_vel, aim: Aim):
   """
   ball = _spun(Ball(ball_pos, ball_vel, _hand_spin(model, q, qdot)), aim.spin, aim.rpm, aim.axis)
   mass, radius, gravity = ball_constants(model)
-  crossing = to_plate(ball, mass, radius, gravity, aim.air, aim.field).pos[-1]
+  field = field_of(model) if aim.field is None else aim.field
+  crossing = to_plate(ball, mass, radius, gravity, aim.air, field).pos[-1]
   if aim.target is None:
-    return zone_miss(crossing, radius, aim.field)
+    return zone_miss(crossing, radius, field)
   tx, tz = aim.target
-  d2 = (crossing[2] + tx) ** 2 + (crossing[1] + aim.field.mound - tz) ** 2
+  d2 = (crossing[2] + tx) ** 2 + (crossing[1] + field.mound - tz) ** 2
   return jnp.maximum(jnp.sqrt(d2 + 1e-12) - aim.tolerance, 0.0)
 
 

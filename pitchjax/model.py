@@ -77,6 +77,8 @@ class Definition:
     root: the body the world carries, whose height ``hip_height`` scales.
     segments: the bodies an athlete scales.
     stick_figure: the bodies ``pitchjax.render`` joins, proximal first, the ball's last.
+    rubber: where the pitcher's plate lies behind the origin at release, ``(a, b)`` for ``a H + b`` metres (H the
+      athlete's height; ``Model.stride``); None for ``flight.Field``'s stride, a parameter of the arm-only model.
   """
 
   name: str
@@ -97,6 +99,7 @@ class Definition:
   root: str
   segments: tuple
   stick_figure: tuple
+  rubber: tuple | None = None
 
   @property
   def n_timings(self) -> int:
@@ -200,6 +203,7 @@ def _upper_body() -> Definition:
     root="pelvis",
     segments=segments,
     stick_figure=("pelvis", "thorax", "upper_arm", "forearm", "hand", "ball"),
+    rubber=ub.RUBBER,
   )
 
 
@@ -290,6 +294,15 @@ class Model:
   def mtgs(self) -> tuple:
     """The MTGs, a timing vector's order."""
     return self.definition.mtgs
+
+  @property
+  def stride(self) -> float | None:
+    """The pitcher's plate's distance behind the origin at release (m; ``Definition.rubber``), None for the
+    field's."""
+    if self.definition.rubber is None:
+      return None
+    a, b = self.definition.rubber
+    return a * self.athlete.height + b
 
   @property
   def n_timings(self) -> int:

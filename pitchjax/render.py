@@ -120,7 +120,7 @@ def render(
   ball = np.asarray(traj.ball_pos, dtype=float)
   # Each frame: (joint angles, the ball's path so far, its time); the flight's frames hold the release pose.
   shots = [(q[i], ball[: i + 1], traj_time[i]) for i in index]
-  field, plate_view = flight.FIELD, None  # the arm alone stands on the default field
+  field, plate_view = flight.field_of(model), None  # the arm alone stands on its field
   if pitch is not None:
     path, flight_time = np.asarray(pitch.flight.pos, dtype=float), np.asarray(pitch.flight.time, dtype=float)
     if path.ndim != 2:

@@ -105,5 +105,10 @@ ROM_DEG = (
 Q0_DEG = (-63.0, -4.0, 0.0, -48.2, -24.0, 0.0, 70.0, 87.0, 0.0, 0.0)
 QDOT0_DEG = (0.0,) * len(JOINTS)
 
+# docs/upper-body.md, 2.2: the pitcher's plate behind the lead hip (the origin's x) at release, a H + b m: the stride
+# (lead ankle to plate) 78.3 % of the height (315 professionals, J Sports Sci 2021; P) less the lead ankle's 0.30 m
+# ahead of the hip (E: thigh 0.422 m at 45 deg).
+RUBBER = (0.783, -0.30)
+
 # docs/upper-body.md, 5.2: front-foot contact to release (s; Seroyer et al. 2010), the default of a swept duration.
 DURATION = 0.145

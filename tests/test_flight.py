@@ -192,3 +192,22 @@ def test_the_strike_flag_and_the_feasibility_verdict_agree(arm):
   ev = objective.Problem(arm, aim=flight.Aim()).eval(x[None])
   assert 0 < report["zone_miss_m"] <= flight.STRIKE_TOLERANCE  # on the zone's edge, a round-off outside it
   assert report["strike"] and bool(objective.feasible_within_tolerance(ev)[0])
+
+
+def test_each_model_places_its_rubber(arm):
+  """The paper's arm stands on the field's 1.5 m stride; the upper body's rubber lies 0.783 H - 0.30 m behind its
+  lead hip (pitchjax.upper_body.RUBBER), H the athlete's, and the miss at the plate is judged from there."""
+  from pitchjax import paper, upper_body
+
+  assert flight.field_of(arm) == flight.FIELD
+  a, b = upper_body.RUBBER
+  for height in (paper.REFERENCE_HEIGHT, 1.90):
+    body = pitchjax.load_model("upper-body", height=height)
+    assert flight.field_of(body).stride == pytest.approx(a * height + b)
+  ball = _ball()
+  q, qdot = jnp.asarray(body.q0), jnp.zeros(len(body.joints))
+  aim = flight.Aim(target=(0.0, 0.76), tolerance=0.01)
+  own = flight.miss(body, q, qdot, ball.pos, ball.vel, aim)
+  assert own == pytest.approx(flight.miss(body, q, qdot, ball.pos, ball.vel, aim._replace(field=flight.field_of(body))))
+  farther = flight.miss(body, q, qdot, ball.pos, ball.vel, aim._replace(field=flight.FIELD))
+  assert abs(float(farther) - float(own)) > 0.01  # 0.6 m more of flight: the ball drops lower
