@@ -154,7 +154,7 @@ def steps(duration, dt) -> tuple[int, float]:
   Raises:
     ValueError: a duration or step that is not a positive finite number.
   """
-  for name, v in (("duration", duration), ("dt", dt)):
+  for name, v in (("dt", dt), ("duration", duration)):
     if not (isinstance(v, (int, float, np.floating)) and np.isfinite(v) and v > 0):
       raise ValueError(f"{name} must be a positive number of seconds, got {v!r}")
   n = max(1, int(round(duration / dt)))

@@ -187,7 +187,8 @@ class Config:
     if self.target is not None and self.objective != "strike":
       raise ValueError("a target is for the strike objective: give objective='strike' (--objective strike)")
     aim_of(self)
-    sim.steps(self.dt if self.duration is None else self.duration, self.dt)  # None: the model's, checked with it
+    # A duration of None is the model's, checked with it; the step is checked here either way.
+    sim.steps(self.dt if self.duration is None else self.duration, self.dt)
 
   @property
   def stages(self) -> list[str]:
