@@ -7,8 +7,8 @@ its constraints checked finer than the search sees them (MuJoCo C, RK4 at 1e-5 s
 the ``pitchjax.validation`` table against ``literature.PITCHERS``, and what v_x is worth per 1 % of each estimated
 parameter (docs/upper-body.md 3.5: the marks E; ``sensitivity.parameters``, at fixed timings and re-optimized).
 
-    python benchmarks/upper_body.py [--result runs/ub/result.json ...] [--batch 100] [--no-mjx]
-        [--out benchmarks/results/upper_body.md]
+    python benchmarks/upper_body.py [--result runs/ub/result.json ...] [--batch 100] [--no-mjx] [--no-price]
+        [--no-sensitivity] [--out benchmarks/results/upper_body.md]
 """
 
 import argparse
@@ -71,6 +71,7 @@ def main():
   parser.add_argument("--batch", type=int, default=100)
   parser.add_argument("--no-mjx", action="store_true", help="skip MJX's stages in part 1")
   parser.add_argument("--no-price", action="store_true", help="skip part 1")
+  parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity (its compile: minutes)")
   parser.add_argument("--out", default=str(_RESULTS / "upper_body.md"))
   args = parser.parse_args()
   lines = ["# The upper-body model (issue 33)", "", results.header(), ""]
@@ -95,7 +96,6 @@ def main():
     traj = pitchjax.simulate(model, x, validate=False, loads=True)
     values = validation.quantities(model, traj)
     torque, rom = _fine_check(model, np.asarray(x, dtype=float))
-    sens = sensitivity.parameters(model, x, names=_ESTIMATES, validate=False)
     lines += [
       f"## {path}",
       "",
@@ -108,6 +108,11 @@ def main():
       "",
       *validation.table(values),
       "",
+    ]
+    if args.no_sensitivity:
+      continue
+    sens = sensitivity.parameters(model, x, names=_ESTIMATES, validate=False)
+    lines += [
       f"What v_x ({sens.vx:.2f} m/s) is worth per 1 % of each estimated parameter (m/s): at these timings, and with",
       f"them re-optimized (the envelope theorem; active: {', '.join(sens.active) or 'none'}).",
       "",
