@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import pitchjax
-from pitchjax import flight, objective, solve, timings
+from pitchjax import flight, objective, paper, solve, timings, upper_body
 
 _ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -197,8 +197,6 @@ def test_the_strike_flag_and_the_feasibility_verdict_agree(arm):
 def test_each_model_places_its_rubber(arm):
   """The paper's arm stands on the field's 1.5 m stride; the upper body's rubber lies 0.783 H - 0.30 m behind its
   lead hip (pitchjax.upper_body.RUBBER), H the athlete's, and the miss at the plate is judged from there."""
-  from pitchjax import paper, upper_body
-
   assert flight.field_of(arm) == flight.FIELD
   a, b = upper_body.RUBBER
   for height in (paper.REFERENCE_HEIGHT, 1.90):
