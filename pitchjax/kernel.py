@@ -61,8 +61,8 @@ def _pack(active):
   """Each step's activations (..., nm), each -1, 0 or 1, as numbers (..., W): their digits in base 3, ``_DIGITS`` to
   a number, W = ceil(nm / _DIGITS)."""
   words = [active[..., k : k + _DIGITS] for k in range(0, active.shape[-1], _DIGITS)]
-  weights = [np.asarray(3.0 ** np.arange(w.shape[-1]), active.dtype) for w in words]  # the activations' precision
-  return jnp.stack([jnp.sum((w + 1) * c, axis=-1) for w, c in zip(words, weights, strict=True)], axis=-1)
+  # The powers of 3 in the activations' precision (float64 under JAX_ENABLE_X64, else float32).
+  return jnp.stack([jnp.sum((w + 1) * np.asarray(3.0 ** np.arange(w.shape[-1]), w.dtype), axis=-1) for w in words], -1)
 
 
 def _unpack(codes, n: int):
