@@ -18,7 +18,7 @@ The same study for the upper body (``--model upper-body``: its 0.145 s at the sa
 optimum files given with ``--timings`` and the random vectors).
 
     python benchmarks/convergence.py [--model paper | upper-body] [--timings A.json ...]
-        [--out benchmarks/results/convergence.md]
+        [--rk4 15,30,...] [--euler 300,600,...] [--out benchmarks/results/convergence.md]
 """
 
 import argparse
@@ -54,7 +54,7 @@ def _errors(traj, ref):
   t, t_ref = np.asarray(traj.time), np.asarray(ref.time)
   # Every boundary of the coarse grid is one of the reference's: the regular points divide, the switches are
   # shared (to float32's rounding of a time, 4e-9 s, for the default run in float32).
-  at = np.abs(t[:, :, None] - t_ref[:, None, :]).argmin(axis=-1)
+  at = np.stack([_nearest(r, c) for r, c in zip(t_ref, t, strict=True)])
   assert np.all(np.abs(np.take_along_axis(t_ref, at, axis=1) - t) < 1e-8)
   q, q_ref = np.rad2deg(np.asarray(traj.q)), np.rad2deg(np.asarray(ref.q))
   dq = np.abs(q - np.take_along_axis(q_ref, at[..., None], axis=1))
@@ -63,6 +63,13 @@ def _errors(traj, ref):
   extremes = max(np.abs(f(q, axis=1) - f(q_ref, axis=1)).max() for f in (np.max, np.min))
   peak = np.abs(np.asarray(traj.mtg_peak).max(axis=1) - np.asarray(ref.mtg_peak).max(axis=1)).max()
   return np.max(np.abs(speed / ref_speed - 1)), np.max(dq[:, -1]), np.max(dq), extremes, peak
+
+
+def _nearest(grid, t):
+  """The index of the point of the sorted ``grid`` nearest to each of ``t`` (a dense difference matrix of two
+  fine grids would not fit in memory: 40 GB for the upper body's)."""
+  i = np.clip(np.searchsorted(grid, t), 1, len(grid) - 1)
+  return i - (t - grid[i - 1] <= grid[i] - t)
 
 
 def _order(rows, integrator, column):
@@ -78,6 +85,14 @@ def main():
   parser.add_argument("--model", choices=tuple(pitchjax.MODELS), default="paper")
   parser.add_argument("--timings", nargs="*", default=[], help="another model's optima, for its timing set")
   parser.add_argument("--out", default="benchmarks/results/convergence.md")
+  for integrator, counts in _CANDIDATES.items():
+    parser.add_argument(
+      f"--{integrator}",
+      type=lambda v: tuple(int(n) for n in v.split(",") if n),
+      default=counts,
+      help=f"{integrator}'s step counts over the paper's 60 ms, the same steps for another duration "
+      f"(default {','.join(map(str, counts))}; '' for none)",
+    )
   args = parser.parse_args()
   model32 = pitchjax.load_model(args.model)
   x = _timing_set(model32, args.timings)
@@ -85,7 +100,7 @@ def main():
   duration = model32.definition.duration
   scale = duration / paper.DURATION
   reference_steps = int(round(_REFERENCE_STEPS * scale))
-  candidates = {i: tuple(int(round(n * scale)) for n in ns) for i, ns in _CANDIDATES.items()}
+  candidates = {i: tuple(int(round(n * scale)) for n in getattr(args, i)) for i in _CANDIDATES if getattr(args, i)}
   with jax.enable_x64(True):
     model64 = pitchjax.load_model(args.model)
     kw = {"validate": False}

@@ -48,3 +48,11 @@ def test_the_comparison_and_the_price_run_at_a_tiny_size(arm, tmp_path):
   assert comparison.config("default", "varus90", 2) == solve.preset(
     "default", seed=2, load_limits={"elbow_varus": 90.0}
   )
+
+
+def test_the_convergence_study_matches_each_coarse_time_to_the_nearest_fine_one():
+  # By bisection (the dense difference matrix of the upper body's grids would take 40 GB): the dense argmin's answer.
+  convergence = next(_load(p) for p in _BENCHMARKS if p.stem == "convergence")
+  rng = np.random.default_rng(0)
+  grid, t = np.sort(rng.uniform(0, 1, 500)), rng.uniform(-0.1, 1.1, 300)
+  np.testing.assert_array_equal(convergence._nearest(grid, t), np.abs(t[:, None] - grid[None]).argmin(axis=1))
