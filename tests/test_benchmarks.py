@@ -1,5 +1,5 @@
-"""The benchmarks cannot rot unseen: each imports and parses its options, and the search's and the gradients' run at a
-tiny size (their full runs are minutes to hours)."""
+"""The benchmarks cannot rot unseen: each imports and parses its options, the search's and the gradients' run at a
+tiny size (their full runs are minutes to hours), and the convergence study matches its grids as the dense answer."""
 
 import importlib.util
 import pathlib
