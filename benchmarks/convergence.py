@@ -100,7 +100,7 @@ def main():
   duration = model32.definition.duration
   scale = duration / paper.DURATION
   reference_steps = int(round(_REFERENCE_STEPS * scale))
-  candidates = {i: tuple(int(round(n * scale)) for n in getattr(args, i)) for i in _CANDIDATES if getattr(args, i)}
+  candidates = {i: tuple(int(round(n * scale)) for n in ns) for i in _CANDIDATES if (ns := getattr(args, i))}
   with jax.enable_x64(True):
     model64 = pitchjax.load_model(args.model)
     kw = {"validate": False}
