@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.experimental import pallas as pl
+from jax.experimental.pallas import triton as pltriton
 
 from pitchjax import sim
 from pitchjax.model import Model
@@ -146,6 +147,8 @@ def summaries(model: Model, n_steps: int, dt: float, integrator: str = sim.DEFAU
       ],
       out_specs=pl.BlockSpec((n_rows, block), lambda i: (0, i)),
       interpret=interpret,
+      # Triton's lowering: jax 0.10's default, Mosaic GPU, runs out of shared memory (docs/speed.md).
+      compiler_params=pltriton.CompilerParams(),
     )(time, code)
     out = out[:, :b].T
     fields = {name: out[:, n_joints * k : n_joints * (k + 1)] for k, name in enumerate(_FIELDS)}

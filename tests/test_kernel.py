@@ -1,7 +1,9 @@
-"""The search's rollout as one Pallas kernel (in Pallas's interpreter here), against XLA's rollout."""
+"""The search's rollout as one Pallas kernel (in Pallas's interpreter here) against XLA's; its lowering for a GPU."""
 
 import pathlib
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -53,3 +55,15 @@ def test_the_kernel_needs_the_chain():
 def test_a_config_refuses_load_limits_with_the_kernel():
   with pytest.raises(ValueError, match="no load limits"):
     solve.Config(kernel="pallas", load_limits={"elbow_varus": 60.0})
+
+
+@pytest.mark.parametrize("name", ["paper", "upper-body"])
+def test_the_kernel_lowers_for_a_gpu_through_triton(name):
+  # Pallas lowers a kernel to Triton's IR in Python, with no GPU: what failed on the H200 (a weak float literal beside
+  # a boolean given the boolean's type, docs/speed.md) fails here too, before any GPU is at hand.
+  model = pitchjax.load_model(name)
+  problem = objective.Problem(model)
+  run = kernel.summaries(model, problem.n_steps, problem.dt, problem.integrator, interpret=False)
+  x = jnp.asarray(timings.random_valid(0, kernel.BLOCK, len(model.mtgs), problem.duration))  # the model's precision
+  lowered = jax.jit(run).trace(x).lower(lowering_platforms=("cuda",))
+  assert "@__gpu$xla.gpu.triton" in lowered.as_text()  # the kernel as XLA's Triton call
