@@ -39,13 +39,23 @@ _SPEED_TOL, _ANGLE_TOL_DEG, _PEAK_TOL_NM = 1e-3, 0.1, 1.0
 
 
 def _timing_set(model, files, seed=0):
-  """The paper's: Table IV and the old best known; another model's: ``files``; then random valid vectors."""
+  """The study's timing vectors: the model's own (for the paper's, Table IV and the old best known), ``files``'s.
+
+  Args:
+    model: the model the timings are of.
+    files: timing files (``pitchjax.timings.load``), after the model's own.
+    seed: the seed of the random valid vectors that end the set.
+
+  Returns:
+    The timing vectors, (n, 2 nm) in s, and the names of all but the random ones.
+  """
+  names, fixed = [], []
   if model.definition.name == "paper":
+    names = ["Table IV", "the best known optimum before issue 18"]
     fixed = [pitchjax.timings.paper_timings(), pitchjax.timings.load(_OLD_BEST)]
-  else:
-    fixed = [pitchjax.timings.load(f) for f in files]
+  names, fixed = [*names, *files], [*fixed, *map(pitchjax.timings.load, files)]
   random = pitchjax.timings.random_valid(seed, _N_RANDOM, len(model.mtgs), model.definition.duration)
-  return np.concatenate([*(np.asarray(pitchjax.timings.as_array(t))[None] for t in fixed), random])
+  return np.concatenate([*(np.asarray(pitchjax.timings.as_array(t))[None] for t in fixed), random]), names
 
 
 def _errors(traj, ref):
@@ -83,7 +93,9 @@ def _order(rows, integrator, column):
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--model", choices=tuple(pitchjax.MODELS), default="paper")
-  parser.add_argument("--timings", nargs="*", default=[], help="another model's optima, for its timing set")
+  parser.add_argument(
+    "--timings", nargs="*", default=[], help="optima (timing files) for the timing set, after the model's own"
+  )
   parser.add_argument("--out", default="benchmarks/results/convergence.md")
   for integrator, counts in _CANDIDATES.items():
     parser.add_argument(
@@ -95,7 +107,7 @@ def main():
     )
   args = parser.parse_args()
   model32 = pitchjax.load_model(args.model)
-  x = _timing_set(model32, args.timings)
+  x, names = _timing_set(model32, args.timings)
   # The paper's steps over its 60 ms, the same step for another duration.
   duration = model32.definition.duration
   scale = duration / paper.DURATION
@@ -118,7 +130,7 @@ def main():
     "",
     results.header(),
     f"Model: {args.model}, {duration} s. Timing set: "
-    + ("Table IV, the best known optimum before issue 18" if args.model == "paper" else ", ".join(args.timings))
+    + ", ".join(names)
     + f" and {_N_RANDOM} random valid vectors (seed 0); errors are the max over the set. Steps: the regular ones "
     f"split at the {model32.n_timings} switches ({model32.n_timings} more).",
     f"Reference: RK4, {reference_steps} steps, float64; against {reference_steps // 2} steps it differs by "

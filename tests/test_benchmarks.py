@@ -1,5 +1,6 @@
 """The benchmarks cannot rot unseen: each imports and parses its options, the search's and the gradients' run at a
-tiny size (their full runs are minutes to hours), and the convergence study matches its grids as the dense answer."""
+tiny size (their full runs are minutes to hours), and the convergence study matches its grids as the dense answer
+and reads its timing files."""
 
 import importlib.util
 import pathlib
@@ -9,9 +10,11 @@ from unittest import mock
 import numpy as np
 import pytest
 
-from pitchjax import solve
+import pitchjax
+from pitchjax import solve, timings
 
-_BENCHMARKS = sorted((pathlib.Path(__file__).resolve().parents[1] / "benchmarks").glob("*.py"))
+_ROOT = pathlib.Path(__file__).resolve().parents[1]
+_BENCHMARKS = sorted((_ROOT / "benchmarks").glob("*.py"))
 
 
 def _load(path):
@@ -50,9 +53,24 @@ def test_the_comparison_and_the_price_run_at_a_tiny_size(arm, tmp_path):
   )
 
 
-def test_the_convergence_study_matches_each_coarse_time_to_the_nearest_fine_one():
+@pytest.fixture(scope="module")
+def convergence():
+  """The convergence study's module."""
+  return _load(_ROOT / "benchmarks" / "convergence.py")
+
+
+def test_the_convergence_study_matches_each_coarse_time_to_the_nearest_fine_one(convergence):
   # By bisection (the dense difference matrix of the upper body's grids would take 40 GB): the dense argmin's answer.
-  convergence = next(_load(p) for p in _BENCHMARKS if p.stem == "convergence")
   rng = np.random.default_rng(0)
   grid, t = np.sort(rng.uniform(0, 1, 500)), rng.uniform(-0.1, 1.1, 300)
   np.testing.assert_array_equal(convergence._nearest(grid, t), np.abs(t[:, None] - grid[None]).argmin(axis=1))
+
+
+@pytest.mark.parametrize("name, n_own", [("paper", 2), ("upper-body", 0)])
+def test_the_convergence_study_adds_the_timing_files_to_the_models_own_set(convergence, name, n_own):
+  model = pitchjax.load_model(name)
+  files = [str(_ROOT / "benchmarks" / "results" / ("best_known.json" if name == "paper" else "upper_body/vx_s0.json"))]
+  x, names = convergence._timing_set(model, files)
+  assert names[n_own:] == files and len(names) == n_own + 1
+  assert x.shape == (n_own + 1 + convergence._N_RANDOM, model.n_timings)
+  np.testing.assert_allclose(x[n_own], timings.as_array(timings.load(files[0])))
