@@ -83,7 +83,8 @@ def test_where_times_meet_the_derivative_is_one_sided(x64, random_x):
   # sort keeps (sim.time_grid), which a projected step at a bound needs: from above at 0, from below at the end.
   arm = pitchjax.load_model()
   vx = _vx(arm)
-  grad = jax.jit(jax.grad(_vx(arm)))
+  # Forward mode, as the gradient methods differentiate (objective.Problem.linearize: jax.jacfwd).
+  derivative = jax.jit(lambda x, i: jax.jvp(vx, (x,), (jnp.eye(x.size, dtype=x.dtype)[i],))[1])
   x = random_x[0]
   at = {}
   x_on = x.copy()
@@ -97,7 +98,7 @@ def test_where_times_meet_the_derivative_is_one_sided(x64, random_x):
   at["onset on another's offset"] = (x_tie, 2, 1)
   at["offset on another's onset"] = (x_tie, N_MTG + 1, 0)  # ... and from above for the offset
   for name, (point, i, side) in at.items():
-    got = float(grad(point)[i])
+    got = float(derivative(point, i))
     want = float(_sides(vx, point, i)[side])
     assert got == pytest.approx(want, rel=_SIDE_RTOL), name
   # An MTG's own pair that meets (left off): the reversed pair acts negatively (sim.time_grid), so v_x goes
@@ -106,7 +107,7 @@ def test_where_times_meet_the_derivative_is_one_sided(x64, random_x):
   x_off_mtg[3] = x_off_mtg[N_MTG + 3]
   above, below = _sides(vx, x_off_mtg, 3)
   assert float(above) == pytest.approx(float(below), rel=_SIDE_RTOL)
-  assert float(grad(x_off_mtg)[3]) == pytest.approx(float(below), rel=_SIDE_RTOL) and abs(float(below)) > 1
+  assert float(derivative(x_off_mtg, 3)) == pytest.approx(float(below), rel=_SIDE_RTOL) and abs(float(below)) > 1
 
 
 def test_a_window_that_closes_reads_no_torque(arm, paper_x):
