@@ -23,6 +23,7 @@ from pitchjax import objective, reference, results, sensitivity, timings, valida
 
 _RESULTS = pathlib.Path(__file__).parent / "results"
 _FINE_DT = 1e-5
+_TOP = 15  # the sensitivity's rows of every parameter
 # The estimated parameters (docs/upper-body.md 3.5) that are parameters of the model: the pelvis's and lumbar MTGs'
 # strengths and the trunk's shortening rate, the shoulder's abduction and adduction, the initial velocities, the
 # root's height, the thorax's inertia (the glove arm's posture), the pelvis's passive law.
@@ -71,7 +72,7 @@ def main():
   parser.add_argument("--batch", type=int, default=100)
   parser.add_argument("--no-mjx", action="store_true", help="skip MJX's stages in part 1")
   parser.add_argument("--no-price", action="store_true", help="skip part 1")
-  parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity (its compile: minutes)")
+  parser.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity (a float64 compile: minutes)")
   parser.add_argument("--out", default=str(_RESULTS / "upper_body.md"))
   args = parser.parse_args()
   lines = ["# The upper-body model (issue 33)", "", results.header(), ""]
@@ -111,16 +112,28 @@ def main():
     ]
     if args.no_sensitivity:
       continue
-    sens = sensitivity.parameters(model, x, names=_ESTIMATES, validate=False)
-    lines += [
-      f"What v_x ({sens.vx:.2f} m/s) is worth per 1 % of each estimated parameter (m/s): at these timings, and with",
-      f"them re-optimized (the envelope theorem; active: {', '.join(sens.active) or 'none'}).",
-      "",
-      "| parameter | fixed timings | re-optimized |",
-      "| --- | --- | --- |",
-      *(f"| {n} | {f:+.3f} | {o:+.3f} |" for n, f, o in zip(sens.names, sens.fixed, sens.optimum, strict=True)),
-      "",
-    ]
+    # By central differences in float64: forward mode's compile for this model ran past 10 minutes on a 2-core CPU.
+    with jax.enable_x64(True):
+      model64 = pitchjax.load_model("upper-body")
+      sens = sensitivity.parameters(model64, x, validate=False, derivatives="differences")  # those not 0
+      rows = [sens.names.index(n) for n in _ESTIMATES if n in sens.names]
+      estimates = sens._replace(
+        names=tuple(sens.names[i] for i in rows), fixed=sens.fixed[rows], optimum=sens.optimum[rows]
+      )
+      lines += [
+        f"What v_x ({sens.vx:.2f} m/s) is worth per 1 % of each of the {len(sens.names)} parameters whose value is "
+        "not 0 (`sensitivity.parameters`, central differences in float64): at these timings, and with them "
+        f"re-optimized (the envelope theorem; active: {', '.join(sens.active) or 'none'}; stationarity residual "
+        f"{sens.residual:.2g}). The {_TOP} worth most:",
+        "",
+        *sensitivity.parameter_table(sens, model64, top=_TOP),
+        "",
+        "The estimated parameters (docs/upper-body.md 3.5; left out, their value 0, so no relative change: "
+        f"{', '.join(n for n in _ESTIMATES if n not in sens.names) or 'none'}):",
+        "",
+        *sensitivity.parameter_table(estimates, model64),
+        "",
+      ]
   pathlib.Path(args.out).write_text("\n".join(lines) + "\n")
   print("\n".join(lines))
 

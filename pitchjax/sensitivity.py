@@ -127,6 +127,8 @@ def sensitivity(
 # ``pitchjax.results``' margins of its limit.
 _AT_BOUND = 1e-6
 
+DERIVATIVES = ("forward", "differences")  # how ``parameters`` differentiates
+
 
 class ParameterSensitivity(NamedTuple):
   """v_x's derivatives with respect to the model's parameters, per 1 % of each.
@@ -167,18 +169,53 @@ def _outputs(model: Model, x, n_steps, dt, integrator):
   return jnp.concatenate([summary.ball_vel[:1], rom.reshape(-1), torque])
 
 
-@functools.cache
-def _parameter_jacobian(model, names: tuple, n_steps, dt, integrator):
-  """Jitted: the outputs and their Jacobians with respect to the timings and the parameters' relative changes."""
+def _scaled_outputs(model, names: tuple, n_steps, dt, integrator):
+  """``_outputs`` as a function of the timings (2 nm,) and the parameters' relative changes (P,)."""
 
   def outputs(x, p):
     factors = {n: 1.0 + p[i] for i, n in enumerate(names)}
     return _outputs(model_lib.scaled(model, factors), x, n_steps, dt, integrator)
 
+  return outputs
+
+
+@functools.cache
+def _parameter_jacobian(model, names: tuple, n_steps, dt, integrator):
+  """Jitted: the outputs and their Jacobians with respect to the timings and the parameters' relative changes."""
+  outputs = _scaled_outputs(model, names, n_steps, dt, integrator)
+
   def both(x, p):
     return outputs(x, p), jax.jacfwd(outputs, argnums=(0, 1))(x, p)
 
   return jax.jit(both)
+
+
+@functools.cache
+def _parameter_outputs(model, names: tuple, n_steps, dt, integrator):
+  """Jitted: the outputs of a batch of timings (B, 2 nm) and relative changes (B, P)."""
+  return jax.jit(jax.vmap(_scaled_outputs(model, names, n_steps, dt, integrator)))
+
+
+# Central differences' steps (float64): in a timing (s), and in a parameter's relative change.  Their truncation
+# error is below the round-off's (about 1e-16 / h of the output's size) wherever the outputs are smooth.
+_H_TIMING, _H_PARAMETER = 1e-7, 1e-6
+
+
+def _differences(model, names: tuple, x, free, n_steps, dt, integrator):
+  """``_parameter_jacobian``'s outputs and Jacobians by central differences, one batch: the timings' columns in the
+  ``free`` timings alone (the others 0), the parameters' in each."""
+  cols = np.flatnonzero(free)
+  n_x, n_p = x.size, len(names)
+  dx = np.concatenate(
+    [np.zeros((1, n_x)), *(s * _H_TIMING * np.eye(n_x)[cols] for s in (1, -1)), np.zeros((2 * n_p, n_x))]
+  )
+  dp = np.concatenate([np.zeros((1 + 2 * cols.size, n_p)), *(s * _H_PARAMETER * np.eye(n_p) for s in (1, -1))])
+  out = np.asarray(_parameter_outputs(model, names, n_steps, dt, integrator)(jnp.asarray(x + dx), jnp.asarray(dp)))
+  k, m = cols.size, 1 + 2 * cols.size
+  jx = np.zeros((out.shape[1], n_x))
+  jx[:, cols] = ((out[1 : 1 + k] - out[1 + k : m]) / (2 * _H_TIMING)).T
+  jp = ((out[m : m + n_p] - out[m + n_p :]) / (2 * _H_PARAMETER)).T
+  return out[0], jx, jp
 
 
 def parameters(
@@ -191,6 +228,7 @@ def parameters(
   dt: float = sim.DEFAULT_DT,
   integrator: str = sim.DEFAULT_INTEGRATOR,
   validate: bool = True,
+  derivatives: str = "forward",
 ) -> ParameterSensitivity:
   """v_x's derivatives per 1 % of each model parameter, at fixed timings and (if ``at_optimum``) re-optimized.
 
@@ -206,13 +244,24 @@ def parameters(
     duration, dt, integrator: the simulation, as for ``pitchjax.simulate``.
     validate: check the timings' values, as for ``sensitivity`` (False for an
       optimizer's result).
+    derivatives: ``"forward"`` (forward mode through the rollout) or
+      ``"differences"`` (central differences, float64 only: one batch of the
+      rollout, whose compile is a forward-mode one's fraction on a large model:
+      minutes against more than ten for the upper body on this CPU).  The two
+      agree to 1e-6 relative on the paper's model (``tests/test_gradient.py``).
 
   Returns:
     The derivatives (m/s per 1 %).
 
   Raises:
-    ValueError: an unknown parameter, MJX's dynamics, bad timings or simulation settings.
+    ValueError: an unknown parameter, MJX's dynamics, bad timings or simulation settings, unknown
+      ``derivatives`` or differences in float32.
   """
+  if derivatives not in DERIVATIVES:
+    raise ValueError(f"derivatives must be one of {DERIVATIVES}, got {derivatives!r}")
+  dtype = model.params.t_max.dtype
+  if derivatives == "differences" and dtype != jnp.float64:
+    raise ValueError("central differences need float64: load the model with jax.enable_x64(True)")
   known = model.definition.parameters
   if names is None:
     names = tuple(n for n in known if model_lib.parameter_value(model, n) != 0)
@@ -223,9 +272,15 @@ def parameters(
   if model.dynamics != "chain":
     raise ValueError("parameters needs the chain dynamics (load_model(dynamics='chain'))")
   x, duration, n_steps, dt = _settings(model, timings, validate, duration, dt, integrator)
-  dtype = model.params.t_max.dtype
-  fn = _parameter_jacobian(model, names, n_steps, dt, integrator)
-  out, (jx, jp) = fn(jnp.asarray(x, dtype), jnp.zeros(len(names), dtype))
+  free = (x > _AT_BOUND) & (x < duration - _AT_BOUND)
+  n = len(model.mtgs)
+  free[:n] &= x[:n] < x[n:] - _AT_BOUND  # an MTG never on
+  free[n:] &= x[:n] < x[n:] - _AT_BOUND
+  if derivatives == "forward":
+    fn = _parameter_jacobian(model, names, n_steps, dt, integrator)
+    out, (jx, jp) = fn(jnp.asarray(x, dtype), jnp.zeros(len(names), dtype))
+  else:
+    out, jx, jp = _differences(model, names, x, free if at_optimum else np.zeros_like(free), n_steps, dt, integrator)
   out, jx, jp = (np.asarray(a, dtype=float) for a in (out, jx, jp))
   fixed = 0.01 * jp[0]
   if not at_optimum:
@@ -233,10 +288,6 @@ def parameters(
   g = out[1:]
   n_rom = 2 * len(model.joints)
   margin = np.where(np.arange(g.size) < n_rom, results.ACTIVE_MARGIN_DEG, results.ACTIVE_MARGIN_NM)
-  free = (x > _AT_BOUND) & (x < duration - _AT_BOUND)
-  n = len(model.mtgs)
-  free[:n] &= x[:n] < x[n:] - _AT_BOUND  # an MTG never on
-  free[n:] &= x[:n] < x[n:] - _AT_BOUND
   optimum, active, lam, residual = envelope(jx[0], jp[0], g, jx[1:], jp[1:], free, margin)
   all_names = constraint_names(model)
   return ParameterSensitivity(

@@ -1,6 +1,7 @@
 """Derivatives through the rollout (the exact law's, every constraint's), the gradient stage, the sensitivity."""
 
 import dataclasses
+import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -214,6 +215,21 @@ def test_parameter_sensitivity_matches_central_differences(x64, random_x):
   assert np.all(np.abs(s.fixed) > 1e-4)  # each moves the ball: the test compares something
 
 
+def test_parameter_sensitivity_by_differences_matches_forward_mode(x64):
+  # Both readings at an optimum (its active set read off it), the same parameters as the test above (one compile of
+  # the forward mode's Jacobian).  Measured: 6e-8 relative at most, within the central differences' bound above.
+  arm = pitchjax.load_model()
+  x = timings.as_array(timings.load(pathlib.Path(__file__).resolve().parent / "data" / "optimum_27149.json"))
+  names = ("forearm.mass", "upper_arm.length", "IR.t_max", "c1", "trunk_rotation.qdot0")
+  forward, differences = (
+    sensitivity.parameters(arm, x, names=names, validate=False, derivatives=d) for d in sensitivity.DERIVATIVES
+  )
+  assert differences.active == forward.active and len(forward.active) >= 2
+  np.testing.assert_allclose(differences.fixed, forward.fixed, rtol=_FD_RTOL)
+  np.testing.assert_allclose(differences.optimum, forward.optimum, rtol=_FD_RTOL)
+  assert np.all(np.abs(forward.optimum - forward.fixed) > 1e-3)  # the envelope reading differs: it is compared too
+
+
 def test_the_envelope_reading_on_a_problem_worked_by_hand():
   # max f = -(x0 - p)^2 - x1^2 - (x2 - 1)^2 over x0 - c p <= 0 (active), x1 - 5 <= 0 (not), x2 held at its
   # bound 0 (which p does not move).  By hand, at p = 1, c = 0.5: x0 = c p, f = -(1 - c)^2 p^2 - 1, so
@@ -236,6 +252,11 @@ def test_parameter_sensitivity_refuses_unknown_parameters_and_mjx(arm, paper_x):
     sensitivity.parameters(arm, paper_x, names=("forearm.color",))
   with pytest.raises(ValueError, match="chain"):
     sensitivity.parameters(pitchjax.load_model(dynamics="mjx"), paper_x)
+  with pytest.raises(ValueError, match="derivatives must be one of"):
+    sensitivity.parameters(arm, paper_x, derivatives="reverse")
+  if arm.params.t_max.dtype != jnp.float64:
+    with pytest.raises(ValueError, match="central differences need float64"):
+      sensitivity.parameters(arm, paper_x, derivatives="differences")
 
 
 @pytest.mark.end_to_end
