@@ -4,8 +4,9 @@ Part 1, the price of the bigger model, both models in this process on this machi
 search's batch program (``Problem.eval``: trace and compile) and its time per batch afterwards, for the chain
 dynamics (the default) and MJX's stages.  Part 2, for each result file given: the pitch simulated with its loads,
 its constraints checked finer than the search sees them (MuJoCo C, RK4 at 1e-5 s: the torque and ROM excesses),
-the ``pitchjax.validation`` table against ``literature.PITCHERS``, and what v_x is worth per 1 % of each estimated
-parameter (docs/upper-body.md 3.5: the marks E; ``sensitivity.parameters``, at fixed timings and re-optimized).
+the ``pitchjax.validation`` table against ``literature.PITCHERS``, and what v_x is worth per 1 % of each
+parameter (``sensitivity.parameters``, at fixed timings and re-optimized; a tornado figure beside ``--out``), the
+estimated ones (docs/upper-body.md 3.5: the marks E) apart.
 
     python benchmarks/upper_body.py [--result runs/ub/result.json ...] [--batch 100] [--no-mjx] [--no-price]
         [--no-sensitivity] [--out benchmarks/results/upper_body.md]
@@ -19,7 +20,7 @@ import jax
 import numpy as np
 
 import pitchjax
-from pitchjax import objective, reference, results, sensitivity, timings, validation
+from pitchjax import objective, plots, reference, results, sensitivity, timings, validation
 
 _RESULTS = pathlib.Path(__file__).parent / "results"
 _FINE_DT = 1e-5
@@ -116,6 +117,8 @@ def main():
     with jax.enable_x64(True):
       model64 = pitchjax.load_model("upper-body")
       sens = sensitivity.parameters(model64, x, validate=False, derivatives="differences")  # those not 0
+      figure = pathlib.Path(args.out).with_name(f"{pathlib.Path(args.out).stem}_{pathlib.Path(path).stem}.png")
+      plots.tornado(sens, top=_TOP).savefig(figure, dpi=120)
       rows = [sens.names.index(n) for n in _ESTIMATES if n in sens.names]
       estimates = sens._replace(
         names=tuple(sens.names[i] for i in rows), fixed=sens.fixed[rows], optimum=sens.optimum[rows]
@@ -124,7 +127,7 @@ def main():
         f"What v_x ({sens.vx:.2f} m/s) is worth per 1 % of each of the {len(sens.names)} parameters whose value is "
         "not 0 (`sensitivity.parameters`, central differences in float64): at these timings, and with them "
         f"re-optimized (the envelope theorem; active: {', '.join(sens.active) or 'none'}; stationarity residual "
-        f"{sens.residual:.2g}). The {_TOP} worth most:",
+        f"{sens.residual:.2g}). The {_TOP} worth most (the figure: `{figure.name}`):",
         "",
         *sensitivity.parameter_table(sens, model64, top=_TOP),
         "",
