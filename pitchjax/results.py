@@ -18,7 +18,6 @@ from pitchjax import devices, flight, literature, loads, objective, paper, sim, 
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
 
-MPH = 0.44704  # m/s per mile per hour, exact (1609.344 m / 3600 s)
 _PACKAGES = ("pitchjax", "jax", "jaxlib", "mujoco", "mujoco-mjx", "numpy", "optax")
 
 
@@ -122,7 +121,7 @@ def release_report(
   return {
     "ball_velocity": v.tolist(),
     "ball_speed": speed,
-    "ball_speed_mph": speed / MPH,
+    "ball_speed_mph": speed / flight.MPH,
     "model": definition.name,
     "release_angles_deg": dict(zip(definition.joints, angles.tolist(), strict=True)),
     "duration": float(traj.time[-1]),
@@ -325,7 +324,7 @@ def release_table(report: dict, source: str) -> str:
     f"Ball velocity at release (t = {report['duration']:.3f} s), timings: {source}",
     f"  {'':8}{'x':>9}{'y':>9}{'z':>9}{'speed':>9}",
     f"  {'m/s':8}" + "".join(f"{c:9.2f}" for c in (*v, speed)),
-    f"  {'mph':8}" + "".join(f"{c / MPH:9.2f}" for c in (*v, speed)),
+    f"  {'mph':8}" + "".join(f"{c / flight.MPH:9.2f}" for c in (*v, speed)),
   ]
   if paper_model:
     lines.append(
