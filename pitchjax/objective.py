@@ -364,8 +364,8 @@ def _linearizer(model, n_steps, dt, integrator, cost, components: tuple, aim):
   Forward mode (``jax.jacfwd``): a rollout has 14 inputs and m outputs (the
   release velocity and every constraint function), so the tangents of the
   14 inputs carried beside the state give the whole Jacobian at once; reverse
-  mode would need one pass per output, and compiled for 180 s against
-  forward mode's 30 s on the 2-core CPU (docs/speed.md, "gradients in forward mode").
+  mode would need one pass per output, and compiles several times longer
+  (docs/speed.md, "gradients in forward mode").
   """
 
   def one(x, load_limits, width):

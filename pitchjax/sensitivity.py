@@ -61,8 +61,8 @@ def _jacobian(model, n_steps, dt, integrator):
     v = sim.rollout(model, x, n_steps, dt, integrator, width).ball_vel[-1]
     return jnp.stack([jnp.linalg.norm(v), v[0]])
 
-  # Forward mode: 14 inputs; on the 2-core CPU it compiled in 25 s and ran in 80 ms,
-  # reverse mode 118 s and 200 ms (docs/speed.md, "gradients in forward mode").
+  # Forward mode: 14 inputs, two outputs; reverse mode compiles and runs slower (docs/speed.md, "gradients in
+  # forward mode").
   return jax.jit(jax.jacfwd(release))
 
 

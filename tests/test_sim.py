@@ -1,4 +1,4 @@
-"""The MJCF's conventions, the MJX rollout against MuJoCo C, and the rollout's JAX hygiene."""
+"""The MJCF's conventions, the rollout (the default chain dynamics) against MuJoCo C, and its JAX hygiene."""
 
 import os
 import pathlib
@@ -118,7 +118,7 @@ def test_ball_is_the_table_i_sphere(arm):
 
 
 @pytest.mark.parametrize("integrator, n_steps", [("euler", 600), ("rk4", 120)])
-def test_mjx_matches_mujoco_c_float64(x64, integrator, n_steps, random_x, paper_x):
+def test_rollout_matches_mujoco_c_float64(x64, integrator, n_steps, random_x, paper_x):
   arm64 = pitchjax.load_model()
   # Table IV's timings switch on grid points (zero-length steps) and two MTGs at 0.
   for x in (random_x[0], paper_x):
@@ -131,7 +131,7 @@ def test_mjx_matches_mujoco_c_float64(x64, integrator, n_steps, random_x, paper_
     np.testing.assert_allclose(traj.mtg_peak, ref.mtg_peak, atol=_PARITY_TOL_64 * 1e3)  # N m run ~1e3x rad
 
 
-def test_mjx_default_precision_matches_mujoco_c(arm, paper_x):
+def test_rollout_default_precision_matches_mujoco_c(arm, paper_x):
   n_steps = int(round(paper.DURATION / sim.DEFAULT_DT))
   ref = reference.rollout(arm, paper_x, n_steps, sim.DEFAULT_DT, sim.DEFAULT_INTEGRATOR)
   traj = pitchjax.simulate(arm, paper_x)
