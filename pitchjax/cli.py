@@ -616,16 +616,18 @@ def _sweep(args):
 
 
 def _use_compilation_cache():
-  """Points JAX's persistent compilation cache at pitchjax's, unless the user has chosen one.
+  """Points JAX's persistent compilation cache at pitchjax's, unless the user has chosen one, and keeps every
+  program there, not only those that took JAX's default second to compile (unless the user has set that too).
 
-  A second run then loads what the first compiled: the matlab preset's run
-  took 82 s instead of 102 s on a 2-core CPU (``benchmarks/results/default_run_matlab.md``).
+  A second run then loads what the first compiled (docs/speed.md, "the compilation cache").
   Only the console script does this: ``main``, called from Python, leaves
   JAX's configuration alone.
   """
   if jax.config.jax_compilation_cache_dir is None:
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     jax.config.update("jax_compilation_cache_dir", os.path.join(base, "pitchjax", "jax"))
+    if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:
+      jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
 def main(argv=None) -> int:

@@ -139,6 +139,28 @@ def test_console_script_keeps_compiled_programs(tmp_path):
   assert jax.config.jax_compilation_cache_dir == os.environ.get("JAX_COMPILATION_CACHE_DIR")
 
 
+def test_the_console_scripts_cache_keeps_every_program(tmp_path, monkeypatch):
+  # Programs that compile in under JAX's default second too (a warm run recompiled 187 of them: docs/speed.md),
+  # unless the user has set that threshold; a cache the user chose is left as it is, threshold and all.
+  monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+  names = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs")
+  before = {n: getattr(jax.config, n) for n in names}
+  try:
+    for chosen, user_min, want in ((None, None, 0.0), (None, "2", 2.0), ("/elsewhere", None, 1.0)):
+      if user_min is None:
+        monkeypatch.delenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", raising=False)
+      else:
+        monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", user_min)
+      jax.config.update(names[0], chosen)
+      jax.config.update(names[1], 1.0 if user_min is None else float(user_min))  # as JAX reads it at import
+      cli._use_compilation_cache()
+      assert jax.config.jax_compilation_cache_dir == (chosen or str(tmp_path / "pitchjax" / "jax"))
+      assert jax.config.jax_persistent_cache_min_compile_time_secs == want
+  finally:
+    for n, v in before.items():
+      jax.config.update(n, v)
+
+
 _TINY = ["--preset", "matlab", "--method", "pso", "--swarm-size", "8", "--max-iterations", "3"]
 
 
