@@ -334,8 +334,12 @@ def step_function(model: Model, integrator: str, width, t_on, t_off, stages: str
         k, total, peak = carry
         # _RK4_H[i] and _RK4_W[i] as selects: a Pallas kernel captures no arrays. Their values strongly typed:
         # Triton's lowering gives a weak literal beside a boolean the boolean's type (jax 0.10-0.11, docs/speed.md).
-        c = jnp.where(i == 0, dtype.type(0.0), jnp.where(i == 3, dtype.type(1.0), dtype.type(0.5)))
-        w = jnp.where((i == 0) | (i == 3), dtype.type(1 / 6), dtype.type(1 / 3))
+        c, w = (
+          functools.reduce(
+            lambda v, j: jnp.where(i == j, dtype.type(col[j]), v), range(1, len(col)), dtype.type(col[0])
+          )
+          for col in (_RK4_H, _RK4_W)
+        )
         k, (weighted, net, _) = stage(k, (c, w))
         return k, jax.tree.map(jnp.add, total, weighted), tuple(map(jnp.maximum, peak, net))
 
