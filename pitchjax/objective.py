@@ -31,8 +31,8 @@ An infeasible point costs ``_INFEASIBLE + total violation``, more than any
 feasible point and growing with the violation: the paper's wall, by which
 results are ranked (``walled_cost``).  A search may use an exact penalty
 instead (``Problem(penalty=w)``: the raw cost plus ``w`` per unit of
-violation), continuous across the limits.  A rollout that is not finite
-costs ``+inf``.
+violation), continuous across the limits.  A rollout that is not finite, or
+that diverged (a joint faster than ``MAX_JOINT_SPEED``), costs ``+inf``.
 """
 
 import functools
@@ -42,13 +42,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pitchjax import devices, flight, kernel, loads, sim
+from pitchjax import devices, flight, kernel, literature, loads, sim
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
 
 COSTS = ("neg_vx", "inverse")
 _MIN_VX = 1e-2  # m/s: the inverse cost is at most 100 (s/m)
-_INFEASIBLE = 1e3  # more than any feasible cost: |v_x| < 1000 m/s, 1 / v_x <= 100 s/m
+_INFEASIBLE = 1e3  # more than any feasible cost: |v_x| < 1000 m/s (checked: ``evaluate``), 1 / v_x <= 100 s/m
+# A rollout with a joint faster than this has diverged (a singular configuration, docs/upper-body.md 1.3): ten times
+# the fastest joint motion measured in pitchers (``literature.PITCHERS``).  It counts as not finite, as a NaN does.
+MAX_JOINT_SPEED = 10 * np.deg2rad(max(t.mean for t in literature.PITCHERS if t.unit == "deg/s"))  # rad/s
 
 
 class Evaluation(NamedTuple):
@@ -130,7 +133,8 @@ def evaluate(
   feasible = violation == 0
   raw = _raw_cost(s.ball_vel[0], cost)
   value = _walled(raw, violation, feasible) if penalty is None else raw + penalty * violation
-  finite = jnp.all(jnp.isfinite(s.q_min) & jnp.isfinite(s.q_max) & jnp.isfinite(s.qdot_peak)) & jnp.isfinite(value)
+  finite = jnp.all(jnp.isfinite(s.q_min) & jnp.isfinite(s.q_max) & (s.qdot_peak <= MAX_JOINT_SPEED))
+  finite &= jnp.isfinite(value) & (jnp.abs(s.ball_vel[0]) < _INFEASIBLE)
   value = jnp.where(finite, value, jnp.inf)
   return Evaluation(
     value,
@@ -143,6 +147,13 @@ def evaluate(
     feasible & finite,
     jnp.concatenate([v.reshape(-1) for v in g.values()]),
   )
+
+
+def diverged_at(traj: sim.Trajectory) -> float | None:
+  """When an unbatched trajectory first has a joint faster than ``MAX_JOINT_SPEED`` or a state not finite (s), or
+  None where it never does."""
+  bad = ~np.all(np.abs(np.asarray(traj.qdot)) <= MAX_JOINT_SPEED, axis=-1) | ~np.all(np.isfinite(traj.q), axis=-1)
+  return float(traj.time[bad.argmax()]) if bad.any() else None
 
 
 def constraint_functions(model: model_lib.Model, x, summary: sim.Summary, load_limits=None, aim=None) -> dict:

@@ -125,6 +125,7 @@ def release_report(
     "model": definition.name,
     "release_angles_deg": dict(zip(definition.joints, angles.tolist(), strict=True)),
     "duration": float(traj.time[-1]),
+    "diverged_at": objective.diverged_at(traj),
     "timings": timings.to_dict(),
   }
 
@@ -326,6 +327,11 @@ def release_table(report: dict, source: str) -> str:
     f"  {'m/s':8}" + "".join(f"{c:9.2f}" for c in (*v, speed)),
     f"  {'mph':8}" + "".join(f"{c / flight.MPH:9.2f}" for c in (*v, speed)),
   ]
+  if report.get("diverged_at") is not None:
+    lines.append(
+      f"  DIVERGED at t = {1e3 * report['diverged_at']:.2f} ms (a joint past {objective.MAX_JOINT_SPEED:.0f} rad/s, "
+      "or not finite): nothing after it is physical; a singular pose? (docs/upper-body.md 1.3)"
+    )
   if paper_model:
     lines.append(
       f"  {'paper':8}" + "".join(f"{c:9.2f}" for c in (*paper.BALL_VELOCITY, paper.BALL_SPEED)) + "  m/s (sec. IV)"

@@ -68,7 +68,8 @@ OMEGA_MAX = {"trunk": paper.OMEGA_MAX_TRUNK, "arm": paper.OMEGA_MAX_ARM}
 # docs/upper-body.md, 4: the passive law's k1, k2, k3, k4, theta1, theta2 (deg here; the paper's form), per joint.
 # The pelvis and lumbar k from 3dpredictsim (Anderson & Pandy's hip and trunk coefficients), the shoulder, elbow and
 # wrist rows the paper's Table III, abduction and forearm rotation the paper's shoulder and wrist k (E); every
-# breakpoint at its ROM end (the paper's rule), the elbow's theta1 as the paper prints it (docs/model.md).
+# breakpoint at its ROM end (the paper's rule), the elbow's theta1 as the paper prints it (docs/model.md), and
+# abduction's at AAOS's anatomical ends (0 and 180 deg), outside its constraint (``ROM_DEG``).
 PASSIVE = (
   (0.03, 14.94, 0.03, 14.94, -90.0, 45.0),
   (0.35, 30.72, 0.25, 20.36, -30.0, 75.0),
@@ -84,14 +85,15 @@ PASSIVE = (
 
 # docs/upper-body.md, 1.2: the range-of-motion constraints (deg), (lower, upper) per joint: the paper's (III.A) where
 # its joints are kept; lumbar flexion and lateral flexion from compilations of normal lumbar ROM (S); shoulder
-# abduction the AAOS 180 deg about the horizontal (S); forearm rotation AAOS 80 / 80 (S); the pelvis an estimate (E).
+# abduction 45-135 deg anatomical, AAOS's 0-180 (S) kept 45 deg from its ends, where the three shoulder hinges lock
+# (E: docs/upper-body.md 1.3); forearm rotation AAOS 80 / 80 (S); the pelvis an estimate (E).
 ROM_DEG = (
   (-90.0, 45.0),
   (-30.0, 75.0),
   (-35.0, 35.0),
   (-49.7, 49.7),
   (-62.6, 131.7),
-  (-90.0, 90.0),
+  (-45.0, 45.0),
   (-87.1, 170.0),
   (-5.4, 134.3),
   (-80.0, 80.0),

@@ -1,13 +1,15 @@
 """The upper-body model (issue 33): its definition against its MJCF and sources, its directions, and parity of the
 chain dynamics, the loads and the rollout with MuJoCo C."""
 
+import pathlib
+
 import jax
 import mujoco
 import numpy as np
 import pytest
 
 import pitchjax
-from pitchjax import chain, loads, objective, reference, sim, timings, upper_body, validation
+from pitchjax import chain, loads, objective, reference, results, sim, timings, upper_body, validation
 from pitchjax import model as model_lib
 
 _UB = model_lib.UPPER_BODY
@@ -41,8 +43,10 @@ def test_the_definition_is_the_sources_and_the_mjcf(ub):
   assert np.all((rom[:, 0] < _UB.q0_deg) & (np.asarray(_UB.q0_deg) < rom[:, 1]))
   theta = np.rad2deg(np.asarray(_UB.passive)[:, 4:])
   for j, name in enumerate(_UB.joints):
-    if name not in ("elbow", "shoulder_horizontal"):
+    if name not in ("elbow", "shoulder_horizontal", "shoulder_abduction"):
       np.testing.assert_allclose(theta[j], rom[j], atol=0.2, err_msg=name)
+  # Abduction's at AAOS's anatomical 0 and 180 deg, outside its constraint (test_the_shoulder_range_...).
+  np.testing.assert_allclose(theta[_UB.joints.index("shoulder_abduction")], [-90.0, 90.0])
   # The modelled mass: de Leva's pelvis, trunk, head and one arm (60.3 % of 73 kg) plus the glove arm's lump, the
   # throwing arm and the ball (docs/upper-body.md 2.2: 44.0 kg and the ball).
   np.testing.assert_allclose(m.body_mass.sum() - 0.145, 44.0, atol=0.01)
@@ -137,10 +141,52 @@ def test_rollout_matches_mujoco_c(x64):
   np.testing.assert_allclose(traj.ball_vel[-1], ref.ball_vel, atol=1e-9)
   np.testing.assert_allclose(traj.mtg_peak, ref.mtg_peak, atol=1e-6)
   np.testing.assert_allclose(traj.load_peak, ref.load_peak, atol=1e-6 * np.abs(ref.load_peak).max())
+  assert objective.diverged_at(traj) is None
   # The objective reads the model's ROM, joints and MTGs (40 timings, 10 joints).
   ev = objective.Problem(ub, dt=_UB.duration / n_steps).eval(x[None])
   assert ev.rom.shape == (1, 10) and ev.timing.shape == (1, 20)
   np.testing.assert_allclose(ev.ball_velocity[0], ref.ball_vel, atol=1e-9)
+
+
+def _shoulder_condition(ub, abduction_deg):
+  """The condition number of the mass matrix's shoulder block at the state at foot contact, abduction changed."""
+  m, d = ub.mj_model, mujoco.MjData(ub.mj_model)
+  j = _UB.joints.index("shoulder_abduction")
+  d.qpos[:] = np.deg2rad(_UB.q0_deg)
+  d.qpos[j] = np.deg2rad(abduction_deg - 90.0)
+  for stage in (mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_crb):  # not mj_factorM: no warning at the lock
+    stage(m, d)
+  mass = np.zeros((m.nv, m.nv))
+  mujoco.mj_fullM(m, d, mass)
+  return np.linalg.cond(mass[j - 1 : j + 2, j - 1 : j + 2])
+
+
+def test_the_shoulder_range_keeps_clear_of_gimbal_lock(ub):
+  # At anatomical abduction 0 and 180 deg the horizontal and rotation axes coincide: the three shoulder hinges lose a
+  # degree of freedom and the mass matrix is singular.  The constraint keeps 45 deg from both (docs/upper-body.md
+  # 1.3), where the shoulder block is at most 3 times as ill-conditioned as with the arm horizontal (2.7 at 45 deg).
+  lo, hi = np.asarray(_UB.rom_deg[_UB.joints.index("shoulder_abduction")]) + 90.0
+  assert (lo, hi) == (45.0, 135.0)
+  for locked in (0.0, 180.0):
+    assert _shoulder_condition(ub, locked) > 1e10
+  level = _shoulder_condition(ub, 90.0)
+  for abduction in np.linspace(lo, hi, 10):
+    assert _shoulder_condition(ub, abduction) < 3.0 * level, abduction
+
+
+def test_a_pitch_driven_into_gimbal_lock_diverges_and_is_never_feasible(x64, ub):
+  # A default search's answer under the old 0-180 deg range (seed 3, H100, float32): the arm at abduction 0.02 deg at
+  # release, where the joint speeds blow up at every step (0.5 ms to 20 us); it reported v_x 1149 m/s as feasible.
+  x = timings.as_array(timings.load(pathlib.Path(__file__).parent / "data" / "upper_body_gimbal_lock.json"))
+  traj = pitchjax.simulate(ub, x)
+  assert np.nanmax(np.abs(traj.qdot)) > objective.MAX_JOINT_SPEED
+  ev = objective.Problem(ub).eval(x[None])
+  assert ev.cost[0] == np.inf and not ev.feasible[0]
+  assert ev.rom[0, _UB.joints.index("shoulder_abduction")] > 44.9  # past the range by the 45 deg it keeps clear
+  # What a user simulating it is told: when it diverged (the last step), in the result file and the table.
+  report = results.release_report(traj, timings.split(x), _UB)
+  assert report["diverged_at"] == pytest.approx(_UB.duration)
+  assert "DIVERGED at t = 145.00 ms" in results.release_table(report, "seed 3")
 
 
 def test_timings_of_the_other_model_are_refused(ub, paper_x):
