@@ -46,9 +46,13 @@ cProfile.run('from pitchjax import cli; cli.run()', '$out/warm.prof')" > /dev/nu
 s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
     head -120 "$out/warm_profile.txt" ;;
   upper)
+    # One seed takes 2-11 minutes on an H100: stop at the call's limit with `timeout`, resume with --resume.  Only the
+    # run's JSON files come back under $out (a call returns at most 8 files), not its trajectory.
     for seed in ${2:-0}; do
       t0=$(date +%s)
-      cli optimize --model upper-body --seed "$seed" --out "$out/upper_body_s$seed" > "$out/upper_body_s$seed.log" 2>&1
+      run="$(mktemp -d)/upper_body_s$seed"
+      cli optimize --model upper-body --seed "$seed" --out "$run" > "$out/upper_body_s$seed.log" 2>&1
       echo "seed $seed: rc $?, $(( $(date +%s) - t0 )) s"
+      for f in "$run"/*.json; do cp "$f" "$out/upper_body_s${seed}_$(basename "$f")"; done
     done ;;
 esac
