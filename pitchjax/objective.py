@@ -133,8 +133,7 @@ def evaluate(
   feasible = violation == 0
   raw = _raw_cost(s.ball_vel[0], cost)
   value = _walled(raw, violation, feasible) if penalty is None else raw + penalty * violation
-  finite = jnp.all(jnp.isfinite(s.q_min) & jnp.isfinite(s.q_max) & (s.qdot_peak <= MAX_JOINT_SPEED))
-  finite &= jnp.isfinite(value) & (jnp.abs(s.ball_vel[0]) < _INFEASIBLE)
+  finite = ~_diverged(jnp.concatenate([s.q_min, s.q_max]), s.qdot_peak, s.ball_vel[0]) & jnp.isfinite(value)
   value = jnp.where(finite, value, jnp.inf)
   return Evaluation(
     value,
@@ -149,10 +148,18 @@ def evaluate(
   )
 
 
+def _diverged(q, speed, vx, xp=jnp):
+  """Whether a rollout diverged, over the last axis of the angles ``q`` and joint speeds ``speed`` (rad, rad/s) and
+  at the ball's ``vx`` (m/s): an angle not finite, a joint faster than ``MAX_JOINT_SPEED`` (or NaN), or
+  |v_x| >= 1000 m/s (the wall's premise)."""
+  sound = xp.all(xp.isfinite(q), axis=-1) & xp.all(speed <= MAX_JOINT_SPEED, axis=-1) & (xp.abs(vx) < _INFEASIBLE)
+  return ~sound
+
+
 def diverged_at(traj: sim.Trajectory) -> float | None:
-  """When an unbatched trajectory first has a joint faster than ``MAX_JOINT_SPEED`` or a state not finite (s), or
-  None where it never does."""
-  bad = ~np.all(np.abs(np.asarray(traj.qdot)) <= MAX_JOINT_SPEED, axis=-1) | ~np.all(np.isfinite(traj.q), axis=-1)
+  """When an unbatched trajectory first diverged, as ``evaluate`` judges a rollout (s), or None where it never did."""
+  q, qdot, ball_vel = (np.asarray(a) for a in (traj.q, traj.qdot, traj.ball_vel))
+  bad = _diverged(q, np.abs(qdot), ball_vel[:, 0], np)
   return float(traj.time[bad.argmax()]) if bad.any() else None
 
 

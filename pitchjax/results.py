@@ -330,7 +330,7 @@ def release_table(report: dict, source: str) -> str:
   if report.get("diverged_at") is not None:
     lines.append(
       f"  DIVERGED at t = {1e3 * report['diverged_at']:.2f} ms (a joint past {objective.MAX_JOINT_SPEED:.0f} rad/s, "
-      "or not finite): nothing after it is physical; a singular pose? (docs/upper-body.md 1.3)"
+      "the ball past 1000 m/s, or not finite): nothing after it is physical; a singular pose? (docs/upper-body.md 1.3)"
     )
   if paper_model:
     lines.append(
