@@ -129,6 +129,13 @@ def _parser():
     unit = loads.COMPONENTS[name].unit
     o.add_argument(flag, type=float, default=None, metavar=unit.replace(" ", "_"), help=f"limit |{name}| ({unit})")
   o.add_argument(
+    "--release",
+    action="append",
+    default=None,
+    metavar="JOINT=LO:HI",
+    help="hold JOINT's angle at release in [LO, HI] deg (the model's coordinates, as its ROM; repeatable)",
+  )
+  o.add_argument(
     "--objective",
     choices=objective.OBJECTIVES,
     default=None,
@@ -325,6 +332,8 @@ def _optimize(args):
   limits = {name: getattr(args, flag[2:].replace("-", "_")) for flag, name in _LOAD_FLAGS.items()}
   if limits := {name: v for name, v in limits.items() if v is not None}:
     overrides["load_limits"] = limits
+  if args.release:
+    overrides["release_limits"] = dict(map(_release_band, args.release))
   state = None
   if args.resume is not None:
     given = args.athlete is not None or args.model is not None
@@ -336,6 +345,9 @@ def _optimize(args):
   else:
     config = solve.preset(args.preset, **overrides)  # validates before anything compiles
   model = _model(args, None if args.resume is None else os.path.join(args.resume, _CHECKPOINT))
+  objective.release_bounds(
+    model.definition, config.release_limits
+  )  # the joints are the model's: checked before --out is made
   if args.plots and args.out is None:
     raise ValueError("--plots writes next to result.json: give --out DIR")
   with contextlib.ExitStack() as stack:
@@ -613,6 +625,16 @@ def _sweep(args):
     bar.close()
   if jax.process_index() == 0:
     print(f"{len(rows)} variants; wrote {os.path.join(args.out, 'sweep.csv')}")
+
+
+def _release_band(text: str) -> tuple[str, tuple[float, float]]:
+  """``--release``'s ``JOINT=LO:HI`` as ``(joint, (lo, hi))`` (deg)."""
+  joint, _, band = text.partition("=")
+  lo, _, hi = band.partition(":")
+  try:
+    return joint, (float(lo), float(hi))
+  except ValueError:
+    raise ValueError(f"--release takes JOINT=LO:HI in deg (e.g. shoulder_abduction=-5:5), got {text!r}") from None
 
 
 def _use_compilation_cache():

@@ -67,6 +67,8 @@ class Evaluation(NamedTuple):
       its limit (N, N m; ``pitchjax.loads.NAMES``), 0 where there is none.
     aim: (..., 1) how far the ball's flight misses its aim at the plate (cm;
       ``pitchjax.flight.miss``), 0 for a problem without one.
+    release: (..., nj) how far each joint's angle at release lies outside the
+      band it is held to there (deg; ``release_bounds``), 0 where it has none.
     feasible: (...,) no violation anywhere.
     constraints: (..., m) every constraint function, ``g <= 0`` where met
       (``constraint_names``): what the violations are the positive parts of,
@@ -80,12 +82,13 @@ class Evaluation(NamedTuple):
   timing: jax.Array
   load: jax.Array
   aim: jax.Array
+  release: jax.Array
   feasible: jax.Array
   constraints: jax.Array
 
 
 # The constraint terms: each an Evaluation field of violations, and its unit.
-CONSTRAINTS = {"rom": "deg", "torque": "N m", "timing": "ms", "load": "N or N m", "aim": "cm"}
+CONSTRAINTS = {"rom": "deg", "torque": "N m", "timing": "ms", "load": "N or N m", "aim": "cm", "release": "deg"}
 OBJECTIVES = ("vx", "strike")  # the fastest ball (the paper's), or the fastest that meets a flight.Aim
 
 
@@ -97,9 +100,10 @@ def evaluate_trajectory(
   penalty: float | None = None,
   load_limits=None,
   aim: flight.Aim | None = None,
+  release: tuple | None = None,
 ) -> Evaluation:
   """The objective for one timing vector (2 nm,) and its (unbatched) trajectory: ``evaluate`` of its summary."""
-  return evaluate(model, x, sim.summarize(traj), cost, penalty, load_limits, aim)
+  return evaluate(model, x, sim.summarize(traj), cost, penalty, load_limits, aim, release)
 
 
 def evaluate(
@@ -110,6 +114,7 @@ def evaluate(
   penalty: float | None = None,
   load_limits=None,
   aim: flight.Aim | None = None,
+  release: tuple | None = None,
 ) -> Evaluation:
   """The objective for one timing vector (2 nm,) and its rollout's (unbatched) ``sim.Summary``.
 
@@ -120,16 +125,19 @@ def evaluate(
   none; ``pitchjax.loads.limit_vector``), for a rollout with its loads.
   ``aim``: None, or where the ball must cross the plate (``pitchjax.flight.Aim``),
   its miss a constraint in cm.
+  ``release``: None, or (nj, 2) bands (deg) each joint's angle at release must
+  lie in (``release_bounds``).
   """
   s = summary
-  g = constraint_functions(model, x, s, load_limits, aim)
-  # One joint is past at most one end of its range at a time: the peak of the
-  # violation is the larger of the extremes' excesses.
-  rom_violation = jnp.maximum(g["rom"], 0).max(axis=-1)
+  g = constraint_functions(model, x, s, load_limits, aim, release)
+  # One joint is past at most one end of its range (or band) at a time: the
+  # peak of the violation is the larger of the ends' excesses.
+  rom_violation, release_violation = (jnp.maximum(g[name], 0).max(axis=-1) for name in ("rom", "release"))
   torque_violation, timing_violation, load_violation, aim_violation = (
     jnp.maximum(g[name], 0) for name in ("torque", "timing", "load", "aim")
   )
-  violation = sum(v.sum() for v in (rom_violation, torque_violation, timing_violation, load_violation, aim_violation))
+  violations = (rom_violation, torque_violation, timing_violation, load_violation, aim_violation, release_violation)
+  violation = sum(v.sum() for v in violations)
   feasible = violation == 0
   raw = _raw_cost(s.ball_vel[0], cost)
   value = _walled(raw, violation, feasible) if penalty is None else raw + penalty * violation
@@ -143,6 +151,7 @@ def evaluate(
     timing_violation,
     load_violation,
     aim_violation,
+    release_violation,
     feasible & finite,
     jnp.concatenate([v.reshape(-1) for v in g.values()]),
   )
@@ -163,14 +172,18 @@ def diverged_at(traj: sim.Trajectory) -> float | None:
   return float(traj.time[bad.argmax()]) if bad.any() else None
 
 
-def constraint_functions(model: model_lib.Model, x, summary: sim.Summary, load_limits=None, aim=None) -> dict:
+def constraint_functions(
+  model: model_lib.Model, x, summary: sim.Summary, load_limits=None, aim=None, release=None
+) -> dict:
   """Every constraint function of one rollout, ``g <= 0`` where met, by term (``CONSTRAINTS``' order and units).
 
   Returns:
-    ``{"rom": (nj, 2), "torque": (nj,), "timing": (nm,), "load": (12,), "aim": (1,)}``: each joint's largest angle over
-    its ROM's upper end and its ROM's lower end over its smallest angle (deg); the net MTG torque's peak at each joint
-    over its T_max (N m); ``t_on - t_off`` (ms); each joint-load component's peak magnitude over its limit (N, N m;
-    -inf where none); how far the ball misses its aim at the plate (cm, 0 where it meets it, ``flight.miss``).
+    ``{"rom": (nj, 2), "torque": (nj,), "timing": (nm,), "load": (12,), "aim": (1,), "release": (nj, 2)}``: each joint's
+    largest angle over its ROM's upper end and its ROM's lower end over its smallest angle (deg); the net MTG torque's
+    peak at each joint over its T_max (N m); ``t_on - t_off`` (ms); each joint-load component's peak magnitude over its
+    limit (N, N m; -inf where none); how far the ball misses its aim at the plate (cm, 0 where it meets it,
+    ``flight.miss``); each joint's angle at release over its band's upper end and the band's lower end over it (deg;
+    -inf where it has none).
   """
   rom, torque = joint_constraints(model, summary)
   dtype = summary.q.dtype
@@ -182,8 +195,14 @@ def constraint_functions(model: model_lib.Model, x, summary: sim.Summary, load_l
     miss = jnp.zeros(1, dtype)
   else:
     miss = 100.0 * flight.miss(model, summary.q, summary.qdot, summary.ball_pos, summary.ball_vel, aim)[None]
+  if release is None:
+    band = jnp.full((len(model.joints), 2), -jnp.inf, dtype)
+  else:
+    bounds, angle = jnp.asarray(release, dtype), jnp.rad2deg(summary.q)
+    band = jnp.stack([angle - bounds[:, 1], bounds[:, 0] - angle], axis=-1)
   n = len(model.mtgs)
-  return {"rom": rom, "torque": torque, "timing": 1e3 * (x[:n] - x[n:]), "load": load, "aim": miss}
+  timing = 1e3 * (x[:n] - x[n:])
+  return {"rom": rom, "torque": torque, "timing": timing, "load": load, "aim": miss, "release": band}
 
 
 def constraint_names(model: model_lib.Model) -> tuple[str, ...]:
@@ -194,6 +213,7 @@ def constraint_names(model: model_lib.Model) -> tuple[str, ...]:
     *(f"timing {m}" for m in model.mtgs),
     *(f"load {n}" for n in loads.NAMES),
     "aim",
+    *(f"release {j} {end}" for j in model.joints for end in ("max", "min")),
   )
 
 
@@ -208,6 +228,45 @@ def joint_constraints(model: model_lib.Model, summary: sim.Summary):
   rom_deg = jnp.asarray(model.rom_deg, summary.q.dtype)
   rom = jnp.stack([jnp.rad2deg(summary.q_max) - rom_deg[:, 1], rom_deg[:, 0] - jnp.rad2deg(summary.q_min)], axis=-1)
   return rom, summary.mtg_peak - model_lib.joint_t_max(model.params).astype(summary.mtg_peak.dtype)
+
+
+def check_release_limits(release_limits) -> dict:
+  """``release_limits``, ``{joint: (lower, upper)}`` (deg; either end may be infinite), as ``{joint: (lo, hi)}`` of
+  floats; {} for None.
+
+  Raises:
+    ValueError: not a mapping of joint names to two numbers ``lower <= upper``.
+  """
+  if release_limits is None:
+    return {}
+  if not isinstance(release_limits, dict):
+    raise ValueError(f"release limits must be {{joint: (lower, upper)}} in deg, got {release_limits!r}")
+  out = {}
+  for joint, band in release_limits.items():
+    try:
+      lo, hi = (float(v) for v in band)
+    except (TypeError, ValueError):
+      raise ValueError(f"the release band of {joint} must be two numbers (lower, upper) in deg, got {band!r}") from None
+    if not (lo <= hi and lo < np.inf and hi > -np.inf):  # NaN fails too
+      raise ValueError(f"the release band of {joint} must have lower <= upper (deg), got {band!r}")
+    out[joint] = (lo, hi)
+  return out
+
+
+def release_bounds(definition: model_lib.Definition, release_limits: dict | None) -> tuple | None:
+  """The (nj, 2) bands of ``release_limits``, ``{joint: (lower, upper)}`` (deg, the model's coordinates, as its
+  ``rom_deg``), that each named joint of the model ``definition`` must lie in at release (+-inf for the others), as a
+  hashable tuple: a static argument of the search's program.  None for no bands.
+
+  Raises:
+    ValueError: a bad band (``check_release_limits``) or a joint the model does not have.
+  """
+  bands = check_release_limits(release_limits)
+  if not bands:
+    return None
+  if unknown := set(bands) - set(definition.joints):
+    raise ValueError(f"release limits name {sorted(unknown)}; the {definition.name} model has {definition.joints}")
+  return tuple(bands.get(j, (-np.inf, np.inf)) for j in definition.joints)
 
 
 def _walled(raw, violation, feasible, xp=jnp):
@@ -274,7 +333,14 @@ def _penalty_cost(ev: Evaluation, cost: str, penalty: float, xp):
 # N m, ms): at least five times that, and a tenth of the rollout's accuracy (0.1 deg).
 # The loads' (N, N m) is the torques': both come from the same accelerations.
 # The cost itself uses no tolerance.
-REPORT_TOLERANCE = {"rom": 1e-2, "torque": 1e-1, "timing": 1e-3, "load": 1e-1, "aim": 100 * flight.STRIKE_TOLERANCE}
+REPORT_TOLERANCE = {
+  "rom": 1e-2,
+  "torque": 1e-1,
+  "timing": 1e-3,
+  "load": 1e-1,
+  "aim": 100 * flight.STRIKE_TOLERANCE,
+  "release": 1e-2,  # deg, as the ROM's: the same angles, read at one time
+}
 
 
 def feasible_within_tolerance(ev: Evaluation) -> np.ndarray:
@@ -302,7 +368,17 @@ UNROLL_STAGES_ON = ("gpu",)
 
 @functools.cache
 def _evaluator(
-  model, n_steps, dt, integrator, cost, components: tuple, aim, with_trajectory: bool, unroll=False, parameters=()
+  model,
+  n_steps,
+  dt,
+  integrator,
+  cost,
+  components: tuple,
+  aim,
+  release,
+  with_trajectory: bool,
+  unroll=False,
+  parameters=(),
 ):
   """The jitted batch of Evaluations (and Trajectories) with the wall's cost, closing over the model; one per
   configuration (``Problem`` applies a penalty on the host).
@@ -313,7 +389,7 @@ def _evaluator(
   evaluation's reductions over the steps fuse without them.  ``components``:
   the load components the rollout computes (static; True: all), those that
   are limited; the limits themselves (B, 12) are traced, so that a batch may
-  hold points searched under different limits.  ``aim``: a ``flight.Aim`` or None.
+  hold points searched under different limits.  ``aim``: a ``flight.Aim`` or None; ``release``: ``release_bounds``.
   ``unroll``: RK4's stages written out (``sim.rollout``'s ``unroll_stages``),
   for the search's program only and only on the platforms of
   ``UNROLL_STAGES_ON`` (``Problem`` decides): the trajectory's, run once per
@@ -324,18 +400,20 @@ def _evaluator(
   def one(x, load_limits, factors):
     m = model_lib.scaled(model, dict(zip(parameters, factors, strict=True))) if parameters else model
     traj = sim.rollout(m, x, n_steps, dt, integrator, unroll_stages=unroll, loads=components)
-    ev = evaluate_trajectory(m, x, traj, cost, None, load_limits if components else None, aim)
+    ev = evaluate_trajectory(m, x, traj, cost, None, load_limits if components else None, aim, release)
     return (ev, traj) if with_trajectory else ev
 
   return jax.jit(jax.vmap(one))
 
 
 @functools.cache
-def _evaluated_trajectories(model, n_steps, dt, integrator, cost, aim):
+def _evaluated_trajectories(model, n_steps, dt, integrator, cost, aim, release):
   """``_evaluator``'s program with the trajectories (factors ignored) as two: ``sim.trajectories``, shared with
   ``sim.simulate``, then the evaluation of its trajectories (a small program of its own)."""
   rollout = sim.trajectories(model, n_steps, dt, integrator)
-  evaluate = jax.jit(jax.vmap(lambda x, traj, limits: evaluate_trajectory(model, x, traj, cost, None, limits, aim)))
+  evaluate = jax.jit(
+    jax.vmap(lambda x, traj, limits: evaluate_trajectory(model, x, traj, cost, None, limits, aim, release))
+  )
 
   def run(x, load_limits, factors):
     traj = rollout(x, jnp.zeros((), x.dtype))
@@ -350,12 +428,12 @@ KERNELS = ("xla", "pallas")
 
 
 @functools.cache
-def _kernel_evaluator(model, n_steps, dt, integrator, cost, aim):
+def _kernel_evaluator(model, n_steps, dt, integrator, cost, aim, release):
   """``_evaluator``'s search program (no loads, no factors: its limits and factors are ignored) by the Pallas kernel."""
   summaries = kernel.summaries(model, n_steps, dt, integrator)
 
   def batch(x, load_limits, factors):
-    return jax.vmap(lambda xi, si: evaluate(model, xi, si, cost, aim=aim))(x, summaries(x))
+    return jax.vmap(lambda xi, si: evaluate(model, xi, si, cost, aim=aim, release=release))(x, summaries(x))
 
   return jax.jit(devices.map_over_batch(batch))
 
@@ -376,7 +454,7 @@ class Linearization(NamedTuple):
 
 
 @functools.cache
-def _linearizer(model, n_steps, dt, integrator, cost, components: tuple, aim):
+def _linearizer(model, n_steps, dt, integrator, cost, components: tuple, aim, release):
   """The jitted batch of Linearizations at a traced activation edge width (0: the exact law) and traced limits.
 
   Forward mode (``jax.jacfwd``): a rollout has 14 inputs and m outputs (the
@@ -388,7 +466,8 @@ def _linearizer(model, n_steps, dt, integrator, cost, components: tuple, aim):
 
   def one(x, load_limits, width):
     traj = sim.rollout(model, x, n_steps, dt, integrator, width, loads=components)
-    ev = evaluate_trajectory(model, x, traj, cost, load_limits=load_limits if components else None, aim=aim)
+    limits = load_limits if components else None
+    ev = evaluate_trajectory(model, x, traj, cost, load_limits=limits, aim=aim, release=release)
     return (ev.ball_velocity[0], ev.constraints), ev
 
   def linearize(x, load_limits, width):
@@ -424,6 +503,8 @@ class Problem:
       does not compute the loads).
     aim: where the ball must cross the plate (``flight.Aim``), a constraint;
       None for the paper's problem (``OBJECTIVES``' ``"vx"``).
+    release_limits: ``{joint: (lower, upper)}``, the bands (deg) joints' angles
+      at release are held to, a constraint; None for none.
     kernel: how ``eval`` rolls out, one of ``KERNELS``.
     lower: (dim,) lower bounds (s), dim = 2 nm.
     upper: (dim,) upper bounds (s).
@@ -440,6 +521,7 @@ class Problem:
     penalty=None,
     load_limits: dict | None = None,
     aim: flight.Aim | None = None,
+    release_limits: dict | None = None,
     parameters: tuple = (),
     kernel: str = "xla",
   ):
@@ -449,6 +531,9 @@ class Problem:
     each row of a batch may scale by its own factors (``eval``'s ``factors``,
     ``pitchjax.model.scaled``), so that one batch holds several athletes; ()
     for the model as loaded.
+
+    ``release_limits``: ``{joint: (lower, upper)}`` (deg, the model's coordinates, as ``model.rom_deg``), the band
+    each named joint's angle at release must lie in (``release_bounds``).
 
     ``kernel``: how ``eval`` rolls out, one of ``KERNELS``; ``"pallas"`` takes
     the chain dynamics and no load limits or parameters (``pitchjax.kernel``).
@@ -462,6 +547,8 @@ class Problem:
       flight.check_aim(aim)
     duration = model.definition.duration if duration is None else duration
     self.aim = aim
+    self.release_limits = release_limits
+    release = release_bounds(model.definition, release_limits)
     self.model, self.integrator, self.cost, self.penalty = model, integrator, cost, penalty
     self.n_steps, self.dt = sim.steps(duration, dt)
     self.duration = duration
@@ -483,18 +570,18 @@ class Problem:
     args = (model, self.n_steps, self.dt, integrator, cost)
     unroll = model.dynamics == "chain" and jax.default_backend() in UNROLL_STAGES_ON
     if kernel == "pallas":
-      self._eval = _kernel_evaluator(*args, aim)
+      self._eval = _kernel_evaluator(*args, aim, release)
     else:
       self._eval = _evaluator(
-        *args, self._components, aim, with_trajectory=False, unroll=unroll, parameters=self.parameters
+        *args, self._components, aim, release, with_trajectory=False, unroll=unroll, parameters=self.parameters
       )
     # The optimum's trajectory always has all its loads: every result reports them.  Without parameters, by
     # simulate's program (sim.trajectories) and the evaluation of its trajectories apart: one program less.
     if self.parameters:
-      self._rollout = _evaluator(*args, True, aim, with_trajectory=True, parameters=self.parameters)
+      self._rollout = _evaluator(*args, True, aim, release, with_trajectory=True, parameters=self.parameters)
     else:
-      self._rollout = _evaluated_trajectories(*args, aim)
-    self._linearize = _linearizer(*args, self._components, aim)
+      self._rollout = _evaluated_trajectories(*args, aim, release)
+    self._linearize = _linearizer(*args, self._components, aim, release)
 
   def _inputs(self, x, load_limits, factors=None):
     """The sharded batch, its (B, 12) limits (``load_limits`` (12,) or (B, 12) if given, else the problem's) and its

@@ -224,6 +224,7 @@ def result_document(result: solve.Result, model: model_lib.Model) -> dict:
       "timing_violation_ms": np.asarray(ev.timing, dtype=float).tolist(),
       "load_violation": dict(zip(loads.NAMES, np.asarray(ev.load, dtype=float).tolist(), strict=True)),
       "aim_violation_cm": float(np.asarray(ev.aim, dtype=float)[0]),
+      "release_violation_deg": np.asarray(ev.release, dtype=float).tolist(),
       "active": active_constraints(result, model),
     },
     "joint_loads": load_report(result.trajectory),
@@ -253,7 +254,7 @@ def active_constraints(
   result: solve.Result, model: model_lib.Model, margin_deg=ACTIVE_MARGIN_DEG, margin_nm=ACTIVE_MARGIN_NM
 ):
   """The names of the constraints within a margin of binding at the optimum of ``model``: ROM limits, joint torque
-  limits, load limits, bounds."""
+  limits, load limits, release bands, bounds."""
   out, traj = [], result.trajectory
   q = np.rad2deg(np.asarray(traj.q, dtype=float))
   for j, name in enumerate(model.joints):
@@ -271,6 +272,12 @@ def active_constraints(
   for name, limit in (result.config.load_limits or {}).items():
     if limit - load_peak[loads.NAMES.index(name)] < margin_nm:
       out.append(f"|{name}| <= {limit:g} {loads.COMPONENTS[name].unit}")
+  for name, (lo, hi) in objective.check_release_limits(result.config.release_limits).items():
+    angle = q[-1, model.joints.index(name)]
+    if angle - lo < margin_deg:
+      out.append(f"{name} at release >= {lo:g} deg")
+    if hi - angle < margin_deg:
+      out.append(f"{name} at release <= {hi:g} deg")
   duration = float(traj.time[-1])
   for kind, times in result.timings._asdict().items():
     for mtg, t in zip(model.mtgs, np.asarray(times, dtype=float), strict=True):

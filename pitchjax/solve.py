@@ -101,6 +101,9 @@ class Config:
     load_limits: ``{component: limit}``, bounds on the joint loads' magnitudes
       over the whole pitch (``pitchjax.loads.NAMES``; N, N m), constraints
       like the torque limits; None for none.
+    release_limits: ``{joint: (lower, upper)}``, the band each named joint's
+      angle at release must lie in (deg, the model's coordinates, as its
+      ``rom_deg``), a constraint (``objective.release_bounds``); None for none.
     objective: ``"vx"``, the fastest ball toward the batter (the paper's), or
       ``"strike"``, the fastest that crosses the zone (or ``target``), its
       miss at the plate a constraint (``pitchjax.flight``).
@@ -132,6 +135,7 @@ class Config:
   penalty: float | None = None
   budget: int | None = None
   load_limits: dict | None = None
+  release_limits: dict | None = None
   objective: str = "vx"
   target: str | None = None
   target_tolerance: float = 0.05
@@ -182,6 +186,7 @@ class Config:
       raise ValueError("the sample stage needs initial_sample >= 1")
     objective.check_penalty(self.penalty)
     loads.limit_vector(self.load_limits)
+    objective.check_release_limits(self.release_limits)
     if self.objective not in objective.OBJECTIVES:
       raise ValueError(f"objective must be one of {objective.OBJECTIVES}, got {self.objective!r}")
     if self.target is not None and self.objective != "strike":
@@ -513,11 +518,13 @@ class SideBySide:
 
 
 def batch_key(config: Config, factors: bool = False):
-  """What searches side by side share: their configuration but seeds and load limits; None for one that cannot run
-  side by side (the loop on the device; a gradient stage, with ``factors``: it differentiates the model as loaded)."""
+  """What searches side by side share, hashable: their configuration but seeds and load limits; None for one that
+  cannot run side by side (the loop on the device; a gradient stage, with ``factors``: it differentiates the model
+  as loaded)."""
   if config.search_loop != "host" or (factors and "gradient" in config.stages):
     return None
-  return dataclasses.replace(config, seed=0, load_limits=None)
+  release = tuple(sorted(objective.check_release_limits(config.release_limits).items()))
+  return dataclasses.replace(config, seed=0, load_limits=None, release_limits=None), release
 
 
 def _evaluate_in_parts(problem, x, limits, factors, largest=8192):
@@ -545,6 +552,7 @@ def objective_of(model: Model, config: Config, parameters: tuple = ()) -> object
     penalty=config.penalty,
     load_limits=config.load_limits,
     aim=aim_of(config),
+    release_limits=config.release_limits,
     parameters=parameters,
     kernel=config.kernel,
   )

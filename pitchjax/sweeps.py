@@ -49,7 +49,7 @@ import numpy as np
 
 from pitchjax import athlete as athlete_lib
 from pitchjax import model as model_lib
-from pitchjax import results, solve
+from pitchjax import objective, results, solve
 
 _SPEC_KEYS = ("name", "model", "preset", "config", "athlete", "grid", "variants")
 _ATHLETE_KEYS = tuple(k for k in athlete_lib.TOP_KEYS if k != "name")
@@ -131,6 +131,7 @@ def variants(spec: dict) -> list[Variant]:
     config = solve.preset(
       spec.get("preset", "default"), **(base_config | {k: row[k] for k in row if k in _CONFIG_KEYS})
     )
+    objective.release_bounds(model_lib.MODELS[model], config.release_limits)  # its joints are the model's
     out.append(Variant(name, row, config, _athlete(base_athlete | athlete_keys, name), model))
   names = [v.name for v in out]
   if len(set(names)) != len(names):

@@ -206,6 +206,10 @@ def test_optimize_writes_result_trajectory_and_plots_then_renders_and_repeats(tm
     (["--initial-sample", "-5"], "initial_sample"),
     (["--parallel-swarms", "0"], "parallel_swarms"),
     (["--function-tolerance", "0"], "function_tolerance"),
+    (["--release", "elbow=a:b"], "--release takes JOINT=LO:HI"),
+    (["--release", "elbow"], "--release takes JOINT=LO:HI"),
+    (["--release", "elbow=30:20"], "lower <= upper"),
+    (["--release", "knee=0:10"], "release limits name ['knee']"),
   ],
 )
 def test_optimize_bad_options(tmp_path, capsys, args, message):
@@ -213,6 +217,19 @@ def test_optimize_bad_options(tmp_path, capsys, args, message):
   err = capsys.readouterr().err
   assert err.count("\n") == 1 and message in err
   assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.end_to_end
+def test_a_band_at_release_is_a_constraint_of_the_run_and_of_its_result(tmp_path, capsys):
+  # Elbow -5 to -4 deg at release: no pitch of the tiny run meets it; the result says by how much it misses.
+  run = tmp_path / "run"
+  assert cli.main(["optimize", *_TINY, "--release", "elbow=-5:-4", "--out", str(run)]) == 0
+  capsys.readouterr()
+  doc = json.loads((run / "result.json").read_text())
+  assert doc["config"]["release_limits"] == {"elbow": [-5.0, -4.0]}
+  excess = doc["release_angles_deg"]["elbow"] + 4.0
+  assert excess > 0 and not doc["feasible"]
+  np.testing.assert_allclose(doc["constraints"]["release_violation_deg"], [0, 0, 0, excess, 0], atol=1e-3)
 
 
 def test_a_budget_below_the_first_batch_says_what_would_run(tmp_path, capsys):

@@ -34,13 +34,19 @@ def _fd(arm, x, width, fn):
 
 
 def _problem(arm):
-  """A problem with every kind of constraint function: a joint-load limit and an aim at the plate."""
-  return objective.Problem(arm, load_limits={"elbow_varus": 1.0}, aim=flight.Aim(target=flight.target_of("middle")))
+  """A problem with every kind of constraint function: a joint-load limit, an aim at the plate, a band at release."""
+  return objective.Problem(
+    arm,
+    load_limits={"elbow_varus": 1.0},
+    aim=flight.Aim(target=flight.target_of("middle")),
+    release_limits={"elbow": (20.0, 30.0)},
+  )
 
 
 def test_every_derivative_matches_central_differences(x64, random_x):
   # The exact law (and the smoothed one) at a random point, where no time meets another: v_x and every
-  # constraint function, the ROM's extremes, the torque peaks, a joint load's peak, the miss at the plate.
+  # constraint function, the ROM's extremes, the torque peaks, a joint load's peak, the miss at the plate, the
+  # elbow's angle at release against its band.
   arm = pitchjax.load_model()
   problem = _problem(arm)
   names = objective.constraint_names(arm)
@@ -56,7 +62,7 @@ def test_every_derivative_matches_central_differences(x64, random_x):
     for i, name in enumerate(names, start=1):
       if np.isfinite(values[0, i]) and not name.startswith(("timing", "load")) or name == "load elbow_varus":
         kinds.setdefault(name.split()[0], []).append(i)
-    assert set(kinds) == {"vx", "rom", "torque", "load", "aim"}
+    assert set(kinds) == {"vx", "rom", "torque", "load", "aim", "release"}
     assert values[0, kinds["aim"][0]] > 0  # the ball misses the target: the miss is differentiable there
     for kind, rows in kinds.items():
       for i in rows:

@@ -99,6 +99,65 @@ def test_reported_feasibility_tolerates_round_off_only(arm, good_x):
     assert bool(objective.feasible_within_tolerance(ev)) == expected  # ... the report only real ones
 
 
+def test_a_release_band_reads_the_angle_at_release_only(arm, good_x):
+  q = np.tile(model.paper.Q0_DEG, (5, 1))
+  q[2, 3] = 170.0  # the elbow far outside the band before release: not this term's business
+  q[4, 3] = 33.0  # and 3 deg over it at release
+  q[4, 1] = -12.5  # horizontal flexion 2.5 deg under its band at release
+  bands = {"elbow": (20.0, 30.0), "shoulder_horizontal": (-10.0, np.inf)}
+  release = objective.release_bounds(arm.definition, bands)
+  ev = objective.evaluate_trajectory(arm, good_x, _trajectory(q_deg=q, vx=30.0), release=release)
+  np.testing.assert_allclose(ev.release, [0, 2.5, 0, 3.0, 0], atol=_TOL)
+  assert not bool(ev.feasible) and float(ev.cost) == pytest.approx(1e3 + 5.5 + float(ev.rom.sum()), abs=1e-2)
+  g = dict(zip(objective.constraint_names(arm), np.asarray(ev.constraints), strict=True))
+  assert g["release elbow max"] == pytest.approx(3.0, abs=_TOL) and g["release elbow min"] == pytest.approx(-13.0)
+  assert g["release shoulder_horizontal max"] == -np.inf and g["release trunk_rotation min"] == -np.inf
+  inside = q.copy()
+  inside[4, 1], inside[4, 3] = -10.0, 25.0
+  ev = objective.evaluate_trajectory(arm, good_x, _trajectory(q_deg=inside), release=release)
+  np.testing.assert_array_equal(ev.release, 0.0)
+
+
+@pytest.mark.parametrize(
+  "bands, message",
+  [
+    ({"knee": (0, 10)}, "release limits name \\['knee'\\]"),
+    ({"elbow": (30, 20)}, "lower <= upper"),
+    ({"elbow": (np.nan, 20)}, "lower <= upper"),
+    ({"elbow": (np.inf, np.inf)}, "lower <= upper"),
+    ({"elbow": 20}, "two numbers"),
+    ({"elbow": ("a", 20)}, "two numbers"),
+    ([("elbow", (0, 1))], "joint: \\(lower, upper\\)"),
+  ],
+)
+def test_bad_release_bands_are_refused(arm, bands, message):
+  with pytest.raises(ValueError, match=message):
+    objective.Problem(arm, release_limits=bands)
+  if "knee" not in bands:  # a joint is the model's: known only with the model
+    with pytest.raises(ValueError, match=message):
+      pitchjax.solve.Config(release_limits=bands)
+
+
+def test_the_batch_objective_holds_the_angle_at_release_in_its_band(arm, good_x, random_x):
+  # Through the search's compiled program, its penalty and its trajectories' program: the band's excess of the
+  # simulated angle at release, and no term moves for a band that every point meets.
+  batch = np.concatenate([good_x[None], random_x])
+  elbow = np.rad2deg(np.asarray(pitchjax.simulate(arm, batch).q[:, -1, 3]))
+  lo, hi = np.sort(elbow)[1:3]  # two of the four inside, one under, one over
+  problem = objective.Problem(arm, release_limits={"elbow": (lo, hi)})
+  want = np.maximum(np.maximum(elbow - hi, lo - elbow), 0)
+  assert np.count_nonzero(want) == 2
+  free = objective.Problem(arm).eval(batch)
+  for ev in (problem.eval(batch), problem.rollout(batch)[0]):
+    np.testing.assert_allclose(ev.release[:, 3], want, atol=1e-3)
+    np.testing.assert_array_equal(np.delete(ev.release, 3, axis=1), 0.0)
+    np.testing.assert_allclose(ev.rom, free.rom, atol=1e-4)
+    np.testing.assert_array_equal(ev.feasible, free.feasible & (want == 0))
+  wide = objective.Problem(arm, release_limits={"elbow": (-1e3, 1e3)}).eval(batch)
+  np.testing.assert_array_equal(wide.release, 0.0)
+  np.testing.assert_array_equal(wide.cost, free.cost)
+
+
 def test_non_finite_rollout_costs_inf(arm, good_x):
   traj = _trajectory()
   traj = traj._replace(q=traj.q.at[2, 1].set(jnp.nan))
