@@ -23,7 +23,6 @@ import pitchjax
 from pitchjax import objective, plots, reference, results, sensitivity, timings, validation
 
 _RESULTS = pathlib.Path(__file__).parent / "results"
-_FINE_DT = 1e-5
 _TOP = 15  # the sensitivity's rows of every parameter
 # The estimated parameters (docs/upper-body.md 3.5) that are parameters of the model: the pelvis's and lumbar MTGs'
 # strengths and the trunk's shortening rate, the shoulder's abduction and adduction, the initial velocities, the
@@ -56,17 +55,6 @@ def _price(name: str, dynamics: str, batch: int) -> tuple[float, float]:
   return first, min(later)
 
 
-def _fine_check(model, x) -> tuple[np.ndarray, np.ndarray]:
-  """Per joint, the peak net MTG torque's excess over T_max (N m) and the ROM excess (deg), MuJoCo C at 1e-5 s."""
-  duration = model.definition.duration
-  n = int(round(duration / _FINE_DT))
-  ref = reference.rollout(model, x, n, duration / n, "rk4")
-  t_max = np.asarray(pitchjax.model.joint_t_max(model.params), dtype=float)
-  q = np.rad2deg(ref.q)
-  rom = np.maximum(np.maximum(model.rom_deg[:, 0] - q.min(0), q.max(0) - model.rom_deg[:, 1]), 0)
-  return np.maximum(ref.mtg_peak.max(0) - t_max, 0), rom
-
-
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--result", nargs="*", default=[], help="result.json files of the upper-body model")
@@ -97,7 +85,7 @@ def main():
     x = timings.as_array(timings.load(path))
     traj = pitchjax.simulate(model, x, validate=False, loads=True)
     values = validation.quantities(model, traj)
-    torque, rom = _fine_check(model, np.asarray(x, dtype=float))
+    check = reference.fine_check(model, x)
     lines += [
       f"## {path}",
       "",
@@ -105,8 +93,8 @@ def main():
       f"{values['release_height']:.2f} m, {values['release_x']:.2f} m ahead of the lead hip.",
       "",
       "MuJoCo C at 1e-5 s (RK4), per joint "
-      f"({', '.join(model.joints)}): torque over T_max (N m) {np.round(torque, 1).tolist()}; "
-      f"ROM excess (deg) {np.round(rom, 2).tolist()}.",
+      f"({', '.join(model.joints)}): torque over T_max (N m) {np.round(check.torque, 1).tolist()}; "
+      f"ROM excess (deg) {np.round(check.rom, 2).tolist()}.",
       "",
       *validation.table(values),
       "",

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from pitchjax import loads
+from pitchjax import model as model_lib
 from pitchjax.model import Model
 
 
@@ -146,3 +147,37 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
   return Rollout(
     time, np.array(qs), np.array(vs), vel[3:], np.array(peaks), np.array(load_peaks) if with_loads else None
   )
+
+
+# The step a result is checked at, finer than any search steps (docs/optimizers.md, "constraints read finer than
+# the search sees them").
+FINE_DT = 1e-5
+
+
+class Check(NamedTuple):
+  """A pitch stepped by MuJoCo C at ``FINE_DT`` (RK4): what its constraints read there.
+
+  Attributes:
+    torque: (nj,) each joint's peak net MTG torque over its T_max (N m), 0 where under.
+    rom: (nj,) each joint's excess over its range of motion (deg), 0 where inside.
+    release_deg: (nj,) the angles at release (deg).
+    load_peak: (12,) each joint-load component's peak magnitude (N, N m; ``pitchjax.loads.NAMES``).
+    ball_vel: (3,) the ball's velocity at release (m/s).
+  """
+
+  torque: np.ndarray
+  rom: np.ndarray
+  release_deg: np.ndarray
+  load_peak: np.ndarray
+  ball_vel: np.ndarray
+
+
+def fine_check(model: Model, x, duration: float | None = None, dt: float = FINE_DT) -> Check:
+  """``x`` (2 nm,) stepped by MuJoCo C with RK4 at about ``dt`` over ``duration`` (None: the model's)."""
+  duration = model.definition.duration if duration is None else duration
+  n = int(round(duration / dt))
+  ref = rollout(model, np.asarray(x, dtype=float), n, duration / n, "rk4", with_loads=True)
+  t_max = np.asarray(model_lib.joint_t_max(model.params), dtype=float)
+  q = np.rad2deg(ref.q)
+  rom = np.maximum(np.maximum(model.rom_deg[:, 0] - q.min(0), q.max(0) - model.rom_deg[:, 1]), 0)
+  return Check(np.maximum(ref.mtg_peak.max(0) - t_max, 0), rom, q[-1], ref.load_peak.max(0), ref.ball_vel)

@@ -76,6 +76,22 @@ def test_rollout_loads_match_mujoco_c_along_a_pitch(x64, paper_x):
   assert np.all(np.abs(traj.loads)[timed] <= traj.load_peak[timed] + 1e-9) and not np.all(timed)
 
 
+def test_the_fine_check_reads_what_the_rollout_reads(x64, random_x):
+  # reference.fine_check, what a result is checked by (at 1e-5 s), here on a coarse grid the rollout steps too.
+  arm, x, n_steps = pitchjax.load_model(), random_x[0], 30
+  check = reference.fine_check(arm, x, dt=pitchjax.paper.DURATION / n_steps)
+  traj = pitchjax.simulate(arm, x, dt=pitchjax.paper.DURATION / n_steps, loads=True)
+  q = np.rad2deg(np.asarray(traj.q))
+  t_max = np.asarray(pitchjax.model.joint_t_max(arm.params))
+  rom = np.maximum(np.maximum(arm.rom_deg[:, 0] - q.min(0), q.max(0) - arm.rom_deg[:, 1]), 0)
+  np.testing.assert_allclose(check.torque, np.maximum(np.asarray(traj.mtg_peak).max(0) - t_max, 0), atol=1e-6)
+  np.testing.assert_allclose(check.rom, rom, atol=1e-6)
+  np.testing.assert_allclose(check.release_deg, q[-1], atol=1e-6)
+  np.testing.assert_allclose(check.load_peak, np.asarray(traj.load_peak).max(0), rtol=_TOL_64)
+  np.testing.assert_allclose(check.ball_vel, traj.ball_vel[-1], atol=1e-9)
+  assert check.torque.max() > 0 and check.torque.min() == 0  # a random point breaks some limits, not all
+
+
 def test_joint_loads_on_both_dynamics_paths_match_mujoco_c(x64):
   """``sim.joint_loads``, what a rollout computes its loads by, at random states: the 12 components against C."""
   rng = np.random.default_rng(3)

@@ -91,6 +91,8 @@ def test_a_sweep_resumes_and_two_processes_write_one_processs_table(tmp_path):
     ({"grid": {"seed": [0]}, "config": 3}, "must be a table"),
     ({"grid": {"bmi": [24], "height": ["tall"]}}, "height must be a number"),
     ({"variants": [{"name": "../x"}]}, "folder's"),
+    ({"variants": [{"name": "a", "release_limits": {"shoulder_abduction": [0, 5]}}]}, "the paper model has"),
+    ({"variants": [{"name": "a", "release_limits": {"elbow": [5, 0]}}]}, "lower <= upper"),
   ],
 )
 def test_bad_specs_are_refused_before_any_search(spec, message):
@@ -103,6 +105,15 @@ def test_a_grid_overrides_the_base_config_and_loops_on_the_device_alone():
   assert [v.config.seed for v in vs] == [1, 2]
   assert sweeps._groups(vs) == [[0], [1]]  # SideBySide runs host loops only
   assert sweeps._groups(sweeps.variants({"grid": {"seed": [1, 2], "height": [1.8, 1.9]}})) == [[0, 1, 2, 3]]
+
+
+def test_variants_under_different_release_bands_run_one_group_after_another():
+  # A band is static in the search's program: variants side by side share one.
+  bands = [{"shoulder_abduction": [-5, 0]}, {"shoulder_abduction": [0, 5]}, {"shoulder_abduction": [0, 5]}]
+  spec = {"model": "upper-body", "variants": [{"name": f"v{i}", "release_limits": b} for i, b in enumerate(bands)]}
+  vs = sweeps.variants(spec)
+  assert vs[1].config.release_limits == {"shoulder_abduction": [0, 5]}
+  assert sweeps._groups(vs) == [[0], [1, 2]]
 
 
 def test_bmi_gives_the_mass_at_each_height():
