@@ -90,7 +90,7 @@ def _figure(rows, joint, free, path):
   for ax, key, label in zip(axes, ("vx", "varus"), ("v_x at release (m/s)", "peak elbow varus (N m)"), strict=True):
     ax.plot([r["angle"] for r in rows], [r[key] for r in rows], "o-", label="nearest optimum in the band")
     ax.plot([free["angle"]], [free[key]], "k*", markersize=10, label="the result (no band)")
-    ax.set_xlabel(f"{joint} at release (deg, the model's coordinate)")
+    ax.set_xlabel(f"{joint} at release (deg, model coordinate)")
     ax.set_ylabel(label)
     ax.grid(alpha=0.3)
   axes[0].legend(fontsize=8)
