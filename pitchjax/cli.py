@@ -345,9 +345,8 @@ def _optimize(args):
   else:
     config = solve.preset(args.preset, **overrides)  # validates before anything compiles
   model = _model(args, None if args.resume is None else os.path.join(args.resume, _CHECKPOINT))
-  objective.release_bounds(
-    model.definition, config.release_limits
-  )  # the joints are the model's: checked before --out is made
+  # A band's joint is the model's: checked before --out is made.
+  objective.release_bounds(model.definition, config.release_limits)
   if args.plots and args.out is None:
     raise ValueError("--plots writes next to result.json: give --out DIR")
   with contextlib.ExitStack() as stack:

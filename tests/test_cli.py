@@ -230,6 +230,7 @@ def test_a_band_at_release_is_a_constraint_of_the_run_and_of_its_result(tmp_path
   excess = doc["release_angles_deg"]["elbow"] + 4.0
   assert excess > 0 and not doc["feasible"]
   np.testing.assert_allclose(doc["constraints"]["release_violation_deg"], [0, 0, 0, excess, 0], atol=1e-3)
+  assert "elbow at release <= -4 deg" in doc["constraints"]["active"]
 
 
 def test_a_budget_below_the_first_batch_says_what_would_run(tmp_path, capsys):
