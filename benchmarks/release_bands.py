@@ -110,7 +110,12 @@ def main():
   model = pitchjax.load_model(results.saved_model(args.result), athlete=athlete.from_dict(doc["athlete"]))
   if args.joint not in model.joints:
     parser.error(f"--joint must be one of {model.joints}, got {args.joint!r}")
-  levels = [float(v) for v in args.levels.split(",")]
+  try:
+    levels = [float(v) for v in args.levels.split(",")]
+  except ValueError:
+    parser.error(f"--levels takes comma-separated numbers (deg), got {args.levels!r}")
+  if not args.half_width > 0:
+    parser.error(f"--half-width must be a positive number of deg, got {args.half_width}")
   out = pathlib.Path(args.out)
   out.mkdir(parents=True, exist_ok=True)
   log = out / "levels.jsonl"
