@@ -139,8 +139,8 @@ def test_bad_release_bands_are_refused(arm, bands, message):
 
 
 def test_the_batch_objective_holds_the_angle_at_release_in_its_band(arm, good_x, random_x):
-  # Through the search's compiled program, its penalty and its trajectories' program: the band's excess of the
-  # simulated angle at release, and no term moves for a band that every point meets.
+  # Through the search's compiled program and its trajectories' program: the band's excess of the simulated
+  # angle at release, and no term moves for a band that every point meets.
   batch = np.concatenate([good_x[None], random_x])
   elbow = np.rad2deg(np.asarray(pitchjax.simulate(arm, batch).q[:, -1, 3]))
   lo, hi = np.sort(elbow)[1:3]  # two of the four inside, one under, one over
