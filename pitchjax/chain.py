@@ -258,6 +258,12 @@ def site_state(tr: Tree, q, qdot):
   return _point(rot, org, w, v, tr.site_body, tr.site_pos)
 
 
+def body_rotation(tr: Tree, q, body: int):
+  """World rotation (3x3 nested tuples) of body ``body`` at angles ``q`` (a sequence of nv scalars)."""
+  rot, *_ = _motion(tr, q, (0.0,) * len(tr.armature), with_acceleration=False)
+  return rot[body]
+
+
 def site_spin(tr: Tree, q, qdot):
   """World angular velocity (3-tuple) of the body that carries the tree's site, at state ``(q, qdot)``."""
   _, _, w, *_ = _motion(tr, q, qdot, with_acceleration=False)

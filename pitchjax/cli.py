@@ -132,8 +132,9 @@ def _parser():
     "--release",
     action="append",
     default=None,
-    metavar="JOINT=LO:HI",
-    help="hold JOINT's angle at release in [LO, HI] deg (the model's coordinates, as its ROM; repeatable)",
+    metavar="ANGLE=LO:HI",
+    help="hold ANGLE at release in [LO, HI] deg: a joint's (the model's coordinates, as its ROM) or the upper body's "
+    "trunk_forward_tilt or trunk_lateral_tilt (from the vertical, + toward the plate, the glove side); repeatable",
   )
   o.add_argument(
     "--objective",
@@ -627,13 +628,13 @@ def _sweep(args):
 
 
 def _release_band(text: str) -> tuple[str, tuple[float, float]]:
-  """``--release``'s ``JOINT=LO:HI`` as ``(joint, (lo, hi))`` (deg)."""
-  joint, _, band = text.partition("=")
+  """``--release``'s ``ANGLE=LO:HI`` as ``(angle, (lo, hi))`` (deg)."""
+  angle, _, band = text.partition("=")
   lo, _, hi = band.partition(":")
   try:
-    return joint, (float(lo), float(hi))
+    return angle, (float(lo), float(hi))
   except ValueError:
-    raise ValueError(f"--release takes JOINT=LO:HI in deg (e.g. shoulder_abduction=-5:5), got {text!r}") from None
+    raise ValueError(f"--release takes ANGLE=LO:HI in deg (e.g. shoulder_abduction=-5:5), got {text!r}") from None
 
 
 def _use_compilation_cache():

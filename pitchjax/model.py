@@ -53,6 +53,11 @@ class Segment(NamedTuple):
   inertia_axis: int
 
 
+# The trunk's tilts at release against the vertical (deg), as measured pitchers' are read (``pitchjax.validation``):
+# forward, toward the plate (in the world's x-y plane); lateral, toward the glove side (in its y-z plane).
+TRUNK_TILTS = ("trunk_forward_tilt", "trunk_lateral_tilt")
+
+
 @dataclasses.dataclass(frozen=True)
 class Definition:
   """What a model is beyond its MJCF's geometry and inertia: its joints, its MTGs and their numbers, its limits, its
@@ -79,6 +84,8 @@ class Definition:
     stick_figure: the bodies ``pitchjax.render`` joins, proximal first, the ball's last.
     rubber: where the pitcher's plate lies behind the origin at release, ``(a, b)`` for ``a H + b`` metres (H the
       athlete's height; ``Model.stride``); None for ``flight.Field``'s stride, a parameter of the arm-only model.
+    trunk: the body whose frame's y axis is the trunk's long axis, whose tilts at release a band can hold
+      (``release_angles``); None for a model whose trunk does not tilt.
   """
 
   name: str
@@ -100,6 +107,13 @@ class Definition:
   segments: tuple
   stick_figure: tuple
   rubber: tuple | None = None
+  trunk: str | None = None
+
+  @property
+  def release_angles(self) -> tuple:
+    """The angles a band at release can hold (deg; ``objective.release_bounds``, ``sim.release_angles``): each
+    joint's, then for a model with a ``trunk`` its tilts against the vertical in the world (``TRUNK_TILTS``)."""
+    return self.joints + (TRUNK_TILTS if self.trunk else ())
 
   @property
   def n_timings(self) -> int:
@@ -204,6 +218,7 @@ def _upper_body() -> Definition:
     segments=segments,
     stick_figure=("pelvis", "thorax", "upper_arm", "forearm", "hand", "ball"),
     rubber=ub.RUBBER,
+    trunk="thorax",
   )
 
 

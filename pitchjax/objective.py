@@ -67,8 +67,9 @@ class Evaluation(NamedTuple):
       its limit (N, N m; ``pitchjax.loads.NAMES``), 0 where there is none.
     aim: (..., 1) how far the ball's flight misses its aim at the plate (cm;
       ``pitchjax.flight.miss``), 0 for a problem without one.
-    release: (..., nj) how far each joint's angle at release lies outside the
-      band it is held to there (deg; ``release_bounds``), 0 where it has none.
+    release: (..., na) how far each angle at release (``Definition.release_angles``:
+      the joints', then the trunk's tilts) lies outside the band it is held to
+      there (deg; ``release_bounds``), 0 where it has none.
     feasible: (...,) no violation anywhere.
     constraints: (..., m) every constraint function, ``g <= 0`` where met
       (``constraint_names``): what the violations are the positive parts of,
@@ -125,8 +126,8 @@ def evaluate(
   none; ``pitchjax.loads.limit_vector``), for a rollout with its loads.
   ``aim``: None, or where the ball must cross the plate (``pitchjax.flight.Aim``),
   its miss a constraint in cm.
-  ``release``: None, or (nj, 2) bands (deg) each joint's angle at release must
-  lie in (``release_bounds``).
+  ``release``: None, or (na, 2) bands (deg) each angle at release must lie in
+  (``release_bounds``).
   """
   s = summary
   g = constraint_functions(model, x, s, load_limits, aim, release)
@@ -178,12 +179,12 @@ def constraint_functions(
   """Every constraint function of one rollout, ``g <= 0`` where met, by term (``CONSTRAINTS``' order and units).
 
   Returns:
-    ``{"rom": (nj, 2), "torque": (nj,), "timing": (nm,), "load": (12,), "aim": (1,), "release": (nj, 2)}``: each joint's
+    ``{"rom": (nj, 2), "torque": (nj,), "timing": (nm,), "load": (12,), "aim": (1,), "release": (na, 2)}``: each joint's
     largest angle over its ROM's upper end and its ROM's lower end over its smallest angle (deg); the net MTG torque's
     peak at each joint over its T_max (N m); ``t_on - t_off`` (ms); each joint-load component's peak magnitude over its
     limit (N, N m; -inf where none); how far the ball misses its aim at the plate (cm, 0 where it meets it,
-    ``flight.miss``); each joint's angle at release over its band's upper end and the band's lower end over it (deg;
-    -inf where it has none).
+    ``flight.miss``); each angle at release (``Definition.release_angles``) over its band's upper end and the band's
+    lower end over it (deg; -inf where it has none).
   """
   rom, torque = joint_constraints(model, summary)
   dtype = summary.q.dtype
@@ -196,9 +197,9 @@ def constraint_functions(
   else:
     miss = 100.0 * flight.miss(model, summary.q, summary.qdot, summary.ball_pos, summary.ball_vel, aim)[None]
   if release is None:
-    band = jnp.full((len(model.joints), 2), -jnp.inf, dtype)
+    band = jnp.full((len(model.definition.release_angles), 2), -jnp.inf, dtype)
   else:
-    bounds, angle = jnp.asarray(release, dtype), jnp.rad2deg(summary.q)
+    bounds, angle = jnp.asarray(release, dtype), sim.release_angles(model, summary.q)
     band = jnp.stack([angle - bounds[:, 1], bounds[:, 0] - angle], axis=-1)
   n = len(model.mtgs)
   timing = 1e3 * (x[:n] - x[n:])
@@ -213,7 +214,7 @@ def constraint_names(model: model_lib.Model) -> tuple[str, ...]:
     *(f"timing {m}" for m in model.mtgs),
     *(f"load {n}" for n in loads.NAMES),
     "aim",
-    *(f"release {j} {end}" for j in model.joints for end in ("max", "min")),
+    *(f"release {a} {end}" for a in model.definition.release_angles for end in ("max", "min")),
   )
 
 
@@ -231,42 +232,44 @@ def joint_constraints(model: model_lib.Model, summary: sim.Summary):
 
 
 def check_release_limits(release_limits) -> dict:
-  """``release_limits``, ``{joint: (lower, upper)}`` (deg; either end may be infinite), as ``{joint: (lo, hi)}`` of
+  """``release_limits``, ``{angle: (lower, upper)}`` (deg; either end may be infinite), as ``{angle: (lo, hi)}`` of
   floats; {} for None.
 
   Raises:
-    ValueError: not a mapping of joint names to two numbers ``lower <= upper``.
+    ValueError: not a mapping of angles' names to two numbers ``lower <= upper``.
   """
   if release_limits is None:
     return {}
   if not isinstance(release_limits, dict):
-    raise ValueError(f"release limits must be {{joint: (lower, upper)}} in deg, got {release_limits!r}")
+    raise ValueError(f"release limits must be {{angle: (lower, upper)}} in deg, got {release_limits!r}")
   out = {}
-  for joint, band in release_limits.items():
+  for angle, band in release_limits.items():
     try:
       lo, hi = (float(v) for v in band)
     except (TypeError, ValueError):
-      raise ValueError(f"the release band of {joint} must be two numbers (lower, upper) in deg, got {band!r}") from None
+      raise ValueError(f"the release band of {angle} must be two numbers (lower, upper) in deg, got {band!r}") from None
     if not (lo <= hi and lo < np.inf and hi > -np.inf):  # NaN fails too
-      raise ValueError(f"the release band of {joint} must have lower <= upper (deg), got {band!r}")
-    out[joint] = (lo, hi)
+      raise ValueError(f"the release band of {angle} must have lower <= upper (deg), got {band!r}")
+    out[angle] = (lo, hi)
   return out
 
 
 def release_bounds(definition: model_lib.Definition, release_limits: dict | None) -> tuple | None:
-  """The (nj, 2) bands of ``release_limits``, ``{joint: (lower, upper)}`` (deg, the model's coordinates, as its
-  ``rom_deg``), that each named joint of the model ``definition`` must lie in at release (+-inf for the others), as a
-  hashable tuple: a static argument of the search's program.  None for no bands.
+  """The (na, 2) bands of ``release_limits``, ``{angle: (lower, upper)}`` (deg), that each named angle of the model
+  ``definition`` must lie in at release (+-inf for the others), as a hashable tuple: a static argument of the search's
+  program.  None for no bands.  The angles are ``definition.release_angles``: the joints' (the model's coordinates, as
+  its ``rom_deg``), then, for a model with a trunk, the trunk's tilts against the vertical in the world.
 
   Raises:
-    ValueError: a bad band (``check_release_limits``) or a joint the model does not have.
+    ValueError: a bad band (``check_release_limits``) or an angle the model does not have.
   """
   bands = check_release_limits(release_limits)
   if not bands:
     return None
-  if unknown := set(bands) - set(definition.joints):
-    raise ValueError(f"release limits name {sorted(unknown)}; the {definition.name} model has {definition.joints}")
-  return tuple(bands.get(j, (-np.inf, np.inf)) for j in definition.joints)
+  angles = definition.release_angles
+  if unknown := set(bands) - set(angles):
+    raise ValueError(f"release limits name {sorted(unknown)}; the {definition.name} model has {angles}")
+  return tuple(bands.get(a, (-np.inf, np.inf)) for a in angles)
 
 
 def _walled(raw, violation, feasible, xp=jnp):
@@ -503,8 +506,8 @@ class Problem:
       does not compute the loads).
     aim: where the ball must cross the plate (``flight.Aim``), a constraint;
       None for the paper's problem (``OBJECTIVES``' ``"vx"``).
-    release_limits: ``{joint: (lower, upper)}``, the bands (deg) joints' angles
-      at release are held to, a constraint; None for none.
+    release_limits: ``{angle: (lower, upper)}``, the bands (deg) angles at
+      release (joints', the trunk's tilts) are held to, a constraint; None for none.
     kernel: how ``eval`` rolls out, one of ``KERNELS``.
     lower: (dim,) lower bounds (s), dim = 2 nm.
     upper: (dim,) upper bounds (s).
@@ -532,8 +535,8 @@ class Problem:
     ``pitchjax.model.scaled``), so that one batch holds several athletes; ()
     for the model as loaded.
 
-    ``release_limits``: ``{joint: (lower, upper)}`` (deg, the model's coordinates, as ``model.rom_deg``), the band
-    each named joint's angle at release must lie in (``release_bounds``).
+    ``release_limits``: ``{angle: (lower, upper)}`` (deg), the band each named angle at release must lie in: a
+    joint's (the model's coordinates, as ``model.rom_deg``) or the trunk's tilt (``release_bounds``).
 
     ``kernel``: how ``eval`` rolls out, one of ``KERNELS``; ``"pallas"`` takes
     the chain dynamics and no load limits or parameters (``pitchjax.kernel``).

@@ -272,8 +272,11 @@ def active_constraints(
   for name, limit in (result.config.load_limits or {}).items():
     if limit - load_peak[loads.NAMES.index(name)] < margin_nm:
       out.append(f"|{name}| <= {limit:g} {loads.COMPONENTS[name].unit}")
+  at_release = dict(
+    zip(model.definition.release_angles, np.asarray(sim.release_angles(model, traj.q[-1])), strict=True)
+  )
   for name, (lo, hi) in objective.check_release_limits(result.config.release_limits).items():
-    angle = q[-1, model.joints.index(name)]
+    angle = at_release[name]
     if angle - lo < margin_deg:
       out.append(f"{name} at release >= {lo:g} deg")
     if hi - angle < margin_deg:

@@ -457,6 +457,19 @@ def ball_state(model: Model, q, qdot):
     return _ball(model, mjx.com_pos(model.mjx_model, mjx.kinematics(model.mjx_model, d)))
 
 
+def release_angles(model: Model, q):
+  """(na,) the angles a band at release can hold (deg; ``Definition.release_angles``) at the angles ``q`` (nj,)
+  (rad): the joints', then the trunk's tilts against the vertical, read off its long axis in the world as
+  ``pitchjax.validation`` reads a pitcher's."""
+  angles = jnp.rad2deg(q)
+  trunk = model.definition.trunk
+  if trunk is None:
+    return angles
+  rot = chain.body_rotation(model.tree, q, model.mj_model.body(trunk).id)
+  x, y, z = (rot[i][1] for i in range(3))  # the long axis, the trunk frame's y
+  return jnp.concatenate([angles, jnp.rad2deg(jnp.stack([jnp.arctan2(x, y), jnp.arctan2(-z, y)]))])
+
+
 def _ball(model: Model, d: mjx.Data):
   """The ball's position and velocity ``J(q) qdot`` from data whose kinematics and com_pos are done."""
   pos = d.site_xpos[model.ball_site]

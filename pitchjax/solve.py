@@ -101,9 +101,10 @@ class Config:
     load_limits: ``{component: limit}``, bounds on the joint loads' magnitudes
       over the whole pitch (``pitchjax.loads.NAMES``; N, N m), constraints
       like the torque limits; None for none.
-    release_limits: ``{joint: (lower, upper)}``, the band each named joint's
-      angle at release must lie in (deg, the model's coordinates, as its
-      ``rom_deg``), a constraint (``objective.release_bounds``); None for none.
+    release_limits: ``{angle: (lower, upper)}``, the band each named angle at
+      release must lie in (deg): a joint's (the model's coordinates, as its
+      ``rom_deg``) or, for the upper body, the trunk's tilt against the vertical
+      (``model.TRUNK_TILTS``), a constraint (``objective.release_bounds``); None for none.
     objective: ``"vx"``, the fastest ball toward the batter (the paper's), or
       ``"strike"``, the fastest that crosses the zone (or ``target``), its
       miss at the plate a constraint (``pitchjax.flight``).

@@ -131,7 +131,7 @@ def variants(spec: dict) -> list[Variant]:
     config = solve.preset(
       spec.get("preset", "default"), **(base_config | {k: row[k] for k in row if k in _CONFIG_KEYS})
     )
-    objective.release_bounds(model_lib.MODELS[model], config.release_limits)  # its joints are the model's
+    objective.release_bounds(model_lib.MODELS[model], config.release_limits)  # its angles are the model's
     out.append(Variant(name, row, config, _athlete(base_athlete | athlete_keys, name), model))
   names = [v.name for v in out]
   if len(set(names)) != len(names):

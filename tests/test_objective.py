@@ -127,7 +127,7 @@ def test_a_release_band_reads_the_angle_at_release_only(arm, good_x):
     ({"elbow": (np.inf, np.inf)}, "lower <= upper"),
     ({"elbow": 20}, "two numbers"),
     ({"elbow": ("a", 20)}, "two numbers"),
-    ([("elbow", (0, 1))], "joint: \\(lower, upper\\)"),
+    ([("elbow", (0, 1))], "angle: \\(lower, upper\\)"),
   ],
 )
 def test_bad_release_bands_are_refused(arm, bands, message):

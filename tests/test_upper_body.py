@@ -202,18 +202,13 @@ def test_load_model_names_the_models():
   )
 
 
-def test_validation_reads_segment_spins_tilts_and_times(ub):
-  # Two states: at rest, then the pelvis opening at 1 rad/s, the thorax turning 2 rad/s on it, flexed 0.3 rad and
-  # tilted 0.2 rad toward the glove side (flexion first: the tilt is about the flexed frame's -x, so read without
-  # flexion), the arm abducted 0.1 rad above horizontal.
-  j = {name: i for i, name in enumerate(_UB.joints)}
-  q, qdot = np.zeros((2, 10)), np.zeros((2, 10))
-  q[1, j["lumbar_lateral"]], q[1, j["shoulder_abduction"]] = 0.2, 0.1
-  qdot[1, j["pelvis_rotation"]], qdot[1, j["lumbar_rotation"]] = 1.0, 2.0
-  traj = sim.Trajectory(
+def _two_states(q, qdot=None):
+  """A trajectory of the upper body of two states (at 0 and 0.1 s; at rest for no ``qdot``) with its loads, the ball
+  at 30 m/s toward the batter at the end."""
+  return sim.Trajectory(
     time=np.array([0.0, 0.1]),
     q=q,
-    qdot=qdot,
+    qdot=np.zeros((2, 10)) if qdot is None else qdot,
     ball_pos=np.zeros((2, 3)),
     ball_vel=np.array([[0.0, 0, 0], [30.0, 0, 40.0]]),
     mtg_torque=np.zeros((1, 20)),
@@ -222,6 +217,17 @@ def test_validation_reads_segment_spins_tilts_and_times(ub):
     loads=np.zeros((1, loads.SIZE)),
     load_peak=np.arange(loads.SIZE, dtype=float)[None],
   )
+
+
+def test_validation_reads_segment_spins_tilts_and_times(ub):
+  # Two states: at rest, then the pelvis opening at 1 rad/s, the thorax turning 2 rad/s on it, flexed 0.3 rad and
+  # tilted 0.2 rad toward the glove side (flexion first: the tilt is about the flexed frame's -x, so read without
+  # flexion), the arm abducted 0.1 rad above horizontal.
+  j = {name: i for i, name in enumerate(_UB.joints)}
+  q, qdot = np.zeros((2, 10)), np.zeros((2, 10))
+  q[1, j["lumbar_lateral"]], q[1, j["shoulder_abduction"]] = 0.2, 0.1
+  qdot[1, j["pelvis_rotation"]], qdot[1, j["lumbar_rotation"]] = 1.0, 2.0
+  traj = _two_states(q, qdot)
   v = validation.quantities(ub, traj)
   assert v["ball_speed"] == pytest.approx(50.0)
   assert v["peak_pelvis_angular_velocity"] == pytest.approx(np.rad2deg(1.0))
@@ -234,6 +240,33 @@ def test_validation_reads_segment_spins_tilts_and_times(ub):
   assert v["elbow_varus"] == loads.NAMES.index("elbow_varus")
   with pytest.raises(ValueError, match="not the paper model"):
     validation.quantities(pitchjax.load_model(), traj)
+
+
+def test_a_band_at_release_holds_the_trunks_tilt_in_the_world(ub):
+  # The tilts a band reads (sim.release_angles: the chain's tree, in JAX) are validation's (MuJoCo C's) at random
+  # poses, and the release term is how far the lateral tilt lies outside its band at release, not before.
+  x = np.zeros(_UB.n_timings)
+  for q_end in np.random.default_rng(3).uniform(-1.0, 1.0, (3, 10)):
+    traj = _two_states(np.stack([np.full(10, 2.0), q_end]))  # the first state far from the second: not read
+    v = validation.quantities(ub, traj)
+    angles = np.asarray(sim.release_angles(ub, q_end))
+    np.testing.assert_allclose(angles[:10], np.rad2deg(q_end), rtol=1e-6)
+    tilt = (v["trunk_forward_tilt_at_release"], v["trunk_lateral_tilt_at_release"])
+    np.testing.assert_allclose(angles[10:], tilt, atol=1e-3)  # deg: float32's round-off
+    lo = tilt[1] + 4.0  # the lateral tilt 4 deg under its band
+    release = objective.release_bounds(_UB, {"trunk_lateral_tilt": (lo, lo + 5.0)})
+    ev = objective.evaluate_trajectory(ub, x, traj, release=release)
+    np.testing.assert_allclose(ev.release, [0] * 11 + [4.0], atol=2e-3)
+    g = dict(zip(objective.constraint_names(ub), np.asarray(ev.constraints), strict=True))
+    assert g["release trunk_lateral_tilt min"] == pytest.approx(4.0, abs=2e-3)
+    assert g["release trunk_forward_tilt max"] == -np.inf
+  # Its derivative, which the gradient stage reads: against central differences.
+  q, h = np.random.default_rng(4).uniform(-1.0, 1.0, 10), 1e-3
+  jac = np.asarray(jax.jacfwd(lambda q: sim.release_angles(ub, q)[10:])(q))
+  fd = [(sim.release_angles(ub, q + h * e)[10:] - sim.release_angles(ub, q - h * e)[10:]) / (2 * h) for e in np.eye(10)]
+  np.testing.assert_allclose(jac, np.stack(fd, axis=1), atol=0.05)  # deg/rad: h^2 and float32's round-off / h
+  with pytest.raises(ValueError, match="release limits name \\['trunk_lateral_tilt'\\]; the paper model"):
+    objective.release_bounds(model_lib.PAPER, {"trunk_lateral_tilt": (0, 10)})
 
 
 def test_the_kernel_packs_twenty_activations_exactly():
