@@ -60,7 +60,9 @@ def _parser():
   s.add_argument("--duration", type=float, default=None, help="simulated time (s; default: the model's)")
   s.add_argument("--dt", type=float, default=sim.DEFAULT_DT, help="integration step (s)")
   s.add_argument("--integrator", choices=sim.INTEGRATORS, default=sim.DEFAULT_INTEGRATOR)
-  o = sub.add_parser("optimize", help="optimize the 14 MTG timings for the ball's velocity toward the batter")
+  o = sub.add_parser(
+    "optimize", help="optimize the MTG timings (14 for the paper's arm) for the ball's velocity toward the batter"
+  )
   o.add_argument(
     "--method",
     default=None,

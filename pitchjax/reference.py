@@ -95,7 +95,7 @@ def rollout(model: Model, x, n_steps: int, dt: float, integrator: str = "euler",
 
   Args:
     model: the arm (its host ``mj_model`` is used).
-    x: (14,) timing vector (s).
+    x: (2 nm,) timing vector (s).
     n_steps: number of regular steps.
     dt: the regular step (s).
     integrator: ``"euler"`` (``mj_step``) or ``"rk4"`` (torques at every stage).

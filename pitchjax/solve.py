@@ -293,7 +293,7 @@ def optimize(
   resume: dict | None = None,
   **overrides,
 ) -> Result:
-  """Optimizes the 14 MTG timings for the ball's velocity toward the batter.
+  """Optimizes the model's MTG timings (14 for the paper's arm) for the ball's velocity toward the batter.
 
   The result is the best point evaluated, by the paper's cost (its wall
   between feasible and infeasible points), whatever cost the search used
@@ -465,7 +465,7 @@ class SideBySide:
     return self._drive({i: _stages(r, jax.random.key(r.config.seed)) for i, r in enumerate(self.runs)})
 
   def polish(self, starts: dict, stage: str) -> list[Result]:
-    """Pattern search of search i from ``starts[i]`` (14,), all side by side, after what they ran; the results.
+    """Pattern search of search i from ``starts[i]`` (2 nm,), all side by side, after what they ran; the results.
 
     ``stage`` names the new stage (once per search).  A search's result is
     still the best point it evaluated: a start no better leaves it as it was.

@@ -176,7 +176,7 @@ def tradeoff(
     return idx[int(np.argmax(v))], float(np.max(v))
 
   def optimum(g):
-    """Bound g's fastest optimum's timings (14,)."""
+    """Bound g's fastest optimum's timings (2 nm,)."""
     return timings_lib.as_array(found[groups[g][0]][best(g)[0]].timings)
 
   def polish(starts, stage):
