@@ -31,7 +31,7 @@ _VARUS = loads.NAMES.index("elbow_varus")
 
 def _at_release(model, angle, q):
   """``angle``'s value (deg) at the angles ``q`` (rad) of release."""
-  return float(sim.release_angles(model, np.asarray(q))[model.definition.release_angles.index(angle)])
+  return float(sim.release_angles_deg(model, np.asarray(q))[model.definition.release_angles.index(angle)])
 
 
 def _row(model, angle, result, level, half_width, start, wall):
@@ -39,6 +39,7 @@ def _row(model, angle, result, level, half_width, start, wall):
   x = np.asarray(timings.as_array(result.timings), dtype=float)
   check = reference.fine_check(model, x)
   return {
+    "held": angle,
     "level": level,
     "band": [level - half_width, level + half_width],
     "start": start,
@@ -108,14 +109,17 @@ def main():
   parser.add_argument("--result", required=True, help="a result.json (the start, its model and athlete), or timings")
   parser.add_argument("--model", default=None, help="the model of bare timings (a result names its own)")
   parser.add_argument("--angle", required=True, help="the angle held at release: a joint's, or a trunk tilt")
-  parser.add_argument("--levels", required=True, help="comma-separated angles at release (deg, model coordinates)")
+  parser.add_argument(
+    "--levels", required=True, help="comma-separated angles at release (deg; a joint's in the model's coordinates)"
+  )
   parser.add_argument("--half-width", type=float, default=2.5, help="each band is level +- this (deg)")
   parser.add_argument("--out", required=True, help="the folder of levels.jsonl, table.md and figure.png")
   args = parser.parse_args()
   doc = json.loads(pathlib.Path(args.result).read_text())
-  model = pitchjax.load_model(
-    results.saved_model(args.result) or args.model or "paper", athlete=results.saved_athlete(args.result)
-  )
+  saved = results.saved_model(args.result)
+  if saved is not None and args.model not in (None, saved):
+    parser.error(f"--result is the {saved} model's; --model {args.model} disagrees")
+  model = pitchjax.load_model(saved or args.model or "paper", athlete=results.saved_athlete(args.result))
   if args.angle not in model.definition.release_angles:
     parser.error(f"--angle must be one of {model.definition.release_angles}, got {args.angle!r}")
   try:
@@ -128,6 +132,8 @@ def main():
   out.mkdir(parents=True, exist_ok=True)
   log = out / "levels.jsonl"
   rows = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
+  if other := {r.get("held", args.angle) for r in rows} - {args.angle}:
+    parser.error(f"{log} holds {sorted(other)} at release, not {args.angle}: give another --out")
   x0 = np.asarray(timings.as_array(timings.load(args.result)), dtype=float)
   start = pitchjax.simulate(model, x0, validate=False, loads=True)
   free = {

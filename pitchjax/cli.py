@@ -135,8 +135,8 @@ def _parser():
     action="append",
     default=None,
     metavar="ANGLE=LO:HI",
-    help="hold ANGLE at release in [LO, HI] deg: a joint's (the model's coordinates, as its ROM) or the upper body's "
-    "trunk_forward_tilt or trunk_lateral_tilt (from the vertical, + toward the plate, the glove side); repeatable",
+    help="hold ANGLE at release in [LO, HI] deg, repeatable: a joint's (the model's coordinates, as its ROM) or the "
+    f"upper body's {' or '.join(model_lib.TRUNK_TILTS)} from the vertical (+ toward the plate, + toward the glove side)",
   )
   o.add_argument(
     "--objective",
@@ -242,7 +242,7 @@ def _simulate(args):
     _check_file_folder(args.json, "--json")
   model = _model(args, None if args.timings == "paper" else args.timings)
   traj = sim.simulate(model, timings, duration=args.duration, dt=args.dt, integrator=args.integrator, loads=True)
-  report = results.release_report(traj, timings, model.definition) | {
+  report = results.release_report(traj, timings, model) | {
     "joint_loads": results.load_report(traj),
     "flight": results.flight_report(model, traj),
     "athlete": model.athlete.to_dict(),
@@ -348,7 +348,7 @@ def _optimize(args):
   else:
     config = solve.preset(args.preset, **overrides)  # validates before anything compiles
   model = _model(args, None if args.resume is None else os.path.join(args.resume, _CHECKPOINT))
-  # A band's joint is the model's: checked before --out is made.
+  # A band's angle is the model's: checked before --out is made.
   objective.release_bounds(model.definition, config.release_limits)
   if args.plots and args.out is None:
     raise ValueError("--plots writes next to result.json: give --out DIR")

@@ -58,6 +58,12 @@ class Segment(NamedTuple):
 TRUNK_TILTS = ("trunk_forward_tilt", "trunk_lateral_tilt")
 
 
+def trunk_tilts_deg(axis, xp=np):
+  """The ``TRUNK_TILTS`` (deg), forward then lateral, of the trunk's long axis ``axis`` (3,) in the world."""
+  x, y, z = axis
+  return xp.rad2deg(xp.stack([xp.arctan2(x, y), xp.arctan2(-z, y)]))
+
+
 @dataclasses.dataclass(frozen=True)
 class Definition:
   """What a model is beyond its MJCF's geometry and inertia: its joints, its MTGs and their numbers, its limits, its

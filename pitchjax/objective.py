@@ -131,7 +131,7 @@ def evaluate(
   """
   s = summary
   g = constraint_functions(model, x, s, load_limits, aim, release)
-  # One joint is past at most one end of its range (or band) at a time: the
+  # An angle is past at most one end of its range (or band) at a time: the
   # peak of the violation is the larger of the ends' excesses.
   rom_violation, release_violation = (jnp.maximum(g[name], 0).max(axis=-1) for name in ("rom", "release"))
   torque_violation, timing_violation, load_violation, aim_violation = (
@@ -199,7 +199,7 @@ def constraint_functions(
   if release is None:
     band = jnp.full((len(model.definition.release_angles), 2), -jnp.inf, dtype)
   else:
-    bounds, angle = jnp.asarray(release, dtype), sim.release_angles(model, summary.q)
+    bounds, angle = jnp.asarray(release, dtype), sim.release_angles_deg(model, summary.q)
     band = jnp.stack([angle - bounds[:, 1], bounds[:, 0] - angle], axis=-1)
   n = len(model.mtgs)
   timing = 1e3 * (x[:n] - x[n:])
@@ -342,7 +342,9 @@ REPORT_TOLERANCE = {
   "timing": 1e-3,
   "load": 1e-1,
   "aim": 100 * flight.STRIKE_TOLERANCE,
-  "release": 1e-2,  # deg, as the ROM's: the same angles, read at one time
+  # deg, as the ROM's: the joints' angles read at one time, and the trunk's tilts, smooth functions of a few of them
+  # (float32's within 1e-3 deg of MuJoCo C's reading: tests/test_upper_body.py)
+  "release": 1e-2,
 }
 
 

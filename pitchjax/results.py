@@ -110,20 +110,19 @@ def header(env: dict | None = None) -> str:
   )
 
 
-def release_report(
-  traj: sim.Trajectory, timings: timings_lib.Timings, definition: model_lib.Definition = model_lib.PAPER
-) -> dict:
-  """Ball velocity, speed and joint angles at release, and the timings, for one unbatched trajectory of the model
-  ``definition``."""
+def release_report(traj: sim.Trajectory, timings: timings_lib.Timings, model: model_lib.Model) -> dict:
+  """Ball velocity, speed and the angles at release (``Definition.release_angles``: the joints', then the upper
+  body's trunk tilts), and the timings, for one unbatched trajectory of ``model``."""
   v = np.asarray(traj.ball_vel[-1], dtype=float)
   speed = float(np.linalg.norm(v))
-  angles = np.rad2deg(np.asarray(traj.q[-1], dtype=float))
+  definition = model.definition
+  angles = np.asarray(sim.release_angles_deg(model, np.asarray(traj.q[-1])), dtype=float)
   return {
     "ball_velocity": v.tolist(),
     "ball_speed": speed,
     "ball_speed_mph": speed / flight.MPH,
     "model": definition.name,
-    "release_angles_deg": dict(zip(definition.joints, angles.tolist(), strict=True)),
+    "release_angles_deg": dict(zip(definition.release_angles, angles.tolist(), strict=True)),
     "duration": float(traj.time[-1]),
     "diverged_at": objective.diverged_at(traj),
     "timings": timings.to_dict(),
@@ -213,7 +212,7 @@ def result_document(result: solve.Result, model: model_lib.Model) -> dict:
   """The JSON form of an optimization result of ``model``, with its flight, configuration and environment."""
   ev = result.evaluation
   return {
-    **release_report(result.trajectory, result.timings, model.definition),
+    **release_report(result.trajectory, result.timings, model),
     "flight": flight_report(model, result.trajectory),
     "cost": float(ev.cost),
     "feasible": bool(objective.feasible_within_tolerance(ev)),
@@ -224,7 +223,9 @@ def result_document(result: solve.Result, model: model_lib.Model) -> dict:
       "timing_violation_ms": np.asarray(ev.timing, dtype=float).tolist(),
       "load_violation": dict(zip(loads.NAMES, np.asarray(ev.load, dtype=float).tolist(), strict=True)),
       "aim_violation_cm": float(np.asarray(ev.aim, dtype=float)[0]),
-      "release_violation_deg": np.asarray(ev.release, dtype=float).tolist(),
+      "release_violation_deg": dict(
+        zip(model.definition.release_angles, np.asarray(ev.release, dtype=float).tolist(), strict=True)
+      ),
       "active": active_constraints(result, model),
     },
     "joint_loads": load_report(result.trajectory),
@@ -272,11 +273,11 @@ def active_constraints(
   for name, limit in (result.config.load_limits or {}).items():
     if limit - load_peak[loads.NAMES.index(name)] < margin_nm:
       out.append(f"|{name}| <= {limit:g} {loads.COMPONENTS[name].unit}")
-  at_release = dict(
-    zip(model.definition.release_angles, np.asarray(sim.release_angles(model, traj.q[-1])), strict=True)
-  )
-  for name, (lo, hi) in objective.check_release_limits(result.config.release_limits).items():
-    angle = at_release[name]
+  bands = objective.check_release_limits(result.config.release_limits)
+  if bands:
+    at_release = np.asarray(sim.release_angles_deg(model, np.asarray(traj.q[-1])), dtype=float)
+  for name, (lo, hi) in bands.items():
+    angle = at_release[model.definition.release_angles.index(name)]
     if angle - lo < margin_deg:
       out.append(f"{name} at release >= {lo:g} deg")
     if hi - angle < margin_deg:
@@ -356,6 +357,10 @@ def release_table(report: dict, source: str) -> str:
   else:
     lines.append(f"  {'joint':22}{'this model':>12}")
     lines += [f"  {name:22}{report['release_angles_deg'][name]:12.1f}" for name in definition.joints]
+    tilts = [name for name in model_lib.TRUNK_TILTS if name in report["release_angles_deg"]]
+    if tilts:
+      lines += ["", "Trunk tilt against the vertical at release (deg; + toward the plate, + toward the glove side)"]
+      lines += [f"  {name:22}{report['release_angles_deg'][name]:12.1f}" for name in tilts]
   return "\n".join(lines)
 
 

@@ -30,6 +30,7 @@ from mujoco import mjx
 
 from pitchjax import chain, devices, mtg
 from pitchjax import loads as loads_lib
+from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
 from pitchjax.model import Model
 
@@ -457,17 +458,17 @@ def ball_state(model: Model, q, qdot):
     return _ball(model, mjx.com_pos(model.mjx_model, mjx.kinematics(model.mjx_model, d)))
 
 
-def release_angles(model: Model, q):
+def release_angles_deg(model: Model, q):
   """(na,) the angles a band at release can hold (deg; ``Definition.release_angles``) at the angles ``q`` (nj,)
   (rad): the joints', then the trunk's tilts against the vertical, read off its long axis in the world as
-  ``pitchjax.validation`` reads a pitcher's."""
+  ``pitchjax.validation`` reads a pitcher's (``model.trunk_tilts_deg``)."""
   angles = jnp.rad2deg(q)
   trunk = model.definition.trunk
   if trunk is None:
     return angles
   rot = chain.body_rotation(model.tree, q, model.mj_model.body(trunk).id)
-  x, y, z = (rot[i][1] for i in range(3))  # the long axis, the trunk frame's y
-  return jnp.concatenate([angles, jnp.rad2deg(jnp.stack([jnp.arctan2(x, y), jnp.arctan2(-z, y)]))])
+  axis = [rot[i][1] for i in range(3)]  # the trunk frame's y
+  return jnp.concatenate([angles, model_lib.trunk_tilts_deg(axis, jnp)])
 
 
 def _ball(model: Model, d: mjx.Data):

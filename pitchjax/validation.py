@@ -4,8 +4,8 @@ reports (``literature.PITCHERS``), and how far from the published means.
 The quantities are read from a trajectory with MuJoCo C (``mujoco.mj_kinematics``
 , ``mj_comPos``, ``mj_comVel`` and ``mj_objectVelocity`` at every step boundary): the segments' angular
 velocities about the vertical (world y), the joints' peak velocities, the
-thorax's tilt against the vertical at release (forward: toward the plate, in the
-x-y plane; lateral: toward the glove side, in the y-z plane), the anatomical
+trunk's tilt against the vertical at release (``model.TRUNK_TILTS``: forward, toward the
+plate, in the x-y plane; lateral, toward the glove side, in the y-z plane), the anatomical
 shoulder abduction at release (90 deg plus the model's angle), the times of the
 peaks as fractions of the simulated time (foot contact to release), and the
 loads' peaks (``pitchjax.loads``).
@@ -16,6 +16,7 @@ import numpy as np
 
 from pitchjax import literature, sim
 from pitchjax import loads as loads_lib
+from pitchjax import model as model_lib
 from pitchjax.model import Model
 
 
@@ -26,7 +27,7 @@ def quantities(model: Model, traj: sim.Trajectory) -> dict:
     ValueError: a model without the upper body's joints, or a trajectory without loads.
   """
   needed = ("pelvis_rotation", "shoulder_rotation", "shoulder_abduction", "elbow")
-  if not set(needed) <= set(model.joints) or "thorax" not in model.definition.stick_figure:
+  if not set(needed) <= set(model.joints) or model.definition.trunk is None:
     raise ValueError(
       f"the validation reads the upper body's pelvis, thorax and shoulder: not the {model.definition.name} model"
     )
@@ -34,7 +35,7 @@ def quantities(model: Model, traj: sim.Trajectory) -> dict:
     raise ValueError("the validation reads the loads: simulate with loads=True")
   m, d = model.mj_model, mujoco.MjData(model.mj_model)
   q, qdot, time = (np.asarray(a, dtype=float) for a in (traj.q, traj.qdot, traj.time))
-  thorax, vel = m.body("thorax").id, np.zeros(6)
+  thorax, vel = m.body(model.definition.trunk).id, np.zeros(6)
   spin = []
   for qi, vi in zip(q, qdot, strict=True):
     d.qpos[:], d.qvel[:] = qi, vi
@@ -48,6 +49,7 @@ def quantities(model: Model, traj: sim.Trajectory) -> dict:
   pelvis, thorax_w = np.rad2deg(qdot[:, j["pelvis_rotation"]]), np.rad2deg(np.asarray(spin))
   extension, internal = np.rad2deg(-qdot[:, j["elbow"]]), np.rad2deg(-qdot[:, j["shoulder_rotation"]])
   er = np.rad2deg(q[:, j["shoulder_rotation"]])
+  forward_tilt, lateral_tilt = model_lib.trunk_tilts_deg(axis)
   peak = np.asarray(traj.load_peak, dtype=float).max(axis=0)
   duration = time[-1]
   return {
@@ -59,8 +61,8 @@ def quantities(model: Model, traj: sim.Trajectory) -> dict:
     "peak_shoulder_internal_rotation_velocity": float(internal.max()),
     "max_external_rotation": float(er.max()),
     "shoulder_abduction_at_release": float(90.0 + np.rad2deg(q[-1, j["shoulder_abduction"]])),
-    "trunk_forward_tilt_at_release": float(np.rad2deg(np.arctan2(axis[0], axis[1]))),
-    "trunk_lateral_tilt_at_release": float(np.rad2deg(np.arctan2(-axis[2], axis[1]))),
+    "trunk_forward_tilt_at_release": float(forward_tilt),
+    "trunk_lateral_tilt_at_release": float(lateral_tilt),
     "time_of_peak_pelvis": float(time[np.abs(pelvis).argmax()] / duration),
     "time_of_peak_thorax": float(time[np.abs(thorax_w).argmax()] / duration),
     "time_of_max_external_rotation": float(time[er.argmax()] / duration),

@@ -229,7 +229,9 @@ def test_a_band_at_release_is_a_constraint_of_the_run_and_of_its_result(tmp_path
   assert doc["config"]["release_limits"] == {"elbow": [-5.0, -4.0]}
   excess = doc["release_angles_deg"]["elbow"] + 4.0
   assert excess > 0 and not doc["feasible"]
-  np.testing.assert_allclose(doc["constraints"]["release_violation_deg"], [0, 0, 0, excess, 0], atol=1e-3)
+  violation = doc["constraints"]["release_violation_deg"]
+  assert list(violation) == list(pitchjax.load_model().joints)  # the paper's arm: its joints alone, no trunk tilt
+  np.testing.assert_allclose(list(violation.values()), [0, 0, 0, excess, 0], atol=1e-3)
   assert "elbow at release <= -4 deg" in doc["constraints"]["active"]
 
 

@@ -11,7 +11,7 @@ _NOTEBOOKS = sorted((pathlib.Path(__file__).resolve().parents[1] / "notebooks").
 
 
 def test_there_are_notebooks():
-  assert [p.name for p in _NOTEBOOKS] == ["01_reproduce_paper.ipynb", "02_pso_vs_gradient.ipynb"]
+  assert [p.name for p in _NOTEBOOKS] == ["01_reproduce_paper.ipynb", "02_pso_vs_gradient.ipynb", "03_upper_body.ipynb"]
 
 
 @pytest.mark.parametrize("path", _NOTEBOOKS, ids=lambda p: p.stem)

@@ -2,6 +2,7 @@
 
 import json
 import os
+import pathlib
 import socket
 import subprocess
 import sys
@@ -105,6 +106,15 @@ def test_a_grid_overrides_the_base_config_and_loops_on_the_device_alone():
   assert [v.config.seed for v in vs] == [1, 2]
   assert sweeps._groups(vs) == [[0], [1]]  # SideBySide runs host loops only
   assert sweeps._groups(sweeps.variants({"grid": {"seed": [1, 2], "height": [1.8, 1.9]}})) == [[0, 1, 2, 3]]
+
+
+@pytest.mark.parametrize(
+  "path", sorted((pathlib.Path(__file__).parents[1] / "benchmarks" / "sweeps").glob("*.toml")), ids=lambda p: p.stem
+)
+def test_the_committed_sweep_specs_are_valid(path):
+  # Every study's spec reads as its comment says: a mistake (a table after [config] swallowing the variants, a band
+  # on an angle the model lacks) is refused here, not hours into a run.
+  assert len(sweeps.variants(sweeps.load_spec(path))) >= 2
 
 
 def test_variants_under_different_release_bands_run_one_group_after_another():

@@ -184,7 +184,7 @@ def test_a_pitch_driven_into_gimbal_lock_diverges_and_is_never_feasible(x64, ub)
   assert ev.cost[0] == np.inf and not ev.feasible[0]
   assert ev.rom[0, _UB.joints.index("shoulder_abduction")] > 44.9  # past the range by the 45 deg it keeps clear
   # What a user simulating it is told: when it diverged (the last step), in the result file and the table.
-  report = results.release_report(traj, timings.split(x), _UB)
+  report = results.release_report(traj, timings.split(x), ub)
   assert report["diverged_at"] == pytest.approx(_UB.duration)
   assert "DIVERGED at t = 145.00 ms" in results.release_table(report, "seed 3")
 
@@ -245,25 +245,27 @@ def test_validation_reads_segment_spins_tilts_and_times(ub):
 def test_a_band_at_release_holds_the_trunks_tilt_in_the_world(ub):
   # The tilts a band reads (sim.release_angles: the chain's tree, in JAX) are validation's (MuJoCo C's) at random
   # poses, and the release term is how far the lateral tilt lies outside its band at release, not before.
-  x = np.zeros(_UB.n_timings)
-  for q_end in np.random.default_rng(3).uniform(-1.0, 1.0, (3, 10)):
-    traj = _two_states(np.stack([np.full(10, 2.0), q_end]))  # the first state far from the second: not read
+  x, nj = np.zeros(_UB.n_timings), len(_UB.joints)
+  assert _UB.release_angles == (*_UB.joints, "trunk_forward_tilt", "trunk_lateral_tilt")
+  for q_end in np.random.default_rng(3).uniform(-1.0, 1.0, (3, nj)):
+    traj = _two_states(np.stack([np.full(nj, 2.0), q_end]))  # the first state far from the second: not read
     v = validation.quantities(ub, traj)
-    angles = np.asarray(sim.release_angles(ub, q_end))
-    np.testing.assert_allclose(angles[:10], np.rad2deg(q_end), rtol=1e-6)
+    angles = np.asarray(sim.release_angles_deg(ub, q_end))
+    np.testing.assert_allclose(angles[:nj], np.rad2deg(q_end), rtol=1e-6)
     tilt = (v["trunk_forward_tilt_at_release"], v["trunk_lateral_tilt_at_release"])
-    np.testing.assert_allclose(angles[10:], tilt, atol=1e-3)  # deg: float32's round-off
+    np.testing.assert_allclose(angles[nj:], tilt, atol=1e-3)  # deg: float32's round-off
     lo = tilt[1] + 4.0  # the lateral tilt 4 deg under its band
     release = objective.release_bounds(_UB, {"trunk_lateral_tilt": (lo, lo + 5.0)})
     ev = objective.evaluate_trajectory(ub, x, traj, release=release)
-    np.testing.assert_allclose(ev.release, [0] * 11 + [4.0], atol=2e-3)
+    np.testing.assert_allclose(ev.release, [0] * (nj + 1) + [4.0], atol=2e-3)
     g = dict(zip(objective.constraint_names(ub), np.asarray(ev.constraints), strict=True))
     assert g["release trunk_lateral_tilt min"] == pytest.approx(4.0, abs=2e-3)
     assert g["release trunk_forward_tilt max"] == -np.inf
   # Its derivative, which the gradient stage reads: against central differences.
-  q, h = np.random.default_rng(4).uniform(-1.0, 1.0, 10), 1e-3
-  jac = np.asarray(jax.jacfwd(lambda q: sim.release_angles(ub, q)[10:])(q))
-  fd = [(sim.release_angles(ub, q + h * e)[10:] - sim.release_angles(ub, q - h * e)[10:]) / (2 * h) for e in np.eye(10)]
+  q, h = np.random.default_rng(4).uniform(-1.0, 1.0, nj), 1e-3
+  tilts = jax.jit(lambda q: sim.release_angles_deg(ub, q)[nj:])
+  jac = np.asarray(jax.jacfwd(tilts)(q))
+  fd = [(tilts(q + h * e) - tilts(q - h * e)) / (2 * h) for e in np.eye(nj)]
   np.testing.assert_allclose(jac, np.stack(fd, axis=1), atol=0.05)  # deg/rad: h^2 and float32's round-off / h
   with pytest.raises(ValueError, match="release limits name \\['trunk_lateral_tilt'\\]; the paper model"):
     objective.release_bounds(model_lib.PAPER, {"trunk_lateral_tilt": (0, 10)})
