@@ -136,7 +136,7 @@ def _parser():
     default=None,
     metavar="ANGLE=LO:HI",
     help="hold ANGLE at release in [LO, HI] deg, repeatable: a joint's (the model's coordinates, as its ROM) or the "
-    f"upper body's {' or '.join(model_lib.TRUNK_TILTS)} from the vertical (+ toward the plate, + toward the glove side)",
+    f"upper body's {' or '.join(model_lib.TRUNK_TILTS)} from the vertical (+ toward the plate, the glove side)",
   )
   o.add_argument(
     "--objective",
