@@ -19,6 +19,13 @@ import numpy as np
 from jax._src import xla_bridge
 
 _FLAG = "--xla_force_host_platform_device_count"
+# XLA's CPU collectives abort the process (SIGABRT: "Termination timeout for `all reduce` ... of 40 seconds exceeded")
+# when one host device's thread reaches a collective 40 s after another, a guard against deadlock.  On a loaded
+# machine a device's thread can be starved that long: seen here on 2026-12-23 (two processes of pitchjax on the
+# 2-core CPU, one of them aborting in a rollout), and reproduced with a program whose device 0 computes 4 s before
+# an all-reduce under a 2 s limit.  The limit is raised to 10 minutes, unless the user has set it.
+_COLLECTIVE_TIMEOUT = "--xla_cpu_collective_call_terminate_timeout_seconds"
+_COLLECTIVE_TIMEOUT_S = 600
 
 
 def available_cores() -> int:
@@ -27,16 +34,21 @@ def available_cores() -> int:
 
 
 def configure_host_devices() -> None:
-  """Gives XLA one CPU device per available core, unless XLA_FLAGS sets a count or JAX has started.
+  """Gives XLA one CPU device per available core, unless XLA_FLAGS sets a count, and a collective's limit of
+  ``_COLLECTIVE_TIMEOUT_S`` unless it sets one; nothing once JAX has started.
 
   Importing JAX does not start it; its first computation or device query does.
   ``pitchjax/__init__.py`` calls this before anything else can; afterwards it
   changes nothing.
   """
-  flags = os.environ.get("XLA_FLAGS", "")
-  if _FLAG in flags or xla_bridge.backends_are_initialized():
+  if xla_bridge.backends_are_initialized():
     return
-  os.environ["XLA_FLAGS"] = f"{flags} {_FLAG}={available_cores()}".strip()
+  flags = os.environ.get("XLA_FLAGS", "")
+  if _FLAG not in flags:
+    flags += f" {_FLAG}={available_cores()}"
+  if _COLLECTIVE_TIMEOUT not in flags:
+    flags += f" {_COLLECTIVE_TIMEOUT}={_COLLECTIVE_TIMEOUT_S}"
+  os.environ["XLA_FLAGS"] = flags.strip()
 
 
 @functools.cache

@@ -351,6 +351,25 @@ def test_results_do_not_depend_on_device_count(tmp_path, random_x):
   np.testing.assert_allclose(out[3], out[1], rtol=0, atol=_BATCH_TOL * np.max(np.abs(out[1])))
 
 
+def test_pitchjax_sets_host_devices_and_the_collectives_limit_unless_the_user_has():
+  # One CPU device per core, and XLA's collective limit raised (devices._COLLECTIVE_TIMEOUT): its default 40 s aborts
+  # a process whose device threads a loaded machine starves; a user's own settings are kept.
+  script = "import os, jax, pitchjax; print(jax.device_count()); print(os.environ['XLA_FLAGS'])"
+  env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+  mine = "--xla_force_host_platform_device_count=1 --xla_cpu_collective_call_terminate_timeout_seconds=60"
+  for flags, count, limit in ((None, devices.available_cores(), 600), (mine, 1, 60)):
+    run = subprocess.run(
+      [sys.executable, "-c", script],
+      env=env if flags is None else {**env, "XLA_FLAGS": flags},
+      capture_output=True,
+      text=True,
+      check=True,
+    )
+    n, xla_flags = run.stdout.splitlines()[-2:]
+    assert int(n) == count
+    assert f"--xla_cpu_collective_call_terminate_timeout_seconds={limit}" in xla_flags.split()
+
+
 def test_shard_pads_to_a_few_sizes_and_unpad_cuts_back():
   x = jnp.arange(6.0).reshape(3, 2)
   padded, b = devices.shard(x)
