@@ -117,7 +117,7 @@ class Definition:
 
   @property
   def release_angles(self) -> tuple:
-    """The angles a band at release can hold (deg; ``objective.release_bounds``, ``sim.release_angles``): each
+    """The angles a band at release can hold (deg; ``objective.release_bounds``, ``sim.release_angles_deg``): each
     joint's, then for a model with a ``trunk`` its tilts against the vertical in the world (``TRUNK_TILTS``)."""
     return self.joints + (TRUNK_TILTS if self.trunk else ())
 

@@ -243,7 +243,7 @@ def test_validation_reads_segment_spins_tilts_and_times(ub):
 
 
 def test_a_band_at_release_holds_the_trunks_tilt_in_the_world(ub):
-  # The tilts a band reads (sim.release_angles: the chain's tree, in JAX) are validation's (MuJoCo C's) at random
+  # The tilts a band reads (sim.release_angles_deg: the chain's tree, in JAX) are validation's (MuJoCo C's) at random
   # poses, and the release term is how far the lateral tilt lies outside its band at release, not before.
   x, nj = np.zeros(_UB.n_timings), len(_UB.joints)
   assert _UB.release_angles == (*_UB.joints, "trunk_forward_tilt", "trunk_lateral_tilt")
