@@ -7,11 +7,13 @@
 #   bash benchmarks/gpu.sh default      # the default run, cold and warm, with --kernel xla and --kernel pallas
 #   bash benchmarks/gpu.sh profile      # where a warm run's time goes: imports, then cProfile of a warm run
 #   bash benchmarks/gpu.sh upper "2 3"  # the upper body's default search, the seeds given
+#   bash benchmarks/gpu.sh sweep SPEC... # committed sweep specs (their variants side by side), as $out/NAME.tgz;
+#                                        # LIMIT=SECONDS stops each after that long (nothing of a stopped group is kept)
 set -uo pipefail
 case "${1:-}" in
-  generation | default | profile | upper) ;;
+  generation | default | profile | upper | sweep) ;;
   *)
-    echo "usage: bash benchmarks/gpu.sh generation|default|profile|upper [SEEDS]" >&2
+    echo "usage: bash benchmarks/gpu.sh generation|default|profile|upper [SEEDS]|sweep SPEC..." >&2
     exit 2 ;;
 esac
 cd "$(dirname "$0")/.."
@@ -54,5 +56,19 @@ s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
       cli optimize --model upper-body --seed "$seed" --out "$run" > "$out/upper_body_s$seed.log" 2>&1
       echo "seed $seed: rc $?, $(( $(date +%s) - t0 )) s"
       for f in "$run"/*.json; do cp "$f" "$out/upper_body_s${seed}_$(basename "$f")"; done
+    done ;;
+  sweep)
+    # Each sweep's folder (variants/NAME/ is two folders down, deeper than a call brings back) and log as one archive.
+    shift
+    for spec in "$@"; do
+      name="$(basename "$spec" .toml)"
+      run="$(mktemp -d)/$name"
+      t0=$(date +%s)
+      timeout -s TERM "${LIMIT:-1000000}" python3 -c "from pitchjax import cli; cli.run()" sweep "$spec" --out "$run" \
+        > "$run.log" 2>&1
+      echo "$name: rc $?, $(( $(date +%s) - t0 )) s"
+      tail -3 "$run.log"
+      mv "$run.log" "$run/"
+      tar czf "$out/$name.tgz" -C "$(dirname "$run")" "$name"
     done ;;
 esac

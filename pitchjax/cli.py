@@ -621,10 +621,14 @@ def _sweep(args):
     jax.config.update("jax_cpu_collectives_implementation", "gloo")  # the end's barrier, between CPU processes
     jax.distributed.initialize(args.coordinator, num_processes=args.num_processes, process_id=args.process_id)
   bar = _SweepProgress()
-  try:
-    rows = sweeps.run(spec, args.out, progress=bar.variant, search_progress=bar.search)
-  finally:
-    bar.close()
+  with _interrupts() as signals:
+    try:
+      rows = sweeps.run(spec, args.out, progress=bar.variant, search_progress=bar.search)
+    except KeyboardInterrupt:
+      message = f"the variants done are in {args.out}; the same command goes on from them"
+      raise _Interrupted(signals[-1], message) from None
+    finally:
+      bar.close()
   if jax.process_index() == 0:
     print(f"{len(rows)} variants; wrote {os.path.join(args.out, 'sweep.csv')}")
 

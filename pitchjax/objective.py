@@ -254,11 +254,11 @@ def check_release_limits(release_limits) -> dict:
   return out
 
 
-def release_bounds(definition: model_lib.Definition, release_limits: dict | None) -> tuple | None:
+def release_bounds(definition: model_lib.Definition, release_limits: dict | None) -> np.ndarray | None:
   """The (na, 2) bands of ``release_limits``, ``{angle: (lower, upper)}`` (deg), that each named angle of the model
-  ``definition`` must lie in at release (+-inf for the others), as a hashable tuple: a static argument of the search's
-  program.  None for no bands.  The angles are ``definition.release_angles``: the joints' (the model's coordinates, as
-  its ``rom_deg``), then, for a model with a trunk, the trunk's tilts against the vertical in the world.
+  ``definition`` must lie in at release (+-inf for the others); None for no bands.  The angles are
+  ``definition.release_angles``: the joints' (the model's coordinates, as its ``rom_deg``), then, for a model with a
+  trunk, the trunk's tilts against the vertical in the world.
 
   Raises:
     ValueError: a bad band (``check_release_limits``) or an angle the model does not have.
@@ -269,7 +269,12 @@ def release_bounds(definition: model_lib.Definition, release_limits: dict | None
   angles = definition.release_angles
   if unknown := set(bands) - set(angles):
     raise ValueError(f"release limits name {sorted(unknown)}; the {definition.name} model has {angles}")
-  return tuple(bands.get(a, (-np.inf, np.inf)) for a in angles)
+  return np.array([bands.get(a, (-np.inf, np.inf)) for a in angles], float)
+
+
+def free_bands(definition: model_lib.Definition) -> np.ndarray:
+  """(na, 2) bands that hold no angle at release: ``release_bounds``' rows for a search without bands."""
+  return np.tile([-np.inf, np.inf], (len(definition.release_angles), 1))
 
 
 def _walled(raw, violation, feasible, xp=jnp):
@@ -295,8 +300,9 @@ def _raw_cost(vx, cost, xp=jnp):
 
 
 @functools.cache
-def _device_costs(evaluate, cost: str, penalty, limits: tuple | None, n_parameters: int):
-  """``Problem.device_costs``'s function, for the problem's jitted evaluator and settings."""
+def _device_costs(evaluate, cost: str, penalty, limits: tuple | None, n_parameters: int, bands: tuple):
+  """``Problem.device_costs``'s function, for the problem's jitted evaluator and settings (``bands``: its (na, 2)
+  release bands as nested tuples)."""
 
   def costs(x):
     b, dtype = x.shape[0], x.dtype
@@ -305,7 +311,8 @@ def _device_costs(evaluate, cost: str, penalty, limits: tuple | None, n_paramete
       if limits is None
       else jnp.broadcast_to(jnp.asarray(limits, dtype), (b, loads.SIZE))
     )
-    ev = evaluate(x, bounds, jnp.ones((b, n_parameters), dtype))
+    release = jnp.broadcast_to(jnp.asarray(bands, dtype), (b, len(bands), 2))
+    ev = evaluate(x, bounds, jnp.ones((b, n_parameters), dtype), release)
     return (ev.cost if penalty is None else _penalty_cost(ev, cost, penalty, jnp)), ev.cost
 
   return costs
@@ -380,7 +387,7 @@ def _evaluator(
   cost,
   components: tuple,
   aim,
-  release,
+  banded: bool,
   with_trajectory: bool,
   unroll=False,
   parameters=(),
@@ -394,7 +401,9 @@ def _evaluator(
   evaluation's reductions over the steps fuse without them.  ``components``:
   the load components the rollout computes (static; True: all), those that
   are limited; the limits themselves (B, 12) are traced, so that a batch may
-  hold points searched under different limits.  ``aim``: a ``flight.Aim`` or None; ``release``: ``release_bounds``.
+  hold points searched under different limits.  ``aim``: a ``flight.Aim`` or None.  ``banded``: whether the rollout
+  reads its angles at release against bands, (B, na, 2) and traced like the limits (``release_bounds``' rows), so that
+  a batch may hold points searched under different bands.
   ``unroll``: RK4's stages written out (``sim.rollout``'s ``unroll_stages``),
   for the search's program only and only on the platforms of
   ``UNROLL_STAGES_ON`` (``Problem`` decides): the trajectory's, run once per
@@ -402,9 +411,10 @@ def _evaluator(
   ``parameters``: the names each row's factors (B, P) scale (``Problem``), () for none.
   """
 
-  def one(x, load_limits, factors):
+  def one(x, load_limits, factors, bands):
     m = model_lib.scaled(model, dict(zip(parameters, factors, strict=True))) if parameters else model
     traj = sim.rollout(m, x, n_steps, dt, integrator, unroll_stages=unroll, loads=components)
+    release = bands if banded else None
     ev = evaluate_trajectory(m, x, traj, cost, None, load_limits if components else None, aim, release)
     return (ev, traj) if with_trajectory else ev
 
@@ -412,17 +422,19 @@ def _evaluator(
 
 
 @functools.cache
-def _evaluated_trajectories(model, n_steps, dt, integrator, cost, aim, release):
+def _evaluated_trajectories(model, n_steps, dt, integrator, cost, aim, banded):
   """``_evaluator``'s program with the trajectories (factors ignored) as two: ``sim.trajectories``, shared with
   ``sim.simulate``, then the evaluation of its trajectories (a small program of its own)."""
   rollout = sim.trajectories(model, n_steps, dt, integrator)
-  evaluate = jax.jit(
-    jax.vmap(lambda x, traj, limits: evaluate_trajectory(model, x, traj, cost, None, limits, aim, release))
-  )
 
-  def run(x, load_limits, factors):
+  def one(x, traj, limits, bands):
+    return evaluate_trajectory(model, x, traj, cost, None, limits, aim, bands if banded else None)
+
+  evaluate = jax.jit(jax.vmap(one))
+
+  def run(x, load_limits, factors, bands):
     traj = rollout(x, jnp.zeros((), x.dtype))
-    return evaluate(x, traj, load_limits), traj
+    return evaluate(x, traj, load_limits, bands), traj
 
   return run
 
@@ -433,12 +445,15 @@ KERNELS = ("xla", "pallas")
 
 
 @functools.cache
-def _kernel_evaluator(model, n_steps, dt, integrator, cost, aim, release):
+def _kernel_evaluator(model, n_steps, dt, integrator, cost, aim, banded):
   """``_evaluator``'s search program (no loads, no factors: its limits and factors are ignored) by the Pallas kernel."""
   summaries = kernel.summaries(model, n_steps, dt, integrator)
 
-  def batch(x, load_limits, factors):
-    return jax.vmap(lambda xi, si: evaluate(model, xi, si, cost, aim=aim, release=release))(x, summaries(x))
+  def one(x, summary, bands):
+    return evaluate(model, x, summary, cost, aim=aim, release=bands if banded else None)
+
+  def batch(x, load_limits, factors, bands):
+    return jax.vmap(one)(x, summaries(x), bands)
 
   return jax.jit(devices.map_over_batch(batch))
 
@@ -459,8 +474,9 @@ class Linearization(NamedTuple):
 
 
 @functools.cache
-def _linearizer(model, n_steps, dt, integrator, cost, components: tuple, aim, release):
-  """The jitted batch of Linearizations at a traced activation edge width (0: the exact law) and traced limits.
+def _linearizer(model, n_steps, dt, integrator, cost, components: tuple, aim, banded):
+  """The jitted batch of Linearizations at a traced activation edge width (0: the exact law), traced limits and
+  release bands.
 
   Forward mode (``jax.jacfwd``): a rollout has 14 inputs and m outputs (the
   release velocity and every constraint function), so the tangents of the
@@ -469,17 +485,17 @@ def _linearizer(model, n_steps, dt, integrator, cost, components: tuple, aim, re
   (docs/speed.md, "gradients in forward mode").
   """
 
-  def one(x, load_limits, width):
+  def one(x, load_limits, bands, width):
     traj = sim.rollout(model, x, n_steps, dt, integrator, width, loads=components)
     limits = load_limits if components else None
-    ev = evaluate_trajectory(model, x, traj, cost, load_limits=limits, aim=aim, release=release)
+    ev = evaluate_trajectory(model, x, traj, cost, load_limits=limits, aim=aim, release=bands if banded else None)
     return (ev.ball_velocity[0], ev.constraints), ev
 
-  def linearize(x, load_limits, width):
-    (d_vx, d_g), ev = jax.jacfwd(one, has_aux=True)(x, load_limits, width)
+  def linearize(x, load_limits, bands, width):
+    (d_vx, d_g), ev = jax.jacfwd(one, has_aux=True)(x, load_limits, bands, width)
     return Linearization(ev, d_vx, d_g)
 
-  return jax.jit(jax.vmap(linearize, in_axes=(0, 0, None)))
+  return jax.jit(jax.vmap(linearize, in_axes=(0, 0, 0, None)))
 
 
 def check_penalty(penalty):
@@ -538,7 +554,9 @@ class Problem:
     for the model as loaded.
 
     ``release_limits``: ``{angle: (lower, upper)}`` (deg), the band each named angle at release must lie in: a
-    joint's (the model's coordinates, as ``model.rom_deg``) or the trunk's tilt (``release_bounds``).
+    joint's (the model's coordinates, as ``model.rom_deg``) or the trunk's tilt (``release_bounds``).  A problem
+    made with bands reads its angles at release; each row of a batch may hold its own bands (``eval``'s
+    ``release_bands``), as it may its own load limits.
 
     ``kernel``: how ``eval`` rolls out, one of ``KERNELS``; ``"pallas"`` takes
     the chain dynamics and no load limits or parameters (``pitchjax.kernel``).
@@ -553,7 +571,8 @@ class Problem:
     duration = model.definition.duration if duration is None else duration
     self.aim = aim
     self.release_limits = release_limits
-    release = release_bounds(model.definition, release_limits)
+    self.release = release_bounds(model.definition, release_limits)
+    banded = self.release is not None
     self.model, self.integrator, self.cost, self.penalty = model, integrator, cost, penalty
     self.n_steps, self.dt = sim.steps(duration, dt)
     self.duration = duration
@@ -575,22 +594,23 @@ class Problem:
     args = (model, self.n_steps, self.dt, integrator, cost)
     unroll = model.dynamics == "chain" and jax.default_backend() in UNROLL_STAGES_ON
     if kernel == "pallas":
-      self._eval = _kernel_evaluator(*args, aim, release)
+      self._eval = _kernel_evaluator(*args, aim, banded)
     else:
       self._eval = _evaluator(
-        *args, self._components, aim, release, with_trajectory=False, unroll=unroll, parameters=self.parameters
+        *args, self._components, aim, banded, with_trajectory=False, unroll=unroll, parameters=self.parameters
       )
     # The optimum's trajectory always has all its loads: every result reports them.  Without parameters, by
     # simulate's program (sim.trajectories) and the evaluation of its trajectories apart: one program less.
     if self.parameters:
-      self._rollout = _evaluator(*args, True, aim, release, with_trajectory=True, parameters=self.parameters)
+      self._rollout = _evaluator(*args, True, aim, banded, with_trajectory=True, parameters=self.parameters)
     else:
-      self._rollout = _evaluated_trajectories(*args, aim, release)
-    self._linearize = _linearizer(*args, self._components, aim, release)
+      self._rollout = _evaluated_trajectories(*args, aim, banded)
+    self._linearize = _linearizer(*args, self._components, aim, banded)
 
-  def _inputs(self, x, load_limits, factors=None):
-    """The sharded batch, its (B, 12) limits (``load_limits`` (12,) or (B, 12) if given, else the problem's) and its
-    (B, P) factors on ``parameters`` (``factors`` (P,) or (B, P) if given, else 1)."""
+  def _inputs(self, x, load_limits, factors=None, release_bands=None):
+    """The sharded batch, its (B, 12) limits (``load_limits`` (12,) or (B, 12) if given, else the problem's), its
+    (B, P) factors on ``parameters`` (``factors`` (P,) or (B, P) if given, else 1) and its (B, na, 2) release bands
+    (``release_bands`` (na, 2) or (B, na, 2) if given, else the problem's)."""
     dtype = self.model.params.t_max.dtype
     x = jnp.asarray(x, dtype)
     if load_limits is not None and self.load_limits is None:
@@ -604,18 +624,24 @@ class Problem:
     if factors is not None and np.shape(factors)[-1:] != (size,):
       raise ValueError(f"factors for the problem's {size} parameters {self.parameters}, got shape {np.shape(factors)}")
     factors = np.broadcast_to(np.ones(size) if factors is None else factors, (x.shape[0], size))
-    (flat, limits, factors), b = devices.shard((x, jnp.asarray(limits, dtype), jnp.asarray(factors, dtype)))
-    return flat, limits, factors, b
+    if release_bands is not None and self.release is None:
+      raise ValueError("release bands for a problem made without them (Problem(release_limits=...) reads the angles)")
+    bands = free_bands(self.model.definition) if self.release is None else self.release
+    bands = np.broadcast_to(bands if release_bands is None else release_bands, (x.shape[0], *bands.shape))
+    batch = (x, jnp.asarray(limits, dtype), jnp.asarray(factors, dtype), jnp.asarray(bands, dtype))
+    (flat, limits, factors, bands), b = devices.shard(batch)
+    return flat, limits, factors, bands, b
 
-  def eval(self, x, load_limits=None, factors=None) -> Evaluation:
+  def eval(self, x, load_limits=None, factors=None, release_bands=None) -> Evaluation:
     """Evaluates a batch (B, dim) of timing vectors (s); ``load_limits``, (12,) or (B, 12), replace the problem's;
-    ``factors``, (P,) or (B, P), scale its ``parameters``."""
-    *inputs, b = self._inputs(x, load_limits, factors)
+    ``factors``, (P,) or (B, P), scale its ``parameters``; ``release_bands``, (na, 2) or (B, na, 2)
+    (``release_bounds``' rows), replace its release bands."""
+    *inputs, b = self._inputs(x, load_limits, factors, release_bands)
     return self._penalized(devices.to_host(self._eval(*inputs), b))
 
-  def rollout(self, x, load_limits=None, factors=None) -> tuple[Evaluation, sim.Trajectory]:
+  def rollout(self, x, load_limits=None, factors=None, release_bands=None) -> tuple[Evaluation, sim.Trajectory]:
     """Evaluates a batch (B, dim) of timing vectors (s) and returns their trajectories too (``sim.simulate``'s)."""
-    *inputs, b = self._inputs(x, load_limits, factors)
+    *inputs, b = self._inputs(x, load_limits, factors, release_bands)
     ev, traj = devices.to_host(self._rollout(*inputs), b)
     return self._penalized(ev), traj
 
@@ -627,12 +653,13 @@ class Problem:
     compiles once.
     """
     limits = None if self.load_limits is None else tuple(self.load_limits.tolist())
-    return _device_costs(self._eval, self.cost, self.penalty, limits, len(self.parameters))
+    bands = free_bands(self.model.definition) if self.release is None else self.release
+    return _device_costs(self._eval, self.cost, self.penalty, limits, len(self.parameters), tuple(map(tuple, bands)))
 
   def _penalized(self, ev: Evaluation) -> Evaluation:
     return ev if self.penalty is None else _with_penalty(ev, self.cost, self.penalty)
 
-  def linearize(self, x, width: float = 0.0, load_limits=None) -> Linearization:
+  def linearize(self, x, width: float = 0.0, load_limits=None, release_bands=None) -> Linearization:
     """The values and derivatives of the objective at a batch (B, dim): the release velocity toward the batter and
     every constraint function (``Evaluation.constraints``), differentiated through the rollout.
 
@@ -641,14 +668,15 @@ class Problem:
       width: activation edge width (s); 0, the default, for the exact law, whose
         derivative is one-sided where times meet (``sim.time_grid``).
       load_limits: (12,) or (B, 12), replacing the problem's, as for ``eval``.
+      release_bands: (na, 2) or (B, na, 2), replacing the problem's, as for ``eval``.
 
     Raises:
       ValueError: a problem made with ``parameters``.
     """
     if self.parameters:
       raise ValueError("derivatives are of the model as loaded: make the problem without parameters")
-    flat, limits, _, b = self._inputs(x, load_limits)
-    return devices.to_host(self._linearize(flat, limits, jnp.asarray(width, flat.dtype)), b)
+    flat, limits, _, bands, b = self._inputs(x, load_limits, release_bands=release_bands)
+    return devices.to_host(self._linearize(flat, limits, bands, jnp.asarray(width, flat.dtype)), b)
 
   @property
   def dim(self) -> int:

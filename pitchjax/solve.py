@@ -355,11 +355,11 @@ def _stages(run, key):
     run.needed = e.args[0]
 
 
-def _answer(problem, request, limits=None, factors=None):
+def _answer(problem, request):
   """The problem's answer to a run's request."""
   if isinstance(request, run_lib.Linearize):
-    return problem.linearize(request.x, request.width, limits)
-  return problem.eval(request.x, limits, factors)
+    return problem.linearize(request.x, request.width)
+  return problem.eval(request.x)
 
 
 def _send(work, answer):
@@ -370,7 +370,7 @@ def _send(work, answer):
     return None
 
 
-def _result(run, problem, limits=None, factors=None) -> Result:
+def _result(run, problem, limits=None, factors=None, bands=None) -> Result:
   """The run's ``Result``: its best point, rolled out with its trajectory (``Problem.rollout``, a program of its own:
   the search's leaves the trajectory out).
 
@@ -382,7 +382,7 @@ def _result(run, problem, limits=None, factors=None) -> Result:
       f"the budget ({run.config.budget} rollouts) is below the run's first batch: nothing was evaluated; "
       f"give a budget of at least {run.needed:.0f}"
     )
-  optimum = problem.rollout(run.best_x[None], limits, factors)
+  optimum = problem.rollout(run.best_x[None], limits, factors, bands)
   evaluation, trajectory = jax.tree.map(lambda a: np.asarray(a)[0], optimum)
   return Result(
     timings=timings_lib.split(run.best_x),
@@ -403,9 +403,9 @@ def _result(run, problem, limits=None, factors=None) -> Result:
 class SideBySide:
   """Several searches run as one: every batch evaluated holds the pending points of them all.
 
-  The searches may differ in their seeds and load limits (each point is
-  evaluated under its own search's limits), as the levels of a speed-load
-  front do (``pitchjax.studies.tradeoff``), and in the model's parameters
+  The searches may differ in their seeds, load limits and release bands (each
+  point is evaluated under its own search's), as the levels of a speed-load
+  front (``pitchjax.studies.tradeoff``) and the bands of an arm-slot sweep do, and in the model's parameters
   (``factors``: each point's rollout scales the model by its own search's,
   ``pitchjax.model.scaled``), as the athletes of a sweep do (``pitchjax.sweeps``).  Each goes through the stages it
   would go through alone and ends where it would, up to round-off (a point's
@@ -428,7 +428,7 @@ class SideBySide:
     ``model`` (``model.definition.parameters`` or its groups; the chain dynamics), or None: the model as it is.
 
     Raises:
-      ValueError: no configurations, configurations that differ in more than their seeds and load limits,
+      ValueError: no configurations, configurations that differ in more than their seeds, load and release limits,
         factors not one per configuration, or factors with a gradient stage (derivatives are of the model as loaded).
     """
     configs = list(configs)
@@ -438,7 +438,7 @@ class SideBySide:
       if c.search_loop != "host":
         raise ValueError("side by side, every batch goes through the host: search_loop must be 'host'")
       if batch_key(c) != batch_key(configs[0]):
-        raise ValueError("searches side by side may differ in their seeds and load limits only")
+        raise ValueError("searches side by side may differ in their seeds, load limits and release limits only")
     # One problem for all: it computes every component limited anywhere (the loosest limit stands in as
     # its default; each batch's rows carry their own search's limits).
     union = {}
@@ -451,10 +451,17 @@ class SideBySide:
     parameters = tuple(sorted({n for f in factors for n in f}))
     if parameters and batch_key(configs[0], factors=True) is None:
       raise ValueError("a gradient stage differentiates the model as loaded: no factors side by side with one")
-    config = dataclasses.replace(configs[0], load_limits=union or None)
+    # Likewise every angle held anywhere is read, each row against its own search's bands (+-inf where it holds
+    # none); the problem's own are any search's, standing in for none.
+    banded = next((c.release_limits for c in configs if c.release_limits), None)
+    config = dataclasses.replace(configs[0], load_limits=union or None, release_limits=banded)
     self.problem = objective_of(model, config, parameters)
     # Each search's limits (12,), every row of a batch its own search's; None: nothing limited.
     self.limits = [loads.limit_vector(c.load_limits) for c in configs] if union else [None] * len(configs)
+    free = objective.free_bands(model.definition)
+    bands = [objective.release_bounds(model.definition, c.release_limits) for c in configs]
+    # And its bands (na, 2); None: no angle is held.
+    self.bands = [free if b is None else b for b in bands] if banded else [None] * len(configs)
     # And its factors (P,) on the problem's parameters (1 where it gives none).
     self.factors = [np.array([f.get(n, 1.0) for n in parameters]) for f in factors]
     self.runs = [run_lib.Run(self.problem, c) for c in configs]
@@ -491,18 +498,13 @@ class SideBySide:
       for width, members in kinds.items():
         x = np.concatenate([np.asarray(pending[i].x) for i in members])
         rows = [len(pending[i].x) for i in members]
-        limits = None
-        if self.problem.load_limits is not None:
-          limits = np.concatenate(
-            [np.broadcast_to(self.limits[i], (n, loads.SIZE)) for i, n in zip(members, rows, strict=True)]
-          )
+        limits = self._rows(self.limits, members, rows)
+        bands = self._rows(self.bands, members, rows)
         if width is None:
-          factors = np.concatenate(
-            [np.broadcast_to(self.factors[i], (n, self.factors[i].size)) for i, n in zip(members, rows, strict=True)]
-          )
-          answer = _evaluate_in_parts(self.problem, x, limits, factors)
+          factors = self._rows(self.factors, members, rows)
+          answer = _evaluate_in_parts(self.problem, x, limits, factors, bands)
         else:
-          answer = jax.tree.map(np.asarray, self.problem.linearize(x, width, limits))
+          answer = jax.tree.map(np.asarray, self.problem.linearize(x, width, limits, bands))
         for i, at, n in zip(members, itertools.accumulate([0, *rows[:-1]]), rows, strict=True):
           answers[i] = jax.tree.map(lambda a, at=at, n=n: a[at : at + n], answer)
       for i in list(pending):
@@ -514,31 +516,42 @@ class SideBySide:
       if self.progress is not None:
         rollouts = sum(r.rollouts for r in self.runs)
         self.progress(len(works) - len(pending), len(works), rollouts, time.perf_counter() - self.start)
-    runs = zip(self.runs, self.limits, self.factors, strict=True)
-    return [_result(r, self.problem, limits, factors) for r, limits, factors in runs]
+    runs = zip(self.runs, self.limits, self.factors, self.bands, strict=True)
+    return [_result(r, self.problem, *inputs) for r, *inputs in runs]
+
+  @staticmethod
+  def _rows(per_search, members, rows):
+    """The batch's rows of a per-search input (``limits``, ``factors``, ``bands``): search i's for each of its rows,
+    concatenated; None where the searches have none."""
+    if per_search[0] is None:
+      return None
+    return np.concatenate(
+      [np.broadcast_to(per_search[i], (n, *per_search[i].shape)) for i, n in zip(members, rows, strict=True)]
+    )
 
 
 def batch_key(config: Config, factors: bool = False):
-  """What searches side by side share, hashable: their configuration but seeds and load limits; None for one that
-  cannot run side by side (the loop on the device; a gradient stage, with ``factors``: it differentiates the model
-  as loaded)."""
+  """What searches side by side share, hashable: their configuration but seeds, load limits and release limits; None
+  for one that cannot run side by side (the loop on the device; a gradient stage, with ``factors``: it differentiates
+  the model as loaded)."""
   if config.search_loop != "host" or (factors and "gradient" in config.stages):
     return None
-  release = tuple(sorted(objective.check_release_limits(config.release_limits).items()))
-  return dataclasses.replace(config, seed=0, load_limits=None, release_limits=None), release
+  return dataclasses.replace(config, seed=0, load_limits=None, release_limits=None)
 
 
-def _evaluate_in_parts(problem, x, limits, factors, largest=8192):
-  """``problem.eval(x, limits, factors)`` in parts of at most ``largest`` rows, as even as can be.
+def _evaluate_in_parts(problem, x, limits, factors, bands, largest=8192):
+  """``problem.eval(x, limits, factors, bands)`` in parts of at most ``largest`` rows, as even as can be.
 
   Side by side, the batch's size changes from one call to the next; each part
   is padded to one of a few sizes (``devices.padded_size``), so few programs
   are compiled.
   """
   bounds = np.linspace(0, len(x), -(-len(x) // largest) + 1).astype(int)
-  parts = [
-    problem.eval(x[i:j], None if limits is None else limits[i:j], factors[i:j]) for i, j in itertools.pairwise(bounds)
-  ]
+
+  def part(i, j):
+    return problem.eval(*(None if a is None else a[i:j] for a in (x, limits, factors, bands)))
+
+  parts = [part(i, j) for i, j in itertools.pairwise(bounds)]
   return jax.tree.map(lambda *a: np.concatenate([np.asarray(b) for b in a]), *parts)
 
 

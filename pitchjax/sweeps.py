@@ -19,12 +19,15 @@ or ``variants = [{...}, ...]``, a list of such tables (each may name itself).
 ``sweep.csv``, one row per variant.  A variant whose result is there already is
 read back, not run again, so an interrupted sweep goes on where it stopped.
 
-Variants that differ only in their athletes, seeds and load limits run side by
-side (``solve.SideBySide``: one batch a generation for all of them, each
-athlete's rows scaling the paper's model by his factors, ``pitchjax.model.scaled``);
+Variants that differ only in their athletes, seeds, load limits and release
+bands run side by side (``solve.SideBySide``: one batch a generation for all of
+them, each athlete's rows scaling the paper's model by his factors,
+``pitchjax.model.scaled``, each row judged by its own variant's limits and bands);
 the others (another duration's step count, another objective) one group after
 another, since each needs programs of its own.  A group side by side is one
-unit: a sweep stopped within it runs it again whole.
+unit: a sweep stopped within it runs it again whole, as does a variant stopped
+within its search (``KeyboardInterrupt``, SIGTERM from the command line: it is
+not written).
 
 Across processes (several hosts, or one host's cores): JAX's multi-process
 runtime (``jax.distributed.initialize``, one call per process with the same
@@ -197,6 +200,8 @@ def run(
 
   Raises:
     ValueError: a bad spec, before any search.
+    KeyboardInterrupt: a search was stopped; what the variants before it wrote stays, and the next run goes on from
+      there.
   """
   vs = variants(spec)
   out = pathlib.Path(out)
@@ -255,6 +260,8 @@ def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) ->
         search_progress(f"side by side, {done}/{total} searches done", 0, np.nan, rollouts, seconds)
 
     found = solve.SideBySide(reference, [v.config for v in vs], progress, factors=factors).run()
+  if any(r.interrupted for r in found):  # solve.optimize returns what it had: not the variant's result
+    raise KeyboardInterrupt
   for v, result in zip(vs, found, strict=True):
     doc = results.result_document(result, _model(v)) | _record(v)
     where = folder / v.name

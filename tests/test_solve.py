@@ -149,7 +149,10 @@ def test_bad_configuration(overrides, message):
 
 @pytest.mark.end_to_end
 def test_searches_side_by_side_end_as_they_would_alone_and_take_warm_starts(arm):
-  configs = [_TINY, dataclasses.replace(_TINY, seed=2, load_limits={"elbow_varus": 60.0})]
+  # The second search limits a load and holds the elbow at release in a band the first's optimum leaves: each row is
+  # judged by its own search's limits and bands.
+  band = {"elbow": (60.0, 70.0)}
+  configs = [_TINY, dataclasses.replace(_TINY, seed=2, load_limits={"elbow_varus": 60.0}, release_limits=band)]
   seen = []
   runs = solve.SideBySide(arm, configs, lambda *a: seen.append(a))
   side = runs.run()
@@ -159,6 +162,11 @@ def test_searches_side_by_side_end_as_they_would_alone_and_take_warm_starts(arm)
   assert [dict(s, wall_time=0) for s in side[1].stages] == [dict(s, wall_time=0) for s in alone.stages]
   np.testing.assert_array_equal(timings.as_array(side[1].timings), timings.as_array(alone.timings))
   assert float(side[1].evaluation.cost) == float(alone.evaluation.cost) and side[1].config == configs[1]
+  elbow = [float(np.rad2deg(r.trajectory.q[-1, arm.joints.index("elbow")])) for r in side]
+  outside = [max(0.0, e - 70.0, 60.0 - e) for e in elbow]
+  assert outside[0] > 1.0 and np.all(side[0].evaluation.release == 0)  # held nowhere
+  elbow_release = side[1].evaluation.release[arm.joints.index("elbow")]
+  assert float(elbow_release) == pytest.approx(outside[1], abs=1e-3)
   # A warm start from the best known optimum: the result is at least as good, by its own limits.
   best = timings.as_array(timings.load(_ROOT / "tests" / "data" / "optimum_27149.json"))
   before = float(side[0].evaluation.cost)
@@ -173,7 +181,7 @@ def test_searches_side_by_side_end_as_they_would_alone_and_take_warm_starts(arm)
   "configs, message",
   [
     ([], "at least one"),
-    ([solve.Config(), solve.Config(swarm_size=10)], "seeds and load limits only"),
+    ([solve.Config(), solve.Config(swarm_size=10)], "seeds, load limits and release limits only"),
     ([solve.Config(search_loop="device")], "host"),
   ],
 )

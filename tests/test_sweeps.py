@@ -3,9 +3,11 @@
 import json
 import os
 import pathlib
+import signal
 import socket
 import subprocess
 import sys
+import types
 
 import numpy as np
 import pytest
@@ -117,13 +119,14 @@ def test_the_committed_sweep_specs_are_valid(path):
   assert len(sweeps.variants(sweeps.load_spec(path))) >= 2
 
 
-def test_variants_under_different_release_bands_run_one_group_after_another():
-  # A band is static in the search's program: variants side by side share one.
-  bands = [{"shoulder_abduction": [-5, 0]}, {"shoulder_abduction": [0, 5]}, {"shoulder_abduction": [0, 5]}]
+def test_variants_under_different_release_bands_run_side_by_side():
+  # The bands are rows of the batch, as the load limits are: one program for all (another penalty is another group).
+  bands = [{"shoulder_abduction": [-5, 0]}, {"shoulder_abduction": [0, 5]}, {"trunk_lateral_tilt": [0, 5]}, None]
   spec = {"model": "upper-body", "variants": [{"name": f"v{i}", "release_limits": b} for i, b in enumerate(bands)]}
+  spec["variants"][3]["penalty"] = 1.0
   vs = sweeps.variants(spec)
   assert vs[1].config.release_limits == {"shoulder_abduction": [0, 5]}
-  assert sweeps._groups(vs) == [[0], [1, 2]]
+  assert sweeps._groups(vs) == [[0, 1, 2], [3]]
 
 
 def test_bmi_gives_the_mass_at_each_height():
@@ -141,3 +144,15 @@ def test_cli_sweep_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert cli.main(args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err
+
+
+def test_a_stopped_search_is_not_written_as_its_variant_and_the_cli_says_so(tmp_path, monkeypatch, capsys):
+  # solve.optimize returns the best point so far when interrupted: a sweep must not keep it as the variant's result.
+  (tmp_path / "s.toml").write_text('preset = "matlab"\n[grid]\npenalty = [0.3, 1.0]\n')  # two groups of one
+  monkeypatch.setattr(sweeps.solve, "optimize", lambda *a, **k: types.SimpleNamespace(interrupted=True))
+  with pytest.raises(KeyboardInterrupt):
+    sweeps.run(sweeps.load_spec(tmp_path / "s.toml"), tmp_path / "out")
+  assert not list((tmp_path / "out").glob("variants/*/result.json"))
+  assert cli.main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out")]) == 128 + signal.SIGINT
+  err = capsys.readouterr().err
+  assert err.count("\n") == 1 and "the same command goes on from them" in err
