@@ -74,3 +74,16 @@ def test_the_convergence_study_adds_the_timing_files_to_the_models_own_set(conve
   assert names[n_own:] == files and len(names) == n_own + 1
   assert x.shape == (n_own + 1 + convergence._N_RANDOM, model.n_timings)
   np.testing.assert_allclose(x[n_own], timings.as_array(timings.load(files[0])))
+
+
+@pytest.mark.end_to_end
+def test_a_sweeps_optimum_reads_the_same_in_mujoco_c(tmp_path):
+  # A committed variant of the trunk-tilt sweep (searched on an H100 in float32), stepped again at 1e-5 s here.
+  check = _load(_ROOT / "benchmarks" / "sweep_check.py")
+  row = check._check(
+    _ROOT / "benchmarks" / "results" / "sweeps" / "trunk_tilt" / "variants" / "tilt=10" / "result.json"
+  )
+  assert row["held"] == "trunk_lateral_tilt" and 7.5 - 1e-2 <= row["c_angle"] <= 12.5 + 1e-2
+  assert row["c_vx"] == pytest.approx(row["vx"], abs=1e-3)  # m/s: float32 against float64 at a finer step
+  assert row["c_torque_excess"] < 0.1 and row["c_rom_excess"] < 1e-2  # the report tolerances (N m, deg)
+  assert "| tilt=10 | 12.41, 12.41 |" in "\n".join(check._table([row], tmp_path))
