@@ -526,6 +526,7 @@ class Problem:
       None for the paper's problem (``OBJECTIVES``' ``"vx"``).
     release_limits: ``{angle: (lower, upper)}``, the bands (deg) angles at
       release (joints', the trunk's tilts) are held to, a constraint; None for none.
+    release: their (na, 2) rows (``release_bounds``), None for none.
     kernel: how ``eval`` rolls out, one of ``KERNELS``.
     lower: (dim,) lower bounds (s), dim = 2 nm.
     upper: (dim,) upper bounds (s).
@@ -573,6 +574,8 @@ class Problem:
     self.release_limits = release_limits
     self.release = release_bounds(model.definition, release_limits)
     banded = self.release is not None
+    # Each row's bands where none are given: the problem's, else bands that hold nothing (read by no program).
+    self._bands = self.release if banded else free_bands(model.definition)
     self.model, self.integrator, self.cost, self.penalty = model, integrator, cost, penalty
     self.n_steps, self.dt = sim.steps(duration, dt)
     self.duration = duration
@@ -626,8 +629,7 @@ class Problem:
     factors = np.broadcast_to(np.ones(size) if factors is None else factors, (x.shape[0], size))
     if release_bands is not None and self.release is None:
       raise ValueError("release bands for a problem made without them (Problem(release_limits=...) reads the angles)")
-    bands = free_bands(self.model.definition) if self.release is None else self.release
-    bands = np.broadcast_to(bands if release_bands is None else release_bands, (x.shape[0], *bands.shape))
+    bands = np.broadcast_to(self._bands if release_bands is None else release_bands, (x.shape[0], *self._bands.shape))
     batch = (x, jnp.asarray(limits, dtype), jnp.asarray(factors, dtype), jnp.asarray(bands, dtype))
     (flat, limits, factors, bands), b = devices.shard(batch)
     return flat, limits, factors, bands, b
@@ -653,8 +655,8 @@ class Problem:
     compiles once.
     """
     limits = None if self.load_limits is None else tuple(self.load_limits.tolist())
-    bands = free_bands(self.model.definition) if self.release is None else self.release
-    return _device_costs(self._eval, self.cost, self.penalty, limits, len(self.parameters), tuple(map(tuple, bands)))
+    bands = tuple(map(tuple, self._bands))
+    return _device_costs(self._eval, self.cost, self.penalty, limits, len(self.parameters), bands)
 
   def _penalized(self, ev: Evaluation) -> Evaluation:
     return ev if self.penalty is None else _with_penalty(ev, self.cost, self.penalty)
