@@ -52,8 +52,14 @@ def _default_runs():
 
 
 def _case(path, athlete):
-  """A timing or result file's ``(timings (14,), athlete, duration (s))``: what its run had, unless ``athlete``."""
+  """A timing or result file's ``(timings (14,), athlete, duration (s))``: what its run had, unless ``athlete``.
+
+  Raises:
+    ValueError: a result of another model than the paper's (``sweep_check.py`` checks any model's).
+  """
   doc = json.loads(pathlib.Path(path).read_text())
+  if isinstance(doc, dict) and doc.get("model", model.PAPER.name) != model.PAPER.name:
+    raise ValueError(f"{path} is of the {doc['model']} model: this check is the paper's arm's (sweep_check.py)")
   duration = doc.get("config", {}).get("duration", paper.DURATION) if isinstance(doc, dict) else paper.DURATION
   return timings.as_array(timings.load(path)), athlete or results.saved_athlete(path), duration
 
@@ -82,7 +88,10 @@ def main():
   parser.add_argument("--out", default="benchmarks/results/constraints_check.md")
   args = parser.parse_args()
   if args.timings:
-    cases = {p: _case(p, args.athlete) for p in args.timings}
+    try:
+      cases = {p: _case(p, args.athlete) for p in args.timings}
+    except ValueError as e:
+      parser.error(str(e))
   else:
     cases = {name: (x, args.athlete, paper.DURATION) for name, x in _default_runs().items()}
   lines = [
