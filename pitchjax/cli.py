@@ -131,14 +131,6 @@ def _parser():
     unit = loads.COMPONENTS[name].unit
     o.add_argument(flag, type=float, default=None, metavar=unit.replace(" ", "_"), help=f"limit |{name}| ({unit})")
   o.add_argument(
-    "--release",
-    action="append",
-    default=None,
-    metavar="ANGLE=LO:HI",
-    help="hold ANGLE at release in [LO, HI] deg, repeatable: a joint's (the model's coordinates, as its ROM) or the "
-    f"upper body's {' or '.join(model_lib.TRUNK_TILTS)} from the vertical (+ toward the plate, the glove side)",
-  )
-  o.add_argument(
     "--objective",
     choices=objective.OBJECTIVES,
     default=None,
@@ -173,6 +165,21 @@ def _parser():
   ld.add_argument("result", metavar="RESULT.json", help="a result.json of optimize, or timings as for simulate")
   t = sub.add_parser("tradeoff", help="the best v_x under each of a set of limits on one joint-load component")
   t.add_argument("--component", choices=loads.NAMES, default="elbow_varus")
+  t.add_argument(
+    "--budget",
+    type=int,
+    default=None,
+    help="the most rollout-equivalents of each search, its warm starts included (default: none)",
+  )
+  for p in (o, t):
+    p.add_argument(
+      "--release",
+      action="append",
+      default=None,
+      metavar="ANGLE=LO:HI",
+      help="hold ANGLE at release in [LO, HI] deg, repeatable: a joint's (the model's coordinates, as its ROM) or the "
+      f"upper body's {' or '.join(model_lib.TRUNK_TILTS)} from the vertical (+ toward the plate, the glove side)",
+    )
   t.add_argument("--limits", default=None, help="comma-separated limits (N or N m); default: --levels from --lowest")
   t.add_argument("--lowest", type=float, default=studies.DEFAULT_LOWEST, help="the tightest default limit")
   t.add_argument("--levels", type=int, default=studies.DEFAULT_LEVELS, help="default limits below the free peak")
@@ -550,10 +557,12 @@ def _tradeoff(args):
     limits = None if args.limits is None else [float(v) for v in args.limits.split(",")]
   except ValueError:
     raise ValueError(f"--limits takes comma-separated numbers, got {args.limits!r}") from None
-  config = solve.preset("default", seed=args.seed)
+  overrides = {"budget": args.budget, "release_limits": dict(map(_release_band, args.release or ())) or None}
+  config = solve.preset("default", seed=args.seed, **{k: v for k, v in overrides.items() if v is not None})
+  model = _model(args)
+  objective.release_bounds(model.definition, config.release_limits)  # a band's angle is the model's
   if args.out is not None:
     results.check_writable(args.out, "--out")
-  model = _model(args)
 
   bar = _FrontProgress()
   try:

@@ -261,6 +261,9 @@ def test_bad_load_limits_are_refused(arm, limits, message):
     (["tradeoff", "--limits", "40,x"], "comma-separated numbers"),
     (["tradeoff", "--limits", "40,-5"], "positive number"),
     (["tradeoff", "--levels", "1"], "at least 2 levels"),
+    (["tradeoff", "--budget", "0"], "budget"),
+    (["tradeoff", "--release", "knee=0:10"], "release limits name ['knee']"),
+    (["tradeoff", "--release", "elbow=10"], "ANGLE=LO:HI"),
     (["loads", "/nonexistent.json"], "nonexistent.json"),
   ],
 )
