@@ -32,6 +32,17 @@ def test_the_kernel_evaluates_as_xlas_rollout_does(x64):
     assert np.mean(np.asarray(getattr(pallas, name))[2:].max(axis=1) > 0) > 0.25
   for name in objective.Evaluation._fields:
     np.testing.assert_allclose(getattr(pallas, name), getattr(xla, name), rtol=1e-10, atol=1e-10, err_msg=name)
+  # A band at release, each row its own: the even rows hold the elbow in it, the odd ones nothing.
+  band = {"elbow": (60.0, 90.0)}
+  held, free = objective.release_bounds(arm.definition, band), objective.free_bands(arm.definition)
+  rows = np.where((np.arange(len(x)) % 2 == 0)[:, None, None], held, free)
+  xla, pallas = (
+    objective.Problem(arm, release_limits=band, kernel=k).eval(x, release_bands=rows) for k in ("xla", "pallas")
+  )
+  release = np.asarray(pallas.release)
+  assert np.mean(release[::2].max(axis=1) > 0) > 0.25 and np.all(release[1::2] == 0)
+  for name in objective.Evaluation._fields:
+    np.testing.assert_allclose(getattr(pallas, name), getattr(xla, name), rtol=1e-10, atol=1e-10, err_msg=name)
 
 
 @pytest.mark.parametrize(
