@@ -28,18 +28,18 @@ def _check(path: pathlib.Path) -> dict:
   """A variant's optimum, read by its search and by MuJoCo C at 1e-5 s."""
   doc = json.loads(path.read_text())
   model = pitchjax.load_model(doc["model"], athlete=athlete.from_dict(doc["athlete"]))
-  x = timings.as_array(timings.Timings(np.asarray(doc["timings"]["t_on"]), np.asarray(doc["timings"]["t_off"])))
-  check = reference.fine_check(model, np.asarray(x, float), doc["duration"])
-  held = sorted(objective.check_release_limits(doc["config"]["release_limits"]))
-  angles = model.definition.release_angles
+  x = np.asarray(timings.as_array(timings.load(path)), float)
+  check = reference.fine_check(model, x, doc["duration"])
+  bands = objective.check_release_limits(doc["config"]["release_limits"])
+  held = next(iter(bands)) if len(bands) == 1 else None  # a sweep of two angles' bands tabulates by seed
   c_angles = np.asarray(sim.release_angles_deg(model, np.deg2rad(check.release_deg)))
   return {
     "name": doc["variant"]["name"],
     "seed": doc["config"]["seed"],
-    "held": held[0] if len(held) == 1 else None,
-    "band": doc["config"]["release_limits"][held[0]] if len(held) == 1 else None,
-    "angle": doc["release_angles_deg"][held[0]] if len(held) == 1 else None,
-    "c_angle": float(c_angles[angles.index(held[0])]) if len(held) == 1 else None,
+    "held": held,
+    "band": bands.get(held),
+    "angle": doc["release_angles_deg"].get(held),
+    "c_angle": float(c_angles[model.definition.release_angles.index(held)]) if held else None,
     "vx": doc["ball_velocity"][0],
     "c_vx": float(check.ball_vel[0]),
     "feasible": doc["feasible"],
