@@ -268,12 +268,11 @@ def test_parameter_sensitivity_refuses_unknown_parameters_and_mjx(arm, paper_x):
 @pytest.mark.end_to_end
 def test_gradient_searches_side_by_side_end_as_they_would_alone(arm):
   """solve.SideBySide answers the gradient stages' linearizations of several searches as one batch, each row under
-  its own search's release bands (the second holds the elbow at release)."""
+  its own search's release bands (both hold the elbow at release, in different bands: side by side and alone, one
+  program)."""
   config = solve.preset("default", method="sample+gradient", initial_sample=16, starts=2, gradient_iterations=3)
-  configs = [
-    dataclasses.replace(config, seed=0),
-    dataclasses.replace(config, seed=1, release_limits={"elbow": (60, 70)}),
-  ]
+  bands = ({"elbow": (0, 170)}, {"elbow": (60, 70)})
+  configs = [dataclasses.replace(config, seed=s, release_limits=b) for s, b in enumerate(bands)]
   side = solve.SideBySide(arm, configs).run()
   alone = solve.optimize(arm, configs[1])
   assert (side[1].n_rollouts, side[1].n_gradients) == (alone.n_rollouts, alone.n_gradients) > (0, 0)
