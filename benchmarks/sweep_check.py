@@ -92,13 +92,15 @@ def _figure(rows, paths, path):
   from matplotlib import pyplot as plt
 
   held = rows[0]["held"]
+  levels = {}  # each path's feasible levels, by the angle it holds (the folder's)
+  for folder in paths:
+    found = [json.loads(line) for line in (folder / "levels.jsonl").read_text().splitlines()]
+    levels[folder.name] = sorted((r for r in found if r["feasible"]), key=lambda r: r["angle"])
   fig, axes = plt.subplots(1, 2, figsize=(9.5, 3.8), constrained_layout=True)
   panels = (("vx", "c_vx", "v_x at release (m/s)"), ("varus", "c_varus_abs", "peak |elbow varus| (N m)"))
   for ax, (path_key, key, label) in zip(axes, panels, strict=True):
-    for folder in paths:
-      levels = [json.loads(line) for line in (folder / "levels.jsonl").read_text().splitlines()]
-      levels = sorted((r for r in levels if r["feasible"]), key=lambda r: r["angle"])  # the folder's angle
-      ax.plot([r["angle"] for r in levels], [r[path_key] for r in levels], "o--", alpha=0.7, label=folder.name)
+    for name, path_rows in levels.items():
+      ax.plot([r["angle"] for r in path_rows], [r[path_key] for r in path_rows], "o--", alpha=0.7, label=name)
     ax.plot([r["c_angle"] for r in rows], [r[key] for r in rows], "ks", label="a default search in each band")
     ax.set_xlabel(f"{held} at release (deg)")
     ax.set_ylabel(label)
@@ -118,8 +120,9 @@ def main():
   if not files:
     parser.error(f"no variants/*/result.json under {folder}")
   rows = sorted(map(_check, files), key=lambda r: (r["band"] or [r["seed"]])[0])
-  (folder / "check.md").write_text("\n".join(_table(rows, folder)) + "\n")
-  print("\n".join(_table(rows, folder)))
+  text = "\n".join(_table(rows, folder))
+  (folder / "check.md").write_text(text + "\n")
+  print(text)
   if rows[0]["held"] is not None:
     _figure(rows, [pathlib.Path(p) for p in args.paths], folder / "check.png")
 

@@ -458,10 +458,10 @@ class SideBySide:
     self.problem = objective_of(model, config, parameters)
     # Each search's limits (12,), every row of a batch its own search's; None: nothing limited.
     self.limits = [loads.limit_vector(c.load_limits) for c in configs] if union else [None] * len(configs)
+    # And its bands (na, 2), free where it holds none; None: no search holds an angle.
     free = objective.free_bands(model.definition)
     bands = [objective.release_bounds(model.definition, c.release_limits) for c in configs]
-    # And its bands (na, 2); None: no angle is held.
-    self.bands = [free if b is None else b for b in bands] if banded else [None] * len(configs)
+    self.bands = [free if b is None else b for b in bands] if banded else bands
     # And its factors (P,) on the problem's parameters (1 where it gives none).
     self.factors = [np.array([f.get(n, 1.0) for n in parameters]) for f in factors]
     self.runs = [run_lib.Run(self.problem, c) for c in configs]
