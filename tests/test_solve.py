@@ -191,17 +191,22 @@ def test_side_by_side_refuses_what_it_cannot_run(arm, configs, message):
 
 
 @pytest.mark.end_to_end
-def test_cmaes_runs_its_ipop_restarts_then_pattern_search(arm):
-  # Two runs, of populations 6 and 12 (IPOP doubles it), each at most 3 generations, then pattern search from the
-  # better end: each run's rows are its own population's, and the result the best point by the paper's cost.
-  config = solve.preset("matlab", method="cmaes+patternsearch", restarts=2, swarm_size=6, max_iterations=3, seed=5)
-  r = solve.optimize(arm, config, penalty=0.3, initial_mesh_size=1 / 64, budget=2000)
-  first, second, *polish = r.stages
-  assert (first["method"], second["method"]) == ("cmaes 1/2", "cmaes 2/2")
-  assert (first["rollouts"], second["rollouts"]) == (6 * first["iterations"], 12 * second["iterations"])
-  assert first["iterations"] <= 3 and second["iterations"] <= 3
-  assert polish and polish[0]["method"] == "patternsearch"
-  assert float(r.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in r.stages), rel=1e-6)
+def test_cmaes_runs_side_by_side_as_alone_then_pattern_search(arm):
+  # Three runs of population 4, each at most 3 generations: all side by side, or one at a time (each slot taking the
+  # next run), each run ends where it ends alone (its own draws), its rows its own population's; then pattern search
+  # from the best end, and the result the best point by the paper's cost.
+  config = solve.preset("matlab", method="cmaes+patternsearch", restarts=3, swarm_size=4, max_iterations=3, seed=5)
+  settings = {"penalty": 0.3, "initial_mesh_size": 1 / 64, "budget": 2000}
+  together = solve.optimize(arm, config, **settings)
+  alone = solve.optimize(arm, config, **settings, parallel_swarms=1)
+  runs = {s["method"]: s for s in together.stages if s["method"].startswith("cmaes")}
+  assert sorted(runs) == ["cmaes 1/3", "cmaes 2/3", "cmaes 3/3"]
+  for s in alone.stages[:3]:
+    beside = runs[s["method"]]
+    assert s["iterations"] == beside["iterations"] and s["best_cost"] == pytest.approx(beside["best_cost"], rel=1e-9)
+  assert all(s["rollouts"] == 4 * s["iterations"] and s["iterations"] <= 3 for s in runs.values())
+  assert together.stages[3]["method"] == "patternsearch"
+  assert float(together.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in together.stages), rel=1e-6)
 
 
 def test_cmaes_without_its_package_says_which_to_install(arm, monkeypatch):

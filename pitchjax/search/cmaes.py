@@ -1,15 +1,23 @@
-"""The CMA-ES stage: IPOP-CMA-ES (pycma's ``CMAEvolutionStrategy``), ``Config.restarts`` runs, each a unit.
+"""The CMA-ES stage: ``Config.restarts`` small CMA-ES runs (pycma's ``CMAEvolutionStrategy``) side by side, each a unit.
 
-Run r is a CMA-ES (Hansen's, the ``cma`` package: ``pip install pitchjax[bench]``)
-of population ``swarm_size * 2**r`` (IPOP's restarts, Auger & Hansen 2005),
-from a random point of the unit box with a step of ``CMAES_SIGMA`` of it, on
-the search's cost (``Config.penalty``'s exact penalty, or the paper's wall),
-each generation one batch; the timings a point stands for are its pairs read
-sorted, so that every point of the box is a valid timing vector (a
-derivative-free search does not mind the sort's kink).  A run stops on
-pycma's own tests, its best value moving less than ``Config.function_tolerance``
-(relative) over ``Config.max_stall_iterations`` generations, or
-``max_iterations``.  Its end is the best point it evaluated by the paper's cost.
+Run r is Hansen's CMA-ES (the ``cma`` package: ``pip install pitchjax[bench]``)
+of pycma's default population, 4 + floor(3 ln D) (``Config.swarm_size`` if
+given), from a point of the unit box drawn from its own key, with a first step
+of ``CMAES_SIGMA`` of the box: the local regime of BIPOP-CMA-ES (Hansen 2009)
+alone, many cheap local searches from many places (docs/optimizers.md measures
+why: one large population settles in one basin, the lesser one).  Each
+generation is one batch of every run in flight, ``Config.parallel_swarms`` of
+them side by side (by default all of them: populations of ten fill a batch only
+together); when a run stops, its slot takes the next.  Run r draws from its own
+generator, so its path does not depend on what runs beside it.
+
+A run searches the search's cost (``Config.penalty``'s exact penalty, or the
+paper's wall); the timings a point stands for are its pairs read sorted, so
+that every point of the box is a valid timing vector (a derivative-free search
+does not mind the sort's kink).  It stops on pycma's own tests, its best value
+moving less than ``Config.function_tolerance`` (relative) over
+``Config.max_stall_iterations`` generations, or ``max_iterations``.  Its end
+is the best point it evaluated by the paper's cost.
 """
 
 import jax
@@ -18,17 +26,25 @@ import numpy as np
 from pitchjax.search import swarm
 from pitchjax.search.run import numbered
 
-CMAES_SIGMA = 0.3  # the first step, a fraction of each timing's range: a global start, as a swarm's
+CMAES_SIGMA = 0.1  # the first step, a fraction of each timing's range: a local search (docs/optimizers.md)
+
+
+def population(config, dim):
+  """``Config.swarm_size``, or pycma's default population for ``dim`` variables."""
+  return config.swarm_size or 4 + int(3 * np.log(dim))
+
+
+def parallel_runs(config):
+  """``Config.parallel_swarms``, or all the restarts."""
+  return min(config.restarts, config.parallel_swarms or config.restarts)
 
 
 def plan(config, dim, first):
   """The stage's line of the run's plan and the most rollouts it can take."""
   del first
-  size = swarm.swarm_size(config, dim)
-  iterations = swarm.max_iterations(config, dim)
-  sizes = [size * 2**r for r in range(config.restarts)]
-  label = f"{config.restarts} CMA-ES run(s) of population {', '.join(map(str, sizes))}"
-  return label, sum(s * iterations for s in sizes)
+  size = population(config, dim)
+  label = f"{config.restarts} CMA-ES run(s) of population {size}, {parallel_runs(config)} side by side"
+  return label, config.restarts * size * swarm.max_iterations(config, dim)
 
 
 def run(run, key, starts=None):
@@ -38,48 +54,79 @@ def run(run, key, starts=None):
     import cma
   except ImportError:
     raise ValueError("the CMA-ES stage needs the cma package: pip install 'pitchjax[bench]'") from None
-  units = numbered("cmaes", run.config.restarts)
-  for r, name in enumerate(units):
-    yield from run.unit(name, lambda r=r, name=name: _one(run, cma, jax.random.fold_in(key, 3 + r), r, name))
+  c = run.config
+  units = numbered("cmaes", c.restarts)
+  queue = [r for r in range(c.restarts) if units[r] not in run.finished]
+  slots = [_Strategy(run, cma, key, r, units[r]) for r in queue[: parallel_runs(c)]]
+  queue = queue[len(slots) :]
+  generation = 0
+  while slots:
+    asked = [np.asarray(s.es.ask()) for s in slots]
+    u = np.concatenate(asked)
+    x = _timings(run.problem, np.clip(u, 0.0, 1.0))  # pycma's bound transform keeps them in the box, up to round-off
+    ev, walled = yield from run.evaluate(x)
+    rows = np.cumsum([len(a) for a in asked])[:-1]
+    search = np.asarray(ev.cost, float)
+    for s, a, *part in zip(slots, asked, *(np.split(v, rows) for v in (x, search, walled)), strict=True):
+      s.tell(a, *part)
+    generation += 1
+    running = []
+    for s in slots:
+      if s.running(c):
+        running.append(s)
+        continue
+      s.finish(run)
+      if queue:
+        r = queue.pop(0)
+        running.append(_Strategy(run, cma, key, r, units[r]))
+    slots = running
+    done = sum(n in run.finished for n in units)
+    run.record("cmaes", generation, f"cmaes, {done}/{c.restarts} runs done" if c.restarts > 1 else None)
   return sorted((run.finished[n][0] for n in units), key=lambda xf: xf[1])
 
 
-def _one(run, cma, key, r, name):
-  """Restart ``r``: a population of the swarm's size times 2**r from a random point; its best point by the paper's
-  cost."""
-  c, problem = run.config, run.problem
-  dim = problem.dim
-  seed = int(jax.random.randint(key, (), 1, 2**31 - 1))
-  x0 = np.random.default_rng(seed).uniform(0.0, 1.0, dim)
-  options = {
-    "bounds": [0.0, 1.0],
-    "popsize": swarm.swarm_size(c, dim) * 2**r,
-    "seed": seed,
-    "verbose": -9,
-    "maxiter": swarm.max_iterations(c, dim),
-    "tolfun": 0.0,
-    "tolfunhist": 0.0,
-    "tolflatfitness": c.max_stall_iterations,
-  }
-  es = cma.CMAEvolutionStrategy(x0, CMAES_SIGMA, options)
-  mark = run.begin(name)
-  end, history, generation, stalled = (None, np.inf), [], 0, False
-  while not (stalled or es.stop()):
-    u = np.clip(np.asarray(es.ask()), 0.0, 1.0)
-    x = _timings(problem, u)
-    ev, walled = yield from run.evaluate(x)
-    search = np.asarray(ev.cost, float)
-    es.tell(list(u), np.where(np.isfinite(search), search, 1e30).tolist())
+class _Strategy:
+  """Run r in flight: pycma's strategy, its unit, its best point by the paper's cost, its generations' best values
+  by the search's cost."""
+
+  def __init__(self, run, cma, key, r, name):
+    c, dim = run.config, run.problem.dim
+    seed = int(jax.random.randint(jax.random.fold_in(key, 3 + r), (), 1, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    x0 = rng.uniform(0.0, 1.0, dim)
+    options = {
+      "bounds": [0.0, 1.0],
+      "popsize": population(c, dim),
+      "randn": lambda *shape: rng.standard_normal(shape),  # its own draws, not NumPy's global generator
+      "seed": np.nan,  # pycma then leaves NumPy's global generator alone
+      "verbose": -9,
+      "maxiter": swarm.max_iterations(c, dim),
+      "tolfun": 0.0,
+      "tolfunhist": 0.0,
+      "tolflatfitness": c.max_stall_iterations,
+    }
+    self.es = cma.CMAEvolutionStrategy(x0, CMAES_SIGMA, options)
+    self.name, self.mark = name, run.begin(name)
+    self.end, self.history, self.stalled = (None, np.inf), [], False
+
+  def tell(self, asked, x, search, walled):
+    """The generation's points ``asked`` (the timings ``x``), their costs by the search's and the paper's."""
+    self.es.tell(list(asked), np.where(np.isfinite(search), search, 1e30).tolist())
     i = int(np.argmin(walled))
-    if walled[i] < end[1]:
-      end = (x[i], float(walled[i]))
-    history.append(float(search.min()))
-    generation += 1
-    run.record(name, generation)
-    stalled = _stalled(history, c.max_stall_iterations, c.function_tolerance)
-  reason = "stall: relative change below FunctionTolerance" if stalled else f"pycma: {', '.join(es.stop())}"
-  run.end(name, int(stalled), reason, generation, mark, end[1])  # MATLAB's flags: 1 a stall, 0 else
-  return [end]
+    if walled[i] < self.end[1]:
+      self.end = (x[i], float(walled[i]))
+    self.history.append(float(search.min()))
+
+  def running(self, config):
+    self.stalled = _stalled(self.history, config.max_stall_iterations, config.function_tolerance)
+    return not (self.stalled or self.es.stop())
+
+  def finish(self, run):
+    """Ends the run's unit: MATLAB's exit flag 1 for a stall, 0 else."""
+    reason = "stall: relative change below FunctionTolerance" if self.stalled else f"pycma: {', '.join(self.es.stop())}"
+    rollouts = self.es.popsize * len(self.history)  # its own: the batches held the runs beside it too
+    run.end(self.name, int(self.stalled), reason, len(self.history), self.mark, self.end[1], rollouts)
+    run.finish(self.name, [self.end])
 
 
 def _stalled(history, window, tolerance):
