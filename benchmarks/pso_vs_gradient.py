@@ -3,7 +3,7 @@
 Methods (``METHODS``): MATLAB's PSO and pattern search (``--preset matlab``),
 the default search, the augmented Lagrangian's gradient descent from random
 starts and from the best of a sample, the default's swarms polished by it,
-and IPOP-CMA-ES (pycma) polished by pattern search.  Problems (``PROBLEMS``):
+and many small CMA-ES runs (pycma) polished by pattern search.  Problems (``PROBLEMS``):
 the paper's v_x, the fastest strike (``--objective strike``) and v_x under
 ``--max-elbow-varus 90``.  Each run is ``pitchjax.optimize`` of the method's
 configuration with the problem's settings and a seed, one JSON line appended
@@ -46,7 +46,7 @@ METHODS = {
   "gradient": ("default", {"method": "gradient", "initial_sample": 0, "starts": 16, "gradient_iterations": 40}),
   "sample+gradient": ("default", {"method": "sample+gradient", "starts": 16, "gradient_iterations": 40}),
   "pso+gradient": ("default", {"method": "pso+gradient", "starts": 3, "gradient_iterations": 40}),
-  "cmaes": ("default", {"method": "cmaes+patternsearch", "restarts": 4, "swarm_size": 40}),
+  "cmaes": ("cmaes", {}),
 }
 # Each problem: its settings and the file of its best known point.
 PROBLEMS = {

@@ -1,7 +1,7 @@
 """The ``pitchjax`` command line, thin over the library.
 
     pitchjax simulate [--timings paper | FILE.json] [--json OUT.json] [--athlete FILE]
-    pitchjax optimize [--method M] [--seed N] [--preset matlab|default] [--out DIR] [--plots] ...
+    pitchjax optimize [--method M] [--seed N] [--preset matlab|default|cmaes] [--out DIR] [--plots] ...
     pitchjax render RESULT.json [--out pitch.gif|pitch.png] [--camera side|behind] [--backend B] [--flight-frames N]
     pitchjax loads RESULT.json
     pitchjax tradeoff [--component elbow_varus] [--limits 40,60,...] [--seed N] [--out DIR]
@@ -68,7 +68,12 @@ def _parser():
     default=None,
     help=f"the stages, joined by '+': {', '.join(solve.METHODS)}, ... (default: the preset's)",
   )
-  o.add_argument("--preset", choices=solve.PRESETS, default="default", help="matlab: the paper's procedure")
+  o.add_argument(
+    "--preset",
+    choices=solve.PRESETS,
+    default="default",
+    help="matlab: the paper's procedure; cmaes: many small CMA-ES runs for the swarms (docs/optimizers.md)",
+  )
   o.add_argument("--seed", type=int, default=None, help="PRNG seed (default 0)")
   o.add_argument("--swarm-size", type=int, default=None, help="particles (default: the preset's)")
   o.add_argument("--max-iterations", type=int, default=None, help="PSO iteration limit (default: the preset's)")

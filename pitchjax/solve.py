@@ -40,7 +40,7 @@ METHODS = (
   "sample+gradient+patternsearch",
   "cmaes+patternsearch",
 )
-PRESETS = ("matlab", "default")
+PRESETS = ("matlab", "default", "cmaes")
 # How a run drives its swarms: "host", each generation a round trip (its batch through Problem.eval, which a
 # driver may share: SideBySide), or "device", the generations inside a lax.while_loop on the device
 # (pitchjax.search.swarm; docs/speed.md, "The search loop on the device").
@@ -56,15 +56,17 @@ class Config:
       (``METHODS``: ``"pso+patternsearch"``, the paper's; ``"sample+gradient"``, ...).
     seed: PRNG seed.
     swarm_size: particles per generation; None for MATLAB's default for the
-      problem's dimension (``min(100, 10 nvars)``).
+      problem's dimension (``min(100, 10 nvars)``); the CMA-ES stage's
+      population (None: pycma's, ``4 + floor(3 ln nvars)``).
     max_iterations: PSO iteration limit; None for MATLAB's (``200 nvars``).
     max_stall_iterations: PSO stall window.
     function_tolerance: PSO stall test: stop once the best value changed by at
       most this (relative) over the stall window; MATLAB's 1e-6.
-    restarts: independent swarms (new keys); the best is kept.
+    restarts: independent swarms, or CMA-ES runs (new keys); the best is kept.
     parallel_swarms: how many of them run side by side, each generation one
-      batch of all their particles; None: all on a GPU or TPU, one at a time
-      on a CPU.  Swarm r's path does not depend on it, up to round-off.
+      batch of all their particles; None: swarms all on a GPU or TPU, one at a
+      time on a CPU, CMA-ES runs all at once.  Run r's path does not depend on
+      it, up to round-off.
     initial_sample: 0 for MATLAB's uniform initial swarm; else each swarm starts
       as the best ``swarm_size`` of this many random timing vectors with
       t_on <= t_off (rounded up to whole swarms, so at least one; counted in
@@ -217,11 +219,12 @@ def preset(name: str, **overrides) -> Config:
   ``"matlab"``: the paper's procedure with MATLAB's defaults (a swarm of 100, at
   most 2800 iterations, stall window 20, then opportunistic pattern search).
   ``"default"``: the project's default (``DEFAULT``).
+  ``"cmaes"``: the default with many small CMA-ES runs for its swarms (``CMAES``).
   """
   if name == "matlab":
     return Config(**overrides)
-  if name == "default":
-    return Config(**{**DEFAULT, **overrides})
+  if name in ("default", "cmaes"):
+    return Config(**{**(DEFAULT if name == "default" else CMAES), **overrides})
   raise ValueError(f"preset must be one of {PRESETS}, got {name!r}")
 
 
@@ -243,6 +246,12 @@ DEFAULT = {
   "polish": 3,
   "max_iterations": 300,
 }
+# The default's settings with its swarms replaced by 80 small CMA-ES runs (pycma's population, a first step of
+# 0.1 of the box, from random points, side by side; pitchjax.search.cmaes), each stopped by the same stall test:
+# the most reliable search measured on the paper's v_x (10 of 10 seeds within 1 % of the best known, where the
+# default reaches 3) and the only one that finds feasible strikes, but under a varus limit it ends in poorer basins
+# than the swarms (docs/optimizers.md, "The searches over seeds").  About 130 000 rollouts on v_x.
+CMAES = {**DEFAULT, "method": "cmaes+patternsearch", "restarts": 80}
 
 
 @dataclasses.dataclass

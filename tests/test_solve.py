@@ -9,7 +9,7 @@ import pytest
 
 import pitchjax
 from pitchjax import objective, solve, timings
-from pitchjax.search import swarm
+from pitchjax.search import cmaes, swarm
 
 _ROOT = pathlib.Path(__file__).resolve().parents[1]
 # Swarms of a few dozen rollouts, on the objective of test_loads's tiny front (side by side, the same programs).
@@ -207,6 +207,24 @@ def test_cmaes_runs_side_by_side_as_alone_then_pattern_search(arm):
   assert all(s["rollouts"] == 4 * s["iterations"] and s["iterations"] <= 3 for s in runs.values())
   assert together.stages[3]["method"] == "patternsearch"
   assert float(together.evaluation.cost) == pytest.approx(min(s["best_cost"] for s in together.stages), rel=1e-6)
+
+
+def test_the_cmaes_preset_is_the_default_with_cmaes_runs_for_its_swarms():
+  c, d = solve.preset("cmaes", seed=3), solve.preset("default", seed=3)
+  assert c.stages == ["cmaes", "patternsearch"] and d.stages == ["pso", "patternsearch"]
+  assert dataclasses.replace(c, method=d.method, restarts=d.restarts) == d
+
+
+def test_cmaes_after_a_sample_starts_each_run_at_one_of_its_points(arm, monkeypatch):
+  # With a first step of 1e-9 of the box, a run's points are its start: each run's best is one of the sample's two
+  # points that it hands on (the stage reads them as unit-box points exactly).
+  monkeypatch.setattr(cmaes, "CMAES_SIGMA", 1e-9)
+  states = []
+  config = solve.preset("matlab", method="sample+cmaes", initial_sample=20, starts=2, restarts=2, swarm_size=4)
+  solve.optimize(arm, config, max_iterations=1, penalty=0.3, checkpoint=states.append)
+  starts = sorted(f for _, f in states[-1]["finished"]["sample"])
+  ends = sorted(f for name, points in states[-1]["finished"].items() if name.startswith("cmaes") for _, f in points)
+  assert ends == pytest.approx(starts, rel=1e-6)
 
 
 def test_cmaes_without_its_package_says_which_to_install(arm, monkeypatch):

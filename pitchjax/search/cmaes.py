@@ -1,15 +1,16 @@
 """The CMA-ES stage: ``Config.restarts`` small CMA-ES runs (pycma's ``CMAEvolutionStrategy``) side by side, each a unit.
 
-Run r is Hansen's CMA-ES (the ``cma`` package: ``pip install pitchjax[bench]``)
-of pycma's default population, 4 + floor(3 ln D) (``Config.swarm_size`` if
-given), from a point of the unit box drawn from its own key, with a first step
-of ``CMAES_SIGMA`` of the box: the local regime of BIPOP-CMA-ES (Hansen 2009)
-alone, many cheap local searches from many places (docs/optimizers.md measures
-why: one large population settles in one basin, the lesser one).  Each
-generation is one batch of every run in flight, ``Config.parallel_swarms`` of
-them side by side (by default all of them: populations of ten fill a batch only
-together); when a run stops, its slot takes the next.  Run r draws from its own
-generator, so its path does not depend on what runs beside it.
+Run r is Hansen's CMA-ES (the ``cma`` package, a dependency) of pycma's default
+population, 4 + floor(3 ln D) (``Config.swarm_size`` if given), from a point of
+the unit box drawn from its own key (after another stage, from the r-th point it
+hands on: ``"sample+cmaes"``), with a first step of ``CMAES_SIGMA`` of the box:
+the local regime of BIPOP-CMA-ES (Hansen 2009) alone, many cheap local searches
+from many places (docs/optimizers.md measures why: one large population settles
+in one basin, the lesser one). Each generation is one batch of every run in
+flight, ``Config.parallel_swarms`` of them side by side (by default all of them:
+populations of ten fill a batch only together); when a run stops, its slot takes
+the next. Run r draws from its own generator, so its path does not depend on
+what runs beside it.
 
 A run searches the search's cost (``Config.penalty``'s exact penalty, or the
 paper's wall); the timings a point stands for are its pairs read sorted, so
@@ -48,16 +49,17 @@ def plan(config, dim, first):
 
 
 def run(run, key, starts=None):
-  """The runs' ends (one point each), the best first."""
-  del starts
+  """The runs' ends (one point each), the best first; run r starts from ``starts[r]`` (the stage before's ends:
+  ``"sample+cmaes"``) where there is one, else from a random point of the box."""
   try:
     import cma
   except ImportError:
-    raise ValueError("the CMA-ES stage needs the cma package: pip install 'pitchjax[bench]'") from None
+    raise ValueError("the CMA-ES stage needs the cma package (a dependency of pitchjax): pip install cma") from None
   c = run.config
   units = numbered("cmaes", c.restarts)
   queue = [r for r in range(c.restarts) if units[r] not in run.finished]
-  slots = [_Strategy(run, cma, key, r, units[r]) for r in queue[: parallel_runs(c)]]
+  x0 = [None if starts is None or r >= len(starts) else _unit(run.problem, starts[r][0]) for r in range(c.restarts)]
+  slots = [_Strategy(run, cma, key, r, units[r], x0[r]) for r in queue[: parallel_runs(c)]]
   queue = queue[len(slots) :]
   generation = 0
   while slots:
@@ -78,7 +80,7 @@ def run(run, key, starts=None):
       s.finish(run)
       if queue:
         r = queue.pop(0)
-        running.append(_Strategy(run, cma, key, r, units[r]))
+        running.append(_Strategy(run, cma, key, r, units[r], x0[r]))
     slots = running
     done = sum(n in run.finished for n in units)
     run.record("cmaes", generation, f"cmaes, {done}/{c.restarts} runs done" if c.restarts > 1 else None)
@@ -89,11 +91,12 @@ class _Strategy:
   """Run r in flight: pycma's strategy, its unit, its best point by the paper's cost, its generations' best values
   by the search's cost."""
 
-  def __init__(self, run, cma, key, r, name):
+  def __init__(self, run, cma, key, r, name, x0=None):
     c, dim = run.config, run.problem.dim
     seed = int(jax.random.randint(jax.random.fold_in(key, 3 + r), (), 1, 2**31 - 1))
     rng = np.random.default_rng(seed)
-    x0 = rng.uniform(0.0, 1.0, dim)
+    uniform = rng.uniform(0.0, 1.0, dim)  # drawn either way: a run's draws do not depend on its start
+    x0 = uniform if x0 is None else x0
     options = {
       "bounds": [0.0, 1.0],
       "popsize": population(c, dim),
@@ -136,6 +139,11 @@ def _stalled(history, window, tolerance):
     return False
   best = np.minimum.accumulate(history)
   return abs(best[-1 - window] - best[-1]) <= tolerance * max(1.0, abs(best[-1]))
+
+
+def _unit(problem, x):
+  """The unit-box point that the timing vector ``x`` (t_on <= t_off) is: ``_timings``' inverse."""
+  return np.clip((np.asarray(x, float) - problem.lower) / (problem.upper - problem.lower), 0.0, 1.0)
 
 
 def _timings(problem, u):
