@@ -171,8 +171,9 @@ def _cost(row, price):
 
 
 def figure(rows, problems, price, path):
-  """Per problem, the best feasible v_x against rollout-equivalents: the median and the 10-90 % band over seeds, a
-  run with no feasible point yet counting as the lowest (so that the median is monotone), a colour per method."""
+  """Per problem, the best feasible v_x against rollout-equivalents: the median and the 10-90 % band over seeds (its
+  90 % dotted), a run with no feasible point yet counting as the lowest (so that the median is monotone), a colour
+  per method."""
   fig, axes = plt.subplots(1, len(problems), figsize=(5.5 * len(problems), 4.6), squeeze=False, constrained_layout=True)
   grid = np.geomspace(100, max(_cost(r, price) for r in rows), 80)
   for ax, problem in zip(axes[0], problems, strict=True):
@@ -192,6 +193,7 @@ def figure(rows, problems, price, path):
       lo, mid, hi = (np.where(np.isfinite(v), v, np.nan) for v in (lo, mid, hi))
       ax.plot(grid, mid, color=f"C{color}", label=f"{method} ({len(rs)})", lw=1.4)
       ax.fill_between(grid, lo, hi, color=f"C{color}", alpha=0.15)
+      ax.plot(grid, hi, color=f"C{color}", lw=0.8, ls=":")  # seen where the band's foot is a run with none feasible
       solved |= bool(np.any(np.isfinite(hi)))
     if not solved:
       ax.text(0.5, 0.5, "no run feasible", transform=ax.transAxes, ha="center", va="center", color="0.4")
@@ -201,7 +203,7 @@ def figure(rows, problems, price, path):
     ax.set_ylabel("best feasible v_x (m/s)")
     ax.set_title(problem)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize="small", title="method (runs): median, 10-90 %")
+    ax.legend(fontsize="small", title="method (runs): median, 10-90 % (90 % dotted)")
   fig.savefig(path, dpi=120)
   plt.close(fig)
 

@@ -121,6 +121,7 @@ class _Strategy:
     self.history.append(float(search.min()))
 
   def running(self, config):
+    """Whether the run goes on: neither the stall test nor pycma's tests stop it."""
     self.stalled = _stalled(self.history, config.max_stall_iterations, config.function_tolerance)
     return not (self.stalled or self.es.stop())
 
