@@ -58,8 +58,12 @@ def run(run, key, starts=None):
   c = run.config
   units = numbered("cmaes", c.restarts)
   queue = [r for r in range(c.restarts) if units[r] not in run.finished]
-  x0 = [None if starts is None or r >= len(starts) else _unit(run.problem, starts[r][0]) for r in range(c.restarts)]
-  slots = [_Strategy(run, cma, key, r, units[r], x0[r]) for r in queue[: parallel_runs(c)]]
+
+  def start(r):
+    x0 = None if starts is None or r >= len(starts) else _unit(run.problem, starts[r][0])
+    return _Strategy(run, cma, key, r, units[r], x0)
+
+  slots = [start(r) for r in queue[: parallel_runs(c)]]
   queue = queue[len(slots) :]
   generation = 0
   while slots:
@@ -79,8 +83,7 @@ def run(run, key, starts=None):
         continue
       s.finish(run)
       if queue:
-        r = queue.pop(0)
-        running.append(_Strategy(run, cma, key, r, units[r], x0[r]))
+        running.append(start(queue.pop(0)))
     slots = running
     done = sum(n in run.finished for n in units)
     run.record("cmaes", generation, f"cmaes, {done}/{c.restarts} runs done" if c.restarts > 1 else None)
