@@ -695,9 +695,19 @@ def main(argv=None) -> int:
 
 
 def run():
-  """The ``pitchjax`` console script: ``main`` with the persistent compilation cache on."""
+  """The ``pitchjax`` console script: ``main`` with the persistent compilation cache on.
+
+  A reader that closes its end of the output (``pitchjax simulate | head -1``) ends the command quietly, exit code 1,
+  as Python's documentation of SIGPIPE recommends (https://docs.python.org/3/library/signal.html#note-on-sigpipe).
+  """
   _use_compilation_cache()
-  sys.exit(main())
+  try:
+    code = main()
+    sys.stdout.flush()
+  except BrokenPipeError:
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so that the flush at exit does not raise again
+    code = 1
+  sys.exit(code)
 
 
 if __name__ == "__main__":

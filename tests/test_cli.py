@@ -125,6 +125,18 @@ def test_console_script_exit_code(tmp_path):
   assert "Traceback" not in run.stderr
 
 
+def test_console_script_ends_quietly_when_its_reader_closes(tmp_path):
+  # `pitchjax simulate | head -1`: the reader gone before the table is written.
+  read, write = os.pipe()
+  os.close(read)
+  run = subprocess.run(
+    [sys.executable, "-m", "pitchjax.cli", "simulate"], stdout=write, stderr=subprocess.PIPE, text=True, check=False
+  )
+  os.close(write)
+  assert run.returncode == 1
+  assert run.stderr == ""
+
+
 @pytest.mark.end_to_end
 def test_console_script_keeps_compiled_programs(tmp_path):
   # The console script keeps JAX's compilation cache under $XDG_CACHE_HOME/pitchjax (no cache chosen);
