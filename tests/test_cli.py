@@ -125,7 +125,7 @@ def test_console_script_exit_code(tmp_path):
   assert "Traceback" not in run.stderr
 
 
-def test_console_script_ends_quietly_when_its_reader_closes(tmp_path):
+def test_console_script_ends_quietly_when_its_reader_closes():
   # `pitchjax simulate | head -1`: the reader gone before the table is written.
   read, write = os.pipe()
   os.close(read)
