@@ -125,12 +125,21 @@ def test_console_script_exit_code(tmp_path):
   assert "Traceback" not in run.stderr
 
 
-def test_console_script_ends_quietly_when_its_reader_closes():
-  # `pitchjax simulate | head -1`: the reader gone before the table is written.
+def test_console_script_ends_quietly_when_its_reader_closes(tmp_path):
+  # `pitchjax simulate | head -1`: the reader gone before the table is written.  The child keeps its programs in a
+  # cache of its own (the console script caches every program; two CI runs whose child shared the test process's
+  # cache aborted inside XLA in a later test that read the same programs back).
+  env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+  env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
   read, write = os.pipe()
   os.close(read)
   run = subprocess.run(
-    [sys.executable, "-m", "pitchjax.cli", "simulate"], stdout=write, stderr=subprocess.PIPE, text=True, check=False
+    [sys.executable, "-m", "pitchjax.cli", "simulate"],
+    stdout=write,
+    stderr=subprocess.PIPE,
+    text=True,
+    env=env,
+    check=False,
   )
   os.close(write)
   assert run.returncode == 1
