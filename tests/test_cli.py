@@ -127,8 +127,8 @@ def test_console_script_exit_code(tmp_path):
 
 def test_console_script_ends_quietly_when_its_reader_closes(tmp_path):
   # `pitchjax simulate | head -1`: the reader gone before the table is written.  The child keeps its programs in a
-  # cache of its own (the console script caches every program; two CI runs whose child shared the test process's
-  # cache aborted inside XLA in a later test that read the same programs back).
+  # cache of its own (the console script caches every program): two CI runs in which it wrote into the test
+  # process's cache aborted inside XLA in a later float64 test; why was not shown.
   env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
   env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
   read, write = os.pipe()
