@@ -125,12 +125,17 @@ def test_console_script_exit_code(tmp_path):
   assert "Traceback" not in run.stderr
 
 
-def test_console_script_ends_quietly_when_its_reader_closes(tmp_path):
-  # `pitchjax simulate | head -1`: the reader gone before the table is written.  The child keeps its programs in a
-  # cache of its own (the console script caches every program): two CI runs in which it wrote into the test
-  # process's cache aborted inside XLA in a later float64 test; why was not shown.
+def _own_cache(tmp_path):
+  """The environment of a console-script child whose compilation cache is its own, under ``tmp_path/cache/pitchjax``
+  (no cache chosen): the console script caches every program, and two CI runs in which a child wrote into the test
+  process's cache aborted inside XLA in a later float64 test (why was not shown)."""
   env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
   env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+  return env
+
+
+def test_console_script_ends_quietly_when_its_reader_closes(tmp_path):
+  # `pitchjax simulate | head -1`: the reader gone before the table is written.
   read, write = os.pipe()
   os.close(read)
   run = subprocess.run(
@@ -138,7 +143,7 @@ def test_console_script_ends_quietly_when_its_reader_closes(tmp_path):
     stdout=write,
     stderr=subprocess.PIPE,
     text=True,
-    env=env,
+    env=_own_cache(tmp_path),
     check=False,
   )
   os.close(write)
@@ -150,10 +155,10 @@ def test_console_script_ends_quietly_when_its_reader_closes(tmp_path):
 def test_console_script_keeps_compiled_programs(tmp_path):
   # The console script keeps JAX's compilation cache under $XDG_CACHE_HOME/pitchjax (no cache chosen);
   # main(), called in this process, leaves JAX's configuration alone.
-  env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
-  env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
   out = tmp_path / "ball.json"
-  subprocess.run([sys.executable, "-m", "pitchjax.cli", "simulate", "--json", str(out)], env=env, check=True)
+  subprocess.run(
+    [sys.executable, "-m", "pitchjax.cli", "simulate", "--json", str(out)], env=_own_cache(tmp_path), check=True
+  )
   assert out.exists()
   assert any((tmp_path / "cache" / "pitchjax" / "jax").iterdir())
   assert cli.main(["simulate", "--json", str(out)]) == 0
