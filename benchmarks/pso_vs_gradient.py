@@ -3,7 +3,8 @@
 Methods (``METHODS``): MATLAB's PSO and pattern search (``--preset matlab``),
 the default search, the augmented Lagrangian's gradient descent from random
 starts and from the best of a sample, the default's swarms polished by it,
-and many small CMA-ES runs (pycma) polished by pattern search.  Problems (``PROBLEMS``):
+and many small CMA-ES runs (pycma) polished by pattern search, free or holding
+internal rotation off (``Config.held_off``).  Problems (``PROBLEMS``):
 the paper's v_x, the fastest strike (``--objective strike``) and v_x under
 ``--max-elbow-varus 90``.  Each run is ``pitchjax.optimize`` of the method's
 configuration with the problem's settings and a seed, one JSON line appended
@@ -47,6 +48,7 @@ METHODS = {
   "sample+gradient": ("default", {"method": "sample+gradient", "starts": 16, "gradient_iterations": 40}),
   "pso+gradient": ("default", {"method": "pso+gradient", "starts": 3, "gradient_iterations": 40}),
   "cmaes": ("cmaes", {}),
+  "cmaes-ir-off": ("cmaes", {"held_off": ("IR",)}),  # the CMA-ES runs told to hold internal rotation off
 }
 # Each problem: its settings and the file of its best known point.
 PROBLEMS = {

@@ -32,7 +32,7 @@ import numpy as np
 from pitchjax import flight, loads, objective, plots, render, results, sensitivity, sim, solve, studies, sweeps
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
-from pitchjax.search import swarm
+from pitchjax.search import cmaes, swarm
 
 
 class _UsageError(Exception):
@@ -131,6 +131,12 @@ def _parser():
     choices=objective.KERNELS,
     default=None,
     help="xla: the search's rollouts as XLA compiles them; pallas: one Pallas kernel (a GPU's; default: xla)",
+  )
+  o.add_argument(
+    "--held-off",
+    default=None,
+    metavar="MTGS",
+    help="MTGs the CMA-ES runs hold off, comma-separated (e.g. IR; --preset cmaes; the polish searches every timing)",
   )
   for flag, name in _LOAD_FLAGS.items():
     unit = loads.COMPONENTS[name].unit
@@ -341,6 +347,7 @@ def _optimize(args):
       "objective": args.objective,
       "target": args.target,
       "target_tolerance": args.target_tolerance,
+      "held_off": None if args.held_off is None else tuple(n.strip() for n in args.held_off.split(",")),
     }.items()
     if v is not None
   }
@@ -360,8 +367,9 @@ def _optimize(args):
   else:
     config = solve.preset(args.preset, **overrides)  # validates before anything compiles
   model = _model(args, None if args.resume is None else os.path.join(args.resume, _CHECKPOINT))
-  # A band's angle is the model's: checked before --out is made.
+  # A band's angle and an MTG held off are the model's: checked before --out is made.
   objective.release_bounds(model.definition, config.release_limits)
+  cmaes.held_off(model.definition, config.held_off)
   if args.plots and args.out is None:
     raise ValueError("--plots writes next to result.json: give --out DIR")
   with contextlib.ExitStack() as stack:

@@ -79,6 +79,11 @@ class Config:
       once (``parallel_swarms`` must be None or ``restarts``).
     kernel: how the search's batches roll out, ``"xla"`` or ``"pallas"``
       (``objective.KERNELS``: one Pallas kernel, the chain dynamics, no load limits).
+    held_off: MTGs (the model's names, ``Definition.mtgs``) that the CMA-ES
+      runs hold off, their pairs at (0, 0): a restriction of that stage, not of
+      the problem (the stages after it search every timing). A search told which
+      MTG the best point leaves off (internal rotation under a varus limit:
+      docs/optimizers.md, "An MTG held off") reaches it far more often.
     polish: how many of the points the stage before it ended at pattern search
       polishes, one after another, the best first and one per basin
       (``search.run.distinct``); MATLAB's hybrid function polishes one, the best.
@@ -129,6 +134,7 @@ class Config:
   initial_mesh_size: float = pattern_search.DEFAULTS.initial_mesh_size
   search_loop: str = "host"
   kernel: str = "xla"
+  held_off: tuple = ()
   polish: int = 1
   starts: int = 8
   gradient_iterations: int = 40
@@ -158,6 +164,11 @@ class Config:
       raise ValueError(f"search_loop must be one of {SEARCH_LOOPS}, got {self.search_loop!r}")
     if self.search_loop == "device" and self.parallel_swarms is not None and self.parallel_swarms < self.restarts:
       raise ValueError("the loop on the device runs every restart's swarm at once: parallel_swarms must be None")
+    if isinstance(self.held_off, str) or not all(isinstance(n, str) for n in self.held_off):
+      raise ValueError(f"held_off must be a sequence of MTG names, got {self.held_off!r}")
+    object.__setattr__(self, "held_off", tuple(self.held_off))  # a list from JSON (a checkpoint) or TOML
+    if self.held_off and "cmaes" not in stages:
+      raise ValueError(f"held_off is the CMA-ES runs' restriction: the method needs a cmaes stage, got {self.method!r}")
     if self.kernel not in objective.KERNELS:
       raise ValueError(f"kernel must be one of {objective.KERNELS}, got {self.kernel!r}")
     if self.kernel == "pallas" and self.load_limits:

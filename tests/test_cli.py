@@ -236,6 +236,8 @@ def test_optimize_writes_result_trajectory_and_plots_then_renders_and_repeats(tm
     (["--release", "elbow"], "--release takes ANGLE=LO:HI"),
     (["--release", "elbow=30:20"], "lower <= upper"),
     (["--release", "knee=0:10"], "release limits name ['knee']"),
+    (["--preset", "cmaes", "--held-off", "IR,KNEE"], "no MTG KNEE in the paper model"),
+    (["--held-off", "IR"], "needs a cmaes stage"),
   ],
 )
 def test_optimize_bad_options(tmp_path, capsys, args, message):

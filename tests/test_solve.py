@@ -138,6 +138,8 @@ def test_penalized_swarms_then_pattern_search_from_several_ends(arm):
     ({"search_loop": "gpu"}, "search_loop"),
     ({"search_loop": "device", "restarts": 2, "parallel_swarms": 1}, "parallel_swarms"),
     ({"initial_mesh_size": 0}, "initial_mesh_size"),
+    ({"method": "cmaes", "held_off": "IR"}, "held_off must be a sequence"),
+    ({"method": "pso", "held_off": ("IR",)}, "needs a cmaes stage"),
   ],
 )
 def test_bad_configuration(overrides, message):
@@ -225,6 +227,21 @@ def test_cmaes_after_a_sample_starts_each_run_at_one_of_its_points(arm, monkeypa
   starts = sorted(f for _, f in states[-1]["finished"]["sample"])
   ends = sorted(f for name, points in states[-1]["finished"].items() if name.startswith("cmaes") for _, f in points)
   assert ends == pytest.approx(starts, rel=1e-6)
+
+
+@pytest.mark.parametrize("held_off", [(), ["IR", "W_FLX"]])
+def test_cmaes_runs_hold_off_the_mtgs_they_are_told_to(arm, held_off):
+  # Every point the runs evaluate has the held MTGs' pairs at (0, 0), so the best does; without, a random start
+  # leaves no pair at 0. A list (TOML's, a checkpoint's JSON) is read as a tuple.
+  config = solve.preset("matlab", method="cmaes", restarts=2, swarm_size=4, max_iterations=2, held_off=held_off)
+  assert config.held_off == tuple(held_off)
+  x = np.asarray(timings.as_array(solve.optimize(arm, config, penalty=0.3).timings))
+  off = [arm.definition.mtgs.index(name) for name in held_off]
+  n = arm.n_timings // 2
+  assert np.all(x[off] == 0.0) and np.all(x[[i + n for i in off]] == 0.0)
+  assert np.all(np.delete(x, off + [i + n for i in off]) != 0.0)
+  with pytest.raises(ValueError, match="no MTG KNEE in the paper model"):
+    solve.optimize(arm, config, held_off=("KNEE",))
 
 
 def test_cmaes_without_its_package_says_which_to_install(arm, monkeypatch):

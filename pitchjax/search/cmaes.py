@@ -15,7 +15,8 @@ what runs beside it.
 A run searches the search's cost (``Config.penalty``'s exact penalty, or the
 paper's wall); the timings a point stands for are its pairs read sorted, so
 that every point of the box is a valid timing vector (a derivative-free search
-does not mind the sort's kink).  It stops on pycma's own tests, its best value
+does not mind the sort's kink); an MTG of ``Config.held_off`` is off in every
+point, its pair at (0, 0), whatever the run's two coordinates for it.  It stops on pycma's own tests, its best value
 moving less than ``Config.function_tolerance`` (relative) over
 ``Config.max_stall_iterations`` generations, or ``max_iterations``.  Its end
 is the best point it evaluated by the paper's cost.
@@ -56,6 +57,7 @@ def run(run, key, starts=None):
   except ImportError:
     raise ValueError("the CMA-ES stage needs the cma package (a dependency of pitchjax): pip install cma") from None
   c = run.config
+  held = held_off(run.problem.model.definition, c.held_off)
   units = numbered("cmaes", c.restarts)
   queue = [r for r in range(c.restarts) if units[r] not in run.finished]
 
@@ -68,8 +70,8 @@ def run(run, key, starts=None):
   generation = 0
   while slots:
     asked = [np.asarray(s.es.ask()) for s in slots]
-    u = np.concatenate(asked)
-    x = _timings(run.problem, np.clip(u, 0.0, 1.0))  # pycma's bound transform keeps them in the box, up to round-off
+    # pycma's bound transform keeps the points in the box, up to round-off
+    x = _timings(run.problem, np.clip(np.concatenate(asked), 0.0, 1.0), held)
     ev, walled = yield from run.evaluate(x)
     rows = np.cumsum([len(a) for a in asked])[:-1]
     search = np.asarray(ev.cost, float)
@@ -150,8 +152,20 @@ def _unit(problem, x):
   return np.clip((np.asarray(x, float) - problem.lower) / (problem.upper - problem.lower), 0.0, 1.0)
 
 
-def _timings(problem, u):
-  """The timing vectors (B, D) that unit-box points (B, D) stand for: each pair read sorted."""
+def held_off(definition, names):
+  """The indices of the MTGs named ``names`` (``Config.held_off``) in the model's ``definition``."""
+  unknown = [n for n in names if n not in definition.mtgs]
+  if unknown:
+    raise ValueError(
+      f"held_off: no MTG {', '.join(unknown)} in the {definition.name} model ({', '.join(definition.mtgs)})"
+    )
+  return [definition.mtgs.index(n) for n in names]
+
+
+def _timings(problem, u, held=()):
+  """The timing vectors (B, D) that unit-box points (B, D) stand for: each pair read sorted, the MTGs ``held``
+  (indices) off, their pairs at (0, 0)."""
   n = problem.dim // 2
   on, off = np.minimum(u[:, :n], u[:, n:]), np.maximum(u[:, :n], u[:, n:])
+  on[:, held] = off[:, held] = 0.0
   return problem.lower + (problem.upper - problem.lower) * np.concatenate([on, off], axis=1)
