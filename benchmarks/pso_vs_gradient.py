@@ -50,6 +50,9 @@ METHODS = {
   "cmaes": ("cmaes", {}),
   "cmaes-ir-off": ("cmaes", {"held_off": ("IR",)}),  # the CMA-ES runs told to hold internal rotation off
 }
+# A method told something of one problem's answer runs on that problem alone (the best known under the varus limit
+# leaves internal rotation off; the other two need it).
+ONLY = {"cmaes-ir-off": ("varus90",)}
 # Each problem: its settings and the file of its best known point.
 PROBLEMS = {
   "vx": ({}, "best_known.json"),
@@ -68,6 +71,11 @@ QUICK = {
   "initial_mesh_size": 1 / 64,
 }
 HIT = 0.01  # a hit: within 1 % of the best known
+
+
+def runs_on(method: str, problem: str) -> bool:
+  """Whether ``method`` is run on ``problem`` (``ONLY``)."""
+  return problem in ONLY.get(method, (problem,))
 
 
 def config(method: str, problem: str, seed: int, quick: bool = False) -> solve.Config:
@@ -234,7 +242,7 @@ def main():
   rows = [r for r in rows if r.get("quick", False) == args.quick]  # a quick run neither skips nor joins a full one
   done = {(r["method"], r["problem"], r["seed"]) for r in rows}
   for problem in problems:
-    for method in methods:
+    for method in (m for m in methods if runs_on(m, problem)):
       for seed in range(args.first_seed, args.first_seed + args.seeds):
         if (method, problem, seed) in done:
           continue
