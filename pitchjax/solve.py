@@ -164,7 +164,7 @@ class Config:
       raise ValueError(f"search_loop must be one of {SEARCH_LOOPS}, got {self.search_loop!r}")
     if self.search_loop == "device" and self.parallel_swarms is not None and self.parallel_swarms < self.restarts:
       raise ValueError("the loop on the device runs every restart's swarm at once: parallel_swarms must be None")
-    if isinstance(self.held_off, str) or not all(isinstance(n, str) for n in self.held_off):
+    if not isinstance(self.held_off, (tuple, list)) or not all(isinstance(n, str) for n in self.held_off):
       raise ValueError(f"held_off must be a sequence of MTG names, got {self.held_off!r}")
     object.__setattr__(self, "held_off", tuple(self.held_off))  # a list from JSON (a checkpoint) or TOML
     if self.held_off and "cmaes" not in stages:

@@ -16,8 +16,9 @@ A run searches the search's cost (``Config.penalty``'s exact penalty, or the
 paper's wall); the timings a point stands for are its pairs read sorted, so
 that every point of the box is a valid timing vector (a derivative-free search
 does not mind the sort's kink); an MTG of ``Config.held_off`` is off in every
-point, its pair at (0, 0), whatever the run's two coordinates for it.  It stops on pycma's own tests, its best value
-moving less than ``Config.function_tolerance`` (relative) over
+point, its pair at (0, 0), whatever the run's two coordinates for it.  It stops
+on pycma's own tests, its best value moving less than
+``Config.function_tolerance`` (relative) over
 ``Config.max_stall_iterations`` generations, or ``max_iterations``.  Its end
 is the best point it evaluated by the paper's cost.
 """
