@@ -229,6 +229,7 @@ def test_cmaes_after_a_sample_starts_each_run_at_one_of_its_points(arm, monkeypa
   assert ends == pytest.approx(starts, rel=1e-6)
 
 
+@pytest.mark.end_to_end
 @pytest.mark.parametrize("held_off", [(), ["IR", "W_FLX"]])
 def test_cmaes_runs_hold_off_the_mtgs_they_are_told_to(arm, held_off):
   # Every point the runs evaluate has the held MTGs' pairs at (0, 0), so the best does; without, a random start
