@@ -238,9 +238,9 @@ def test_cmaes_runs_hold_off_the_mtgs_they_are_told_to(arm, held_off):
   assert config.held_off == tuple(held_off)
   x = np.asarray(timings.as_array(solve.optimize(arm, config, penalty=0.3).timings))
   off = [arm.definition.mtgs.index(name) for name in held_off]
-  n = arm.n_timings // 2
-  assert np.all(x[off] == 0.0) and np.all(x[[i + n for i in off]] == 0.0)
-  assert np.all(np.delete(x, off + [i + n for i in off]) != 0.0)
+  pairs = off + [i + arm.n_timings // 2 for i in off]  # each held MTG's t_on and t_off
+  assert np.all(x[pairs] == 0.0)
+  assert np.all(np.delete(x, pairs) != 0.0)
   with pytest.raises(ValueError, match="no MTG KNEE in the paper model"):
     solve.optimize(arm, config, held_off=("KNEE",))
 
