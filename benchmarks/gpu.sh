@@ -6,14 +6,15 @@
 #   bash benchmarks/gpu.sh generation   # throughput: a generation of 100 (host loop, device loop, kernel)
 #   bash benchmarks/gpu.sh default      # the default run, cold and warm, with --kernel xla and --kernel pallas
 #   bash benchmarks/gpu.sh profile      # where a warm run's time goes: imports, then cProfile of a warm run
+#   bash benchmarks/gpu.sh cmaes        # pycma's share of the CMA-ES preset's run (benchmarks/cmaes_host.py)
 #   bash benchmarks/gpu.sh upper "2 3"  # the upper body's default search, the seeds given
 #   bash benchmarks/gpu.sh sweep SPEC... # committed sweep specs (their variants side by side), as $out/NAME.tgz;
 #                                        # LIMIT=SECONDS stops each after that long (nothing of a stopped group is kept)
 set -uo pipefail
 case "${1:-}" in
-  generation | default | profile | upper | sweep) ;;
+  generation | default | profile | cmaes | upper | sweep) ;;
   *)
-    echo "usage: bash benchmarks/gpu.sh generation|default|profile|upper [SEEDS]|sweep SPEC..." >&2
+    echo "usage: bash benchmarks/gpu.sh generation|default|profile|cmaes|upper [SEEDS]|sweep SPEC..." >&2
     exit 2 ;;
 esac
 cd "$(dirname "$0")/.."
@@ -47,6 +48,8 @@ cProfile.run('from pitchjax import cli; cli.run()', '$out/warm.prof')" > /dev/nu
     python3 -c "import pstats; s = pstats.Stats('$out/warm.prof'); s.sort_stats('cumulative').print_stats(40)
 s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
     head -120 "$out/warm_profile.txt" ;;
+  cmaes)
+    python3 benchmarks/cmaes_host.py --out "$out/cmaes_host.md" ;;
   upper)
     # One seed takes 2-11 minutes on an H100: stop at the call's limit with `timeout`, resume with --resume.  Only the
     # run's JSON files come back under $out (a call returns at most 8 files), not its trajectory.
