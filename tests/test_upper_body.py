@@ -132,9 +132,10 @@ def test_the_shoulder_load_frame_follows_abduction_not_axial_spin(x64, ub):
 def test_rollout_matches_mujoco_c(x64):
   ub = pitchjax.load_model("upper-body")
   x = timings.random_valid(4, 1, len(ub.mtgs), _UB.duration)[0]
-  n_steps = 145
-  ref = reference.rollout(ub, x, n_steps, _UB.duration / n_steps, "rk4", with_loads=True)
-  traj = pitchjax.simulate(ub, x, dt=_UB.duration / n_steps, loads=True)
+  # The default step, so that the programs are those the gimbal-lock test below runs (compiled once).
+  n_steps, dt = sim.steps(_UB.duration, sim.DEFAULT_DT)
+  ref = reference.rollout(ub, x, n_steps, dt, "rk4", with_loads=True)
+  traj = pitchjax.simulate(ub, x, loads=True)
   np.testing.assert_allclose(traj.time, ref.time, atol=1e-15)
   np.testing.assert_allclose(traj.q, ref.q, atol=1e-9)
   np.testing.assert_allclose(traj.qdot, ref.qdot, atol=1e-7)
@@ -143,7 +144,7 @@ def test_rollout_matches_mujoco_c(x64):
   np.testing.assert_allclose(traj.load_peak, ref.load_peak, atol=1e-6 * np.abs(ref.load_peak).max())
   assert objective.diverged_at(traj) is None
   # The objective reads the model's ROM, joints and MTGs (40 timings, 10 joints).
-  ev = objective.Problem(ub, dt=_UB.duration / n_steps).eval(x[None])
+  ev = objective.Problem(ub).eval(x[None])
   assert ev.rom.shape == (1, 10) and ev.timing.shape == (1, 20)
   np.testing.assert_allclose(ev.ball_velocity[0], ref.ball_vel, atol=1e-9)
 
@@ -174,9 +175,10 @@ def test_the_shoulder_range_keeps_clear_of_gimbal_lock(ub):
     assert _shoulder_condition(ub, abduction) < 3.0 * level, abduction
 
 
-def test_a_pitch_driven_into_gimbal_lock_diverges_and_is_never_feasible(x64, ub):
+def test_a_pitch_driven_into_gimbal_lock_diverges_and_is_never_feasible(x64):
   # A default search's answer under the old 0-180 deg range (seed 3, H100, float32): the arm at abduction 0.02 deg at
   # release, where the joint speeds blow up at every step (0.5 ms to 20 us); it reported v_x 1149 m/s as feasible.
+  ub = pitchjax.load_model("upper-body")  # in float64, not the fixture's: the model and programs of the test above
   x = timings.as_array(timings.load(pathlib.Path(__file__).parent / "data" / "upper_body_gimbal_lock.json"))
   traj = pitchjax.simulate(ub, x)
   assert np.nanmax(np.abs(traj.qdot)) > objective.MAX_JOINT_SPEED
