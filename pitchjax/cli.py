@@ -4,7 +4,7 @@
     pitchjax optimize [--method M] [--seed N] [--preset matlab|default|cmaes] [--out DIR] [--plots] ...
     pitchjax render RESULT.json [--out pitch.gif|pitch.png] [--camera side|behind] [--backend B] [--flight-frames N]
     pitchjax loads RESULT.json
-    pitchjax tradeoff [--component elbow_varus] [--limits 40,60,...] [--seed N] [--out DIR]
+    pitchjax tradeoff [--component elbow_varus] [--limits 40,60,...] [--seed N] [--preset P] [--out DIR]
     pitchjax sweep SPEC.toml --out DIR [--coordinator HOST:PORT --num-processes N --process-id I]
 
 Every command but sweep takes ``--athlete FILE`` (a TOML or JSON athlete, ``pitchjax.athlete``);
@@ -67,12 +67,6 @@ def _parser():
     "--method",
     default=None,
     help=f"the stages, joined by '+': {', '.join(solve.METHODS)}, ... (default: the preset's)",
-  )
-  o.add_argument(
-    "--preset",
-    choices=solve.PRESETS,
-    default="default",
-    help="matlab: the paper's procedure; cmaes: many small CMA-ES runs for the swarms (docs/optimizers.md)",
   )
   o.add_argument("--seed", type=int, default=None, help="PRNG seed (default 0)")
   o.add_argument("--swarm-size", type=int, default=None, help="particles (default: the preset's)")
@@ -183,6 +177,12 @@ def _parser():
     help="the most rollout-equivalents of each search, its warm starts included (default: none)",
   )
   for p in (o, t):
+    p.add_argument(
+      "--preset",
+      choices=solve.PRESETS,
+      default="default",
+      help="matlab: the paper's procedure; cmaes: many small CMA-ES runs for the swarms (docs/optimizers.md)",
+    )
     p.add_argument(
       "--release",
       action="append",
@@ -571,7 +571,7 @@ def _tradeoff(args):
   except ValueError:
     raise ValueError(f"--limits takes comma-separated numbers, got {args.limits!r}") from None
   overrides = {"budget": args.budget, "release_limits": dict(map(_release_band, args.release or ())) or None}
-  config = solve.preset("default", seed=args.seed, **{k: v for k, v in overrides.items() if v is not None})
+  config = solve.preset(args.preset, seed=args.seed, **{k: v for k, v in overrides.items() if v is not None})
   model = _model(args)
   objective.release_bounds(model.definition, config.release_limits)  # a band's angle is the model's
   if args.out is not None:

@@ -236,7 +236,8 @@ def test_optimize_writes_result_trajectory_and_plots_then_renders_and_repeats(tm
     (["--release", "elbow"], "--release takes ANGLE=LO:HI"),
     (["--release", "elbow=30:20"], "lower <= upper"),
     (["--release", "knee=0:10"], "release limits name ['knee']"),
-    (["--preset", "cmaes", "--held-off", "IR,KNEE"], "no MTG KNEE in the paper model"),
+    (["--preset", "cmaes", "--held-off", "IR,KNEE"], "no MTG 'KNEE' in the paper model"),
+    (["--preset", "cmaes", "--held-off", "IR,"], "no MTG '' in the paper model"),
     (["--held-off", "IR"], "needs a cmaes stage"),
   ],
 )
@@ -245,6 +246,20 @@ def test_optimize_bad_options(tmp_path, capsys, args, message):
   err = capsys.readouterr().err
   assert err.count("\n") == 1 and message in err
   assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("preset", pitchjax.solve.PRESETS)
+def test_tradeoff_searches_with_the_preset_given(monkeypatch, capsys, preset):
+  seen = []
+
+  def tradeoff(model, component, limits, config, **kwargs):
+    seen.append(config)
+    raise ValueError("stopped before the first search")
+
+  monkeypatch.setattr(cli.studies, "tradeoff", tradeoff)
+  assert cli.main(["tradeoff", "--preset", preset, "--seed", "3", "--budget", "500"]) == 2
+  assert "stopped before the first search" in capsys.readouterr().err
+  assert seen == [pitchjax.solve.preset(preset, seed=3, budget=500)]
 
 
 @pytest.mark.end_to_end

@@ -241,7 +241,7 @@ def test_cmaes_runs_hold_off_the_mtgs_they_are_told_to(arm, held_off):
   pairs = off + [i + arm.n_timings // 2 for i in off]  # each held MTG's t_on and t_off
   assert np.all(x[pairs] == 0.0)
   assert np.all(np.delete(x, pairs) != 0.0)
-  with pytest.raises(ValueError, match="no MTG KNEE in the paper model"):
+  with pytest.raises(ValueError, match="no MTG 'KNEE' in the paper model"):
     solve.optimize(arm, config, held_off=("KNEE",))
 
 

@@ -158,7 +158,7 @@ def held_off(definition, names):
   unknown = [n for n in names if n not in definition.mtgs]
   if unknown:
     raise ValueError(
-      f"held_off: no MTG {', '.join(unknown)} in the {definition.name} model ({', '.join(definition.mtgs)})"
+      f"held_off: no MTG {', '.join(map(repr, unknown))} in the {definition.name} model ({', '.join(definition.mtgs)})"
     )
   return [definition.mtgs.index(n) for n in names]
 
