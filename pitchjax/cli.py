@@ -29,10 +29,10 @@ import time
 import jax
 import numpy as np
 
-from pitchjax import flight, loads, objective, plots, render, results, sensitivity, sim, solve, studies, sweeps
+from pitchjax import flight, loads, objective, plots, render, results, search, sensitivity, sim, solve, studies, sweeps
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
-from pitchjax.search import cmaes, swarm
+from pitchjax.search import cmaes
 
 
 class _UsageError(Exception):
@@ -479,7 +479,7 @@ def _plan(model, config):
   most = sum(n for _, n in stages)
   capped = config.budget is not None and config.budget < most
   most = config.budget if capped else most
-  batch = swarm.swarm_size(config, problem.dim) * min(config.restarts, swarm.parallel_swarms(config))
+  batch = search.STAGES[config.stages[0]].batch(config, problem.dim)  # a program the run compiles anyway
   x = np.broadcast_to(0.5 * (problem.lower + problem.upper), (batch, problem.lower.size))
   jax.block_until_ready(problem.eval(x))  # compiles the program the search runs
   t0 = time.perf_counter()

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import pitchjax
-from pitchjax import objective, solve, timings
+from pitchjax import objective, search, solve, timings
 from pitchjax.search import cmaes, swarm
 
 _ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -249,3 +249,27 @@ def test_cmaes_without_its_package_says_which_to_install(arm, monkeypatch):
   monkeypatch.setitem(sys.modules, "cma", None)  # import cma then raises ImportError
   with pytest.raises(ValueError, match="pip install"):
     solve.optimize(arm, solve.preset("matlab", method="cmaes", swarm_size=4, max_iterations=1))
+
+
+@pytest.mark.end_to_end
+@pytest.mark.parametrize(
+  "method, settings",
+  [
+    ("pso", {"swarm_size": 8, "restarts": 2, "initial_sample": 0}),
+    ("cmaes", {"swarm_size": 4, "restarts": 2}),
+    ("gradient", {"starts": 1, "gradient_iterations": 1, "initial_sample": 8}),
+    ("patternsearch", {}),
+    ("sample+cmaes", {"swarm_size": 4, "restarts": 2, "initial_sample": 8}),
+  ],
+)
+def test_a_stages_batch_is_the_one_it_evaluates_most(arm, monkeypatch, method, settings):
+  # The plan line measures the rollout rate at the first stage's batch: a program the run compiles anyway.
+  config = solve.preset("matlab", method=method, max_iterations=2, budget=300, penalty=0.3, **settings)
+  sizes = []
+  evaluate = objective.Problem.eval
+  monkeypatch.setattr(
+    objective.Problem, "eval", lambda self, x, *a, **k: sizes.append(len(x)) or evaluate(self, x, *a, **k)
+  )
+  solve.optimize(arm, config)
+  stage = search.STAGES[config.stages[0]]
+  assert max(set(sizes), key=sizes.count) == stage.batch(config, arm.n_timings), sizes

@@ -42,6 +42,11 @@ def parallel_runs(config):
   return min(config.restarts, config.parallel_swarms or config.restarts)
 
 
+def batch(config, dim):
+  """A generation of the runs side by side."""
+  return population(config, dim) * parallel_runs(config)
+
+
 def plan(config, dim, first):
   """The stage's line of the run's plan and the most rollouts it can take."""
   del first

@@ -37,6 +37,12 @@ def plan(config, dim, first):
   return label, trials + int(np.ceil(config.gradient_price * linearizations))
 
 
+def batch(config, dim):
+  """A line search of every start (the exact law's), or with ``Config.width`` the steps' points."""
+  del dim
+  return config.starts * (1 if config.width else len(gradient.DEFAULTS.ratios))
+
+
 def run(run, key, starts=None):
   """The descents' ends, one per start, the best first."""
   c, problem = run.config, run.problem

@@ -26,6 +26,12 @@ def plan(config, dim, first):
   return f"pattern search from {polish} point(s)", polish * pattern_search.default_limits(dim)[1] + int(first)
 
 
+def batch(config, dim):
+  """A poll: 2 ``dim`` points."""
+  del config
+  return 2 * dim
+
+
 def run(run, key, starts):
   """Pattern search from the ``Config.polish`` best distinct ``starts`` (or the box's middle); the points it ends at."""
   del key  # deterministic

@@ -18,6 +18,12 @@ def plan(config, dim, first):
   return f"the best {config.starts} of {config.initial_sample} random timings", config.initial_sample
 
 
+def batch(config, dim):
+  """The stage's one batch: the sample."""
+  del dim
+  return config.initial_sample
+
+
 def run(run, key, starts=None):
   """The sample's best ``Config.starts`` points, one per basin, the best first."""
   del starts

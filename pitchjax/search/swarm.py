@@ -27,6 +27,11 @@ DEVICE_CHUNK = 25
 _REASONS = {pso.MAX_ITERATIONS: "max iterations", pso.STALLED: "stall: relative change below FunctionTolerance"}
 
 
+def batch(config, dim):
+  """A generation of the swarms side by side."""
+  return swarm_size(config, dim) * min(config.restarts, parallel_swarms(config))
+
+
 def plan(config, dim, first):
   """The stage's line of the run's plan and the most rollouts it can take."""
   del first
