@@ -267,9 +267,12 @@ def test_a_stages_batch_is_the_one_it_evaluates_most(arm, monkeypatch, method, s
   config = solve.preset("matlab", method=method, max_iterations=2, budget=300, penalty=0.3, **settings)
   sizes = []
   evaluate = objective.Problem.eval
-  monkeypatch.setattr(
-    objective.Problem, "eval", lambda self, x, *a, **k: sizes.append(len(x)) or evaluate(self, x, *a, **k)
-  )
+
+  def recorded(self, x, *args, **kwargs):
+    sizes.append(len(x))
+    return evaluate(self, x, *args, **kwargs)
+
+  monkeypatch.setattr(objective.Problem, "eval", recorded)
   solve.optimize(arm, config)
   stage = search.STAGES[config.stages[0]]
   assert max(set(sizes), key=sizes.count) == stage.batch(config, arm.n_timings), sizes

@@ -168,7 +168,7 @@ def held_off(definition, names):
   return [definition.mtgs.index(n) for n in names]
 
 
-def _timings(problem, u, held=()):
+def _timings(problem, u, held):
   """The timing vectors (B, D) that unit-box points (B, D) stand for: each pair read sorted, the MTGs ``held``
   (indices) off, their pairs at (0, 0)."""
   n = problem.dim // 2
