@@ -381,7 +381,9 @@ def _optimize(args):
     save = None if args.out is None else functools.partial(results.write_json, os.path.join(args.out, _CHECKPOINT))
     try:
       print(_plan(model, config))
-      result = solve.optimize(model, None if state else config, progress=bar, checkpoint=save, resume=state)
+      result = solve.optimize(
+        model, None if state else config, progress=_checked(bar, signals), checkpoint=save, resume=state
+      )
     except KeyboardInterrupt:
       raise _Interrupted(signals[-1], "interrupted before the first rollout ended; nothing was written") from None
     finally:
@@ -435,7 +437,11 @@ class _Interrupted(Exception):
 
 @contextlib.contextmanager
 def _interrupts():
-  """SIGTERM raises KeyboardInterrupt, as SIGINT does; yields the signals received (SIGINT if none was seen)."""
+  """SIGTERM raises KeyboardInterrupt, as SIGINT does; yields the signals received (SIGINT if none was seen).
+
+  Python raises a handler's exception wherever the interpreter is, and drops one raised in a garbage collector's
+  callback (JAX registers one): a run's progress callback goes through ``_checked``, which raises it again.
+  """
   received = [signal.SIGINT]
 
   def handler(signum, frame):
@@ -448,6 +454,18 @@ def _interrupts():
   finally:
     for n, h in previous.items():
       signal.signal(n, h)
+
+
+def _checked(callback, received):
+  """``callback``, raising KeyboardInterrupt first once a signal has been received (``received`` from
+  ``_interrupts``): a signal whose exception Python dropped stops the run at its next iteration, not never."""
+
+  def call(*args):
+    if len(received) > 1:
+      raise KeyboardInterrupt
+    callback(*args)
+
+  return call
 
 
 @contextlib.contextmanager
@@ -645,7 +663,9 @@ def _sweep(args):
   bar = _SweepProgress()
   with _interrupts() as signals:
     try:
-      rows = sweeps.run(spec, args.out, progress=bar.variant, search_progress=bar.search)
+      rows = sweeps.run(
+        spec, args.out, progress=_checked(bar.variant, signals), search_progress=_checked(bar.search, signals)
+      )
     except KeyboardInterrupt:
       message = f"the variants done are in {args.out}; the same command goes on from them"
       raise _Interrupted(signals[-1], message) from None

@@ -1,5 +1,6 @@
 """The command line: its output, its files, and one line and exit code 2 for bad input."""
 
+import gc
 import json
 import os
 import pathlib
@@ -367,6 +368,31 @@ _RESUMABLE = [
   *("--preset", "matlab", "--method", "pso+patternsearch", "--swarm-size", "8", "--max-iterations", "4"),
   *("--restarts", "4", "--initial-sample", "16", "--penalty", "1", "--seed", "2"),
 ]
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the dropped exception, printed
+def test_a_signal_whose_exception_python_drops_stops_the_run_at_its_next_iteration():
+  # SIGTERM handled inside a garbage collector's callback, as happened under JAX's (CI, 2026-12-24): Python prints
+  # the handler's KeyboardInterrupt and drops it; the run's progress callback raises it again.
+  def collecting(phase, info):
+    if phase == "start":
+      os.kill(os.getpid(), signal.SIGTERM)
+      for _ in range(10_000):  # bytecode for the interpreter to run the handler at
+        pass
+
+  calls = []
+  with cli._interrupts() as signals:
+    progress = cli._checked(lambda *args: calls.append(args), signals)
+    progress("pso", 0, 1.0, 8, 0.1)
+    gc.callbacks.append(collecting)
+    try:
+      gc.collect()
+    finally:
+      gc.callbacks.remove(collecting)
+    assert signals[-1] == signal.SIGTERM
+    with pytest.raises(KeyboardInterrupt):
+      progress("pso", 1, 1.0, 16, 0.2)
+  assert calls == [("pso", 0, 1.0, 8, 0.1)]
 
 
 @pytest.mark.end_to_end
