@@ -105,39 +105,6 @@ def shard(batch):
   return jax.tree.map(one, batch), b
 
 
-@functools.cache
-def any_batch(f):
-  """``f``, a jitted function of ``shard``'s batches (and of scalars, unbatched), traced once for every batch size.
-
-  ``jax.jit`` traces its function again for each new shape, and a search's
-  batches pass through many of ``padded_size``'s sizes (a run of ``--preset
-  cmaes``, about 25).  Here ``f`` is exported (``jax.export``) at its first
-  call with a symbolic batch, a multiple of the device count, and each size
-  compiles (or reads from the compilation cache) that one program: the same
-  arithmetic, the same results bit for bit, where a traced first call of a
-  new size costs the rollout's tracing again (docs/speed.md, "one trace for
-  every batch size").  One export per shape of a row and dtypes.
-  """
-  programs = {}
-
-  def call(*args):
-    key = tuple((a.shape[1:] if a.ndim else None, a.dtype) for a in args)
-    if key not in programs:
-      n, sharding = _sharding()
-      whole = jax.sharding.NamedSharding(sharding.mesh, jax.sharding.PartitionSpec())
-      (k,) = jax.export.symbolic_shape("k")
-      specs = [
-        jax.ShapeDtypeStruct((n * k, *a.shape[1:]), a.dtype, sharding=sharding)
-        if a.ndim
-        else jax.ShapeDtypeStruct((), a.dtype, sharding=whole)
-        for a in args
-      ]
-      programs[key] = jax.jit(jax.export.export(f)(*specs).call)
-    return programs[key](*args)
-
-  return call
-
-
 def to_host(tree, b):
   """The first ``b`` rows of every leaf, as NumPy arrays: a batch that ``shard`` padded, cut back on the host.
 

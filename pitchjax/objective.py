@@ -597,12 +597,11 @@ class Problem:
     args = (model, self.n_steps, self.dt, integrator, cost)
     unroll = model.dynamics == "chain" and jax.default_backend() in UNROLL_STAGES_ON
     if kernel == "pallas":
-      self._eval = self._batches = _kernel_evaluator(*args, aim, banded)
+      self._eval = _kernel_evaluator(*args, aim, banded)
     else:
       self._eval = _evaluator(
         *args, self._components, aim, banded, with_trajectory=False, unroll=unroll, parameters=self.parameters
       )
-      self._batches = devices.any_batch(self._eval)  # the host's batches, of many sizes; a device loop's is one
     # The optimum's trajectory always has all its loads: every result reports them.  Without parameters, by
     # simulate's program (sim.trajectories) and the evaluation of its trajectories apart: one program less.
     if self.parameters:
@@ -640,7 +639,7 @@ class Problem:
     ``factors``, (P,) or (B, P), scale its ``parameters``; ``release_bands``, (na, 2) or (B, na, 2)
     (``release_bounds``' rows), replace its release bands."""
     *inputs, b = self._inputs(x, load_limits, factors, release_bands)
-    return self._penalized(devices.to_host(self._batches(*inputs), b))
+    return self._penalized(devices.to_host(self._eval(*inputs), b))
 
   def rollout(self, x, load_limits=None, factors=None, release_bands=None) -> tuple[Evaluation, sim.Trajectory]:
     """Evaluates a batch (B, dim) of timing vectors (s) and returns their trajectories too (``sim.simulate``'s)."""
@@ -679,8 +678,7 @@ class Problem:
     if self.parameters:
       raise ValueError("derivatives are of the model as loaded: make the problem without parameters")
     flat, limits, _, bands, b = self._inputs(x, load_limits, release_bands=release_bands)
-    linearize = devices.any_batch(self._linearize)
-    return devices.to_host(linearize(flat, limits, bands, jnp.asarray(width, flat.dtype)), b)
+    return devices.to_host(self._linearize(flat, limits, bands, jnp.asarray(width, flat.dtype)), b)
 
   @property
   def dim(self) -> int:

@@ -395,24 +395,3 @@ def test_package_import_asks_for_one_host_device_per_core():
   )
   devices, cores = run.stdout.split()
   assert devices == cores
-
-
-def test_any_batch_traces_once_for_every_size_and_computes_what_jit_does():
-  traces = []
-
-  @jax.jit
-  def f(x, scale):
-    traces.append(x.shape)
-    return {"sum": jnp.sum(jnp.sin(x) * scale, axis=1), "first": x[:, 0] ** 2}
-
-  g = devices.any_batch(f)
-  assert devices.any_batch(f) is g  # one per function: a Problem's programs are shared
-  scale = jnp.asarray(0.5)
-  for b in (3, 9, 21, 40):
-    x, n = devices.shard(jnp.linspace(-1.0, 2.0, 5 * b).reshape(b, 5))
-    got = devices.to_host(g(x, scale), n)
-    traces_before = len(traces)
-    want = devices.to_host(f(x, scale), n)
-    assert len(traces) == traces_before + 1  # jit traces each new size
-    jax.tree.map(np.testing.assert_array_equal, got, want)
-  assert len(traces) == 1 + 4  # the export's one trace, and jit's four
