@@ -376,8 +376,8 @@ def test_a_signal_whose_exception_python_drops_stops_the_run_at_its_next_iterati
   # the handler's KeyboardInterrupt and drops it; the run's progress callback raises it again.
   def collecting(phase, info):
     if phase == "start":
-      os.kill(os.getpid(), signal.SIGTERM)
-      for _ in range(10_000):  # bytecode for the interpreter to run the handler at
+      signal.raise_signal(signal.SIGTERM)  # to this thread: C's handler has run when it returns
+      for _ in range(10_000):  # bytecode for the interpreter to run Python's handler at, inside this callback
         pass
 
   calls = []
@@ -387,6 +387,8 @@ def test_a_signal_whose_exception_python_drops_stops_the_run_at_its_next_iterati
     gc.callbacks.append(collecting)
     try:
       gc.collect()
+    except KeyboardInterrupt:
+      pytest.fail("the handler ran outside the collector's callback: nothing was dropped")
     finally:
       gc.callbacks.remove(collecting)
     assert signals[-1] == signal.SIGTERM
