@@ -596,12 +596,22 @@ def _tradeoff(args):
     results.check_writable(args.out, "--out")
 
   bar = _FrontProgress()
-  try:
-    front = studies.tradeoff(
-      model, args.component, limits, config, lowest=args.lowest, n_levels=args.levels, seeds=args.seeds, progress=bar
-    )
-  finally:
-    bar.close()
+  with _interrupts() as signals:
+    try:
+      front = studies.tradeoff(
+        model,
+        args.component,
+        limits,
+        config,
+        lowest=args.lowest,
+        n_levels=args.levels,
+        seeds=args.seeds,
+        progress=_checked(bar, signals),
+      )
+    except KeyboardInterrupt:
+      raise _Interrupted(signals[-1], "nothing was written: a front does not resume, run it again") from None
+    finally:
+      bar.close()
   lines = studies.front_table(front)
   if front.failures:
     lines.append(

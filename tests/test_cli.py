@@ -263,6 +263,32 @@ def test_tradeoff_searches_with_the_preset_given(monkeypatch, capsys, preset):
   assert seen == [pitchjax.solve.preset(preset, seed=3, budget=500)]
 
 
+class _Unhandled(Exception):
+  """What SIGTERM raises in a test where the command under test has not installed its own handler."""
+
+
+def test_an_interrupted_tradeoff_says_so_and_writes_nothing(monkeypatch, tmp_path, capsys):
+  def tradeoff(model, component, limits, config, *, progress, **kwargs):
+    progress("searches", 0, 3, 8, 0.1)
+    signal.raise_signal(signal.SIGTERM)
+    progress("searches", 1, 3, 16, 0.2)  # raises, if the handler has not yet
+    pytest.fail("the signal did not stop the front")
+
+  def unhandled(signum, frame):
+    raise _Unhandled
+
+  monkeypatch.setattr(cli.studies, "tradeoff", tradeoff)
+  out = tmp_path / "front"
+  previous = signal.signal(signal.SIGTERM, unhandled)
+  try:
+    assert cli.main(["tradeoff", "--out", str(out)]) == 128 + signal.SIGTERM
+  finally:
+    signal.signal(signal.SIGTERM, previous)
+  last = capsys.readouterr().err.splitlines()[-1]
+  assert last == "pitchjax: interrupted: nothing was written: a front does not resume, run it again"
+  assert not (out / "front.md").exists()
+
+
 @pytest.mark.end_to_end
 def test_a_band_at_release_is_a_constraint_of_the_run_and_of_its_result(tmp_path, capsys):
   # Elbow -5 to -4 deg at release: no pitch of the tiny run meets it; the result says by how much it misses.
