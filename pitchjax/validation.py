@@ -3,7 +3,8 @@ reports (``literature.PITCHERS``), and how far from the published means.
 
 The quantities are read from a trajectory with MuJoCo C (``mujoco.mj_kinematics``
 , ``mj_comPos``, ``mj_comVel`` and ``mj_objectVelocity`` at every step boundary): the segments' angular
-velocities about the vertical (world y), the joints' peak velocities, the
+velocities about the vertical (world y) toward the plate (a segment's recoil away from it is not the
+published peak's), the joints' peak velocities, the
 trunk's tilt against the vertical at release (``model.TRUNK_TILTS``: forward, toward the
 plate, in the x-y plane; lateral, toward the glove side, in the y-z plane), the anatomical
 shoulder abduction at release (90 deg plus the model's angle), the times of the
@@ -55,16 +56,16 @@ def quantities(model: Model, traj: sim.Trajectory) -> dict:
   return {
     "ball_speed": float(np.linalg.norm(np.asarray(traj.ball_vel[-1], dtype=float))),
     "ball_velocity_x": float(traj.ball_vel[-1][0]),
-    "peak_pelvis_angular_velocity": float(np.abs(pelvis).max()),
-    "peak_thorax_angular_velocity": float(np.abs(thorax_w).max()),
+    "peak_pelvis_angular_velocity": float(pelvis.max()),
+    "peak_thorax_angular_velocity": float(thorax_w.max()),
     "peak_elbow_extension_velocity": float(extension.max()),
     "peak_shoulder_internal_rotation_velocity": float(internal.max()),
     "max_external_rotation": float(er.max()),
     "shoulder_abduction_at_release": float(90.0 + np.rad2deg(q[-1, j["shoulder_abduction"]])),
     "trunk_forward_tilt_at_release": float(forward_tilt),
     "trunk_lateral_tilt_at_release": float(lateral_tilt),
-    "time_of_peak_pelvis": float(time[np.abs(pelvis).argmax()] / duration),
-    "time_of_peak_thorax": float(time[np.abs(thorax_w).argmax()] / duration),
+    "time_of_peak_pelvis": float(time[pelvis.argmax()] / duration),
+    "time_of_peak_thorax": float(time[thorax_w.argmax()] / duration),
     "time_of_max_external_rotation": float(time[er.argmax()] / duration),
     "time_of_peak_elbow_extension_velocity": float(time[extension.argmax()] / duration),
     "elbow_varus": float(peak[loads_lib.NAMES.index("elbow_varus")]),

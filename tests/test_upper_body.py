@@ -222,12 +222,13 @@ def _two_states(q, qdot=None):
 
 
 def test_validation_reads_segment_spins_tilts_and_times(ub):
-  # Two states: at rest, then the pelvis opening at 1 rad/s, the thorax turning 2 rad/s on it, flexed 0.3 rad and
-  # tilted 0.2 rad toward the glove side (flexion first: the tilt is about the flexed frame's -x, so read without
-  # flexion), the arm abducted 0.1 rad above horizontal.
+  # Two states: the pelvis and the thorax turning away from the plate at 3 rad/s (a faster spin, but not the
+  # published peaks', which are toward the plate), then the pelvis opening at 1 rad/s, the thorax turning 2 rad/s on
+  # it, tilted 0.2 rad toward the glove side, the arm abducted 0.1 rad above horizontal.
   j = {name: i for i, name in enumerate(_UB.joints)}
   q, qdot = np.zeros((2, 10)), np.zeros((2, 10))
   q[1, j["lumbar_lateral"]], q[1, j["shoulder_abduction"]] = 0.2, 0.1
+  qdot[0, j["pelvis_rotation"]] = -3.0
   qdot[1, j["pelvis_rotation"]], qdot[1, j["lumbar_rotation"]] = 1.0, 2.0
   traj = _two_states(q, qdot)
   v = validation.quantities(ub, traj)
@@ -238,7 +239,7 @@ def test_validation_reads_segment_spins_tilts_and_times(ub):
   assert v["trunk_lateral_tilt_at_release"] == pytest.approx(np.rad2deg(0.2))
   assert v["trunk_forward_tilt_at_release"] == pytest.approx(0.0, abs=1e-9)
   assert v["shoulder_abduction_at_release"] == pytest.approx(90 + np.rad2deg(0.1))
-  assert v["time_of_peak_pelvis"] == pytest.approx(1.0)
+  assert v["time_of_peak_pelvis"] == v["time_of_peak_thorax"] == pytest.approx(1.0)
   assert v["elbow_varus"] == loads.NAMES.index("elbow_varus")
   with pytest.raises(ValueError, match="not the paper model"):
     validation.quantities(pitchjax.load_model(), traj)
