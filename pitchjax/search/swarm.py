@@ -29,7 +29,7 @@ _REASONS = {pso.MAX_ITERATIONS: "max iterations", pso.STALLED: "stall: relative 
 
 def batch(config, dim):
   """A generation of the swarms side by side."""
-  return swarm_size(config, dim) * min(config.restarts, parallel_swarms(config))
+  return swarm_size(config, dim) * parallel_swarms(config)
 
 
 def plan(config, dim, first):
@@ -37,7 +37,7 @@ def plan(config, dim, first):
   del first
   c = config
   sample = sample_size(c, dim)
-  parallel = min(c.restarts, parallel_swarms(c))
+  parallel = parallel_swarms(c)
   # Side by side, a slot's swarm may stop while the batch runs on for the others.
   per_swarm = sample + swarm_size(c, dim) * (max_iterations(c, dim) + 1)
   started = f", each the best of {sample} random timings" if sample else ""
@@ -56,13 +56,14 @@ def max_iterations(config, dim):
 
 
 def parallel_swarms(config) -> int:
-  """``config.parallel_swarms``, or by default all restarts on an accelerator and one on a CPU.
+  """How many swarms run side by side: ``config.parallel_swarms`` (at most the restarts), or by default all restarts
+  on an accelerator and one on a CPU.
 
   A GPU runs a batch of thousands in about the time of a hundred; a CPU runs
   no more rollouts per second in a larger batch (benchmarks/results/throughput.md).
   """
   if config.parallel_swarms is not None:
-    return config.parallel_swarms
+    return min(config.restarts, config.parallel_swarms)
   return 1 if jax.default_backend() == "cpu" else config.restarts
 
 
