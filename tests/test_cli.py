@@ -263,10 +263,6 @@ def test_tradeoff_searches_with_the_preset_given(monkeypatch, capsys, preset):
   assert seen == [pitchjax.solve.preset(preset, seed=3, budget=500)]
 
 
-class _Unhandled(Exception):
-  """What SIGTERM raises in a test where the command under test has not installed its own handler."""
-
-
 def test_an_interrupted_tradeoff_says_so_and_writes_nothing(monkeypatch, tmp_path, capsys):
   def tradeoff(model, component, limits, config, *, progress, **kwargs):
     progress("searches", 0, 3, 8, 0.1)
@@ -274,8 +270,8 @@ def test_an_interrupted_tradeoff_says_so_and_writes_nothing(monkeypatch, tmp_pat
     progress("searches", 1, 3, 16, 0.2)  # raises, if the handler has not yet
     pytest.fail("the signal did not stop the front")
 
-  def unhandled(signum, frame):
-    raise _Unhandled
+  def unhandled(signum, frame):  # the handler before the command's (without one, SIGTERM would end pytest)
+    pytest.fail("the command left SIGTERM to the handler it found")
 
   monkeypatch.setattr(cli.studies, "tradeoff", tradeoff)
   out = tmp_path / "front"
