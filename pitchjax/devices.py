@@ -23,7 +23,9 @@ _FLAG = "--xla_force_host_platform_device_count"
 # when one host device's thread reaches a collective 40 s after another, a guard against deadlock.  On a loaded
 # machine a device's thread can be starved that long: seen here on 2026-12-23 (two processes of pitchjax on the
 # 2-core CPU, one of them aborting in a rollout), and reproduced with a program whose device 0 computes 4 s before
-# an all-reduce under a 2 s limit.  The limit is raised to 10 minutes, unless the user has set it.
+# an all-reduce under a 2 s limit.  The limit is raised to 10 minutes, unless the user has set it.  (It is not
+# only starvation: on 2026-12-24 an all-reduce waited the whole 10 minutes for its second device, a deadlock in a
+# stream of eager programs on sharded arrays, which ``to_host`` keeps out of pitchjax: docs/speed.md.)
 _COLLECTIVE_TIMEOUT = "--xla_cpu_collective_call_terminate_timeout_seconds"
 _COLLECTIVE_TIMEOUT_S = 600
 
@@ -110,8 +112,8 @@ def to_host(tree, b):
 
   Each device's rows are copied to the host as they are: no program runs, where
   ``unpad``'s slice of a sharded array is a program with a collective (an
-  all-gather across the host's devices), which a 2-core machine's XLA let
-  stall past its 40 s limit in a long search (the process is then killed).
+  all-gather across the host's devices), and XLA's CPU collectives have
+  deadlocked on a stream of such programs (docs/speed.md, "Host devices").
   """
   return jax.tree.map(lambda a: np.asarray(a)[:b], tree)
 

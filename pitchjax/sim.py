@@ -516,7 +516,8 @@ def simulate(
       they are computed either way (``trajectories``: one program for both).
 
   Returns:
-    The trajectory, with the timings' batch shape in front of every field.
+    The trajectory, with the timings' batch shape in front of every field, on the
+    default device (whatever devices computed it).
 
   Raises:
     ValueError: bad timings (see ``pitchjax.timings.validate``), duration, step,
@@ -539,4 +540,7 @@ def simulate(
   traj = trajectories(model, n_steps, dt, integrator)(flat, jnp.asarray(width, dtype))
   if not loads:
     traj = traj._replace(loads=None, load_peak=None)
-  return jax.tree.map(lambda a: jnp.reshape(a, batch + a.shape[1:]), devices.unpad(traj, b))
+  # A concrete trajectory comes to the host, as ``Problem``'s do (``devices.to_host``): one left sharded over the
+  # host's devices makes every eager operation on it a program of them all, with collectives (docs/speed.md).
+  rows = devices.unpad(traj, b) if isinstance(flat, jax.core.Tracer) else devices.to_host(traj, b)
+  return jax.tree.map(lambda a: jnp.reshape(jnp.asarray(a), batch + a.shape[1:]), rows)

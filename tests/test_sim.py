@@ -385,6 +385,16 @@ def test_shard_pads_to_a_few_sizes_and_unpad_cuts_back():
   assert sizes == sorted(sizes) and len(set(sizes)) <= 4 * 10 + 1  # four an octave from 8 to 8192
 
 
+@pytest.mark.skipif(jax.device_count() < 2, reason="one device: nothing is sharded")
+def test_a_simulated_trajectory_lives_on_one_device(arm, random_x):
+  # Computed sharded over the host's devices, it comes back to one: eager operations on it are then no programs
+  # of every device with collectives, a stream of which deadlocked XLA's CPU collectives (docs/speed.md).
+  traj = sim.simulate(arm, random_x, loads=True)
+  assert all(len(leaf.devices()) == 1 for leaf in jax.tree.leaves(traj))
+  traced = jax.jit(lambda x: sim.simulate(arm, x, validate=False).ball_vel[..., -1, 0])(random_x)
+  np.testing.assert_allclose(traced, traj.ball_vel[..., -1, 0], rtol=1e-6)  # and traced, it is simulated the same
+
+
 def test_package_import_asks_for_one_host_device_per_core():
   run = subprocess.run(
     [sys.executable, "-c", "import os, jax, pitchjax; print(jax.device_count(), len(os.sched_getaffinity(0)))"],
