@@ -618,6 +618,16 @@ def _tradeoff(args):
       "Search failures (the limits whose searches alone fell short of the front, lifted by a warm start from a "
       f"tighter limit's optimum): {front.failures}"
     )
+  taken = [
+    f"{'none' if np.isinf(p.limit) else f'{p.limit:g}'} <- {p.taken_from:g}"
+    for p in front.points
+    if p.taken_from is not None
+  ]
+  if taken:
+    lines.append(
+      "The budget spent before a warm start could lift them, these limits stand at a tighter limit's optimum "
+      f"(limit <- the tighter one): {', '.join(taken)}"
+    )
   print("\n".join(lines))
   lines += ["", *studies.front_story(front, functools.partial(results.active_constraints, model=model))]
   if args.out is not None:
@@ -629,6 +639,7 @@ def _tradeoff(args):
           "limit": None if np.isinf(p.limit) else p.limit,
           "peak": p.peak,
           "searched": [None if np.isnan(v) else v for v in p.searched],
+          "taken_from": p.taken_from,
           **results.result_document(p.result, model),
         }
         for p in front.points

@@ -12,7 +12,9 @@ optimum is feasible under it.  Searches fail all the same (a swarm falls into
 a basin where the limit does not bind), so the front then polishes a limit's
 result from a tighter limit's faster optimum (a warm start) until it is
 monotone, and names the limits where the searches alone fell short
-(``Front.failures``) instead of hiding them.
+(``Front.failures``) instead of hiding them.  Where a search's budget left no
+rollout for its warm start, the tighter optimum itself stands for the looser
+limit (``Point.taken_from``).
 """
 
 import dataclasses
@@ -38,6 +40,9 @@ class Point(NamedTuple):
     feasible: that optimum meets every constraint within the report tolerance.
     result: its ``solve.Result``.
     searched: the v_x that each seed's search reached alone, before warm starts (NaN: infeasible).
+    taken_from: None, or the tighter limit whose optimum stands here: faster
+      than this limit's own searches and their warm starts, which its budget
+      stopped (it meets the tighter limit, so this one).
   """
 
   limit: float
@@ -46,6 +51,7 @@ class Point(NamedTuple):
   feasible: bool
   result: solve.Result
   searched: tuple = ()
+  taken_from: float | None = None
 
   @property
   def alone(self) -> float:
@@ -62,7 +68,8 @@ class Front(NamedTuple):
   @property
   def failures(self) -> list[float]:
     """The limits whose searches alone all fell short of the front's v_x there (by more than 1e-3 m/s), which
-    warm starts from a neighbouring limit's optimum reached: search failures."""
+    warm starts from a tighter limit's optimum reached, or that optimum itself (``Point.taken_from``): search
+    failures."""
     return [p.limit for p in self.points if p.alone < p.vx - _SLACK]
 
   @property
@@ -203,12 +210,16 @@ def tradeoff(
       break
     polish(starts, f"warm start {n}")
 
-  points = []
+  # A bound still slower than a tighter one (its warm start stopped by the budget) takes the tighter optimum.
+  points, lead = [], 0
   for g, bound in enumerate([*limits, np.inf]):
-    r = found[groups[g][0]][best(g)[0]]
+    if best(g)[1] > best(lead)[1]:
+      lead = g
+    own = best(g)[1] + _SLACK >= best(lead)[1]
+    r = found[groups[g if own else lead][0]][best(g if own else lead)[0]]
     feasible = bool(objective.feasible_within_tolerance(r.evaluation))
     peak = float(np.max(r.trajectory.load_peak[:, i]))
-    points.append(Point(float(bound), vx(r), peak, feasible, r, searched[g]))
+    points.append(Point(float(bound), vx(r), peak, feasible, r, searched[g], None if own else float(limits[lead])))
   return Front(component, points)
 
 
