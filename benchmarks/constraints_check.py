@@ -24,7 +24,6 @@ import argparse
 import json
 import pathlib
 
-import jax.numpy as jnp
 import numpy as np
 
 import pitchjax
@@ -72,13 +71,6 @@ def _over(time, peak, limit):
   return 1e3 * float(np.sum(np.diff(time)[over])), 1e3 * float(time[:-1][over][0])
 
 
-def _miss(arm, q, qdot):
-  """How far (m) the ball released at the end state (q, qdot) misses the zone at the plate (``flight.miss``)."""
-  q, qdot = (jnp.asarray(np.asarray(v, float), arm.params.t_max.dtype) for v in (q, qdot))
-  pos, vel = pitchjax.sim.ball_state(arm, q, qdot)
-  return float(flight.miss(arm, q, qdot, pos, vel, flight.Aim()))
-
-
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--timings", nargs="+", help="timing or result files (default: see the docstring)")
@@ -120,9 +112,8 @@ def main():
     ref = reference.rollout(arm, x, n_fine, duration / n_fine, "rk4", with_loads=True)
     varus = loads.NAMES.index("elbow_varus")
     varus_peaks = float(np.asarray(traj.load_peak)[:, varus].max()), float(ref.load_peak[:, varus].max())
-    misses = [
-      100 * _miss(arm, q_end, v_end) for q_end, v_end in ((traj.q[-1], traj.qdot[-1]), (ref.q[-1], ref.qdot[-1]))
-    ]
+    ends = ((traj.q[-1], traj.qdot[-1]), (ref.q[-1], ref.qdot[-1]))
+    misses = [100 * flight.miss_from_state(arm, q_end, v_end) for q_end, v_end in ends]
     peak, ref_peak = np.asarray(traj.mtg_peak).max(axis=0), ref.mtg_peak.max(axis=0)
     q, q_ref = np.rad2deg(np.asarray(traj.q)), np.rad2deg(ref.q)
     rom = np.asarray(paper.ROM_DEG)

@@ -94,7 +94,8 @@ def main():
       "",
       "MuJoCo C at 1e-5 s (RK4), per joint "
       f"({', '.join(model.joints)}): torque over T_max (N m) {np.round(check.torque, 1).tolist()}; "
-      f"ROM excess (deg) {np.round(check.rom, 2).tolist()}.",
+      f"ROM excess (deg) {np.round(check.rom, 2).tolist()}; the ball released there misses the zone by "
+      f"{check.miss:.3f} m (0: a strike).",
       "",
       *validation.table(values),
       "",

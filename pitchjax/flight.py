@@ -280,6 +280,14 @@ def miss(model: Model, q, qdot, ball_pos, ball_vel, aim: Aim):
   return jnp.maximum(jnp.sqrt(d2 + 1e-12) - aim.tolerance, 0.0)
 
 
+def miss_from_state(model: Model, q, qdot, aim: Aim | None = None) -> float:
+  """``miss`` of the ball released at a state (q, qdot) (rad, rad/s; any rollout's, MuJoCo C's too), in m;
+  ``aim`` None: the zone."""
+  q, qdot = (jnp.asarray(np.asarray(v, float), model.params.t_max.dtype) for v in (q, qdot))
+  pos, vel = sim.ball_state(model, q, qdot)
+  return float(miss(model, q, qdot, pos, vel, Aim() if aim is None else aim))
+
+
 def check_field(field: Field):
   """Raises ``ValueError`` unless its distances are >= 0, the stride short of the plate and the zone in order."""
   for name in ("stride", "rubber_to_plate", "mound", "plate_width"):

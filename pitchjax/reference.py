@@ -15,7 +15,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from pitchjax import loads
+from pitchjax import flight, loads
 from pitchjax import model as model_lib
 from pitchjax.model import Model
 
@@ -163,6 +163,7 @@ class Check(NamedTuple):
     release_deg: (nj,) the angles at release (deg).
     load_peak: (12,) each joint-load component's peak magnitude (N, N m; ``pitchjax.loads.NAMES``).
     ball_vel: (3,) the ball's velocity at release (m/s).
+    miss: how far (m) the ball released there misses the zone at the plate (``flight.miss``; 0: a strike).
   """
 
   torque: np.ndarray
@@ -170,6 +171,7 @@ class Check(NamedTuple):
   release_deg: np.ndarray
   load_peak: np.ndarray
   ball_vel: np.ndarray
+  miss: float
 
 
 def fine_check(model: Model, x, duration: float | None = None, dt: float = FINE_DT) -> Check:
@@ -180,4 +182,5 @@ def fine_check(model: Model, x, duration: float | None = None, dt: float = FINE_
   t_max = np.asarray(model_lib.joint_t_max(model.params), dtype=float)
   q = np.rad2deg(ref.q)
   rom = np.maximum(np.maximum(model.rom_deg[:, 0] - q.min(0), q.max(0) - model.rom_deg[:, 1]), 0)
-  return Check(np.maximum(ref.mtg_peak.max(0) - t_max, 0), rom, q[-1], ref.load_peak.max(0), ref.ball_vel)
+  miss = flight.miss_from_state(model, ref.q[-1], ref.qdot[-1])
+  return Check(np.maximum(ref.mtg_peak.max(0) - t_max, 0), rom, q[-1], ref.load_peak.max(0), ref.ball_vel, miss)

@@ -89,6 +89,8 @@ def test_the_fine_check_reads_what_the_rollout_reads(x64, random_x):
   np.testing.assert_allclose(check.release_deg, q[-1], atol=1e-6)
   np.testing.assert_allclose(check.load_peak, np.asarray(traj.load_peak).max(0), rtol=_TOL_64)
   np.testing.assert_allclose(check.ball_vel, traj.ball_vel[-1], atol=1e-9)
+  assert check.miss == pytest.approx(pitchjax.flight.miss_from_state(arm, traj.q[-1], traj.qdot[-1]), abs=1e-6)
+  assert check.miss > 0  # a random point misses the zone
   assert check.torque.max() > 0 and check.torque.min() == 0  # a random point breaks some limits, not all
 
 
