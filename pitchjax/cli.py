@@ -132,6 +132,14 @@ def _parser():
     metavar="MTGS",
     help="MTGs the CMA-ES runs hold off, comma-separated (e.g. IR; --preset cmaes; the polish searches every timing)",
   )
+  o.add_argument(
+    "--start-from",
+    nargs="+",
+    default=None,
+    metavar="FILE",
+    help="timing or result files the first stage starts from (--method patternsearch or gradient; with --polish N "
+    "pattern search polishes the best N of them)",
+  )
   for flag, name in _LOAD_FLAGS.items():
     unit = loads.COMPONENTS[name].unit
     o.add_argument(flag, type=float, default=None, metavar=unit.replace(" ", "_"), help=f"limit |{name}| ({unit})")
@@ -348,6 +356,9 @@ def _optimize(args):
       "target": args.target,
       "target_tolerance": args.target_tolerance,
       "held_off": None if args.held_off is None else tuple(n.strip() for n in args.held_off.split(",")),
+      "start_points": None
+      if args.start_from is None
+      else tuple(tuple(np.asarray(timings_lib.as_array(timings_lib.load(f))).tolist()) for f in args.start_from),
     }.items()
     if v is not None
   }
@@ -370,6 +381,7 @@ def _optimize(args):
   # A band's angle and an MTG held off are the model's: checked before --out is made.
   objective.release_bounds(model.definition, config.release_limits)
   cmaes.held_off(model.definition, config.held_off)
+  solve.check_start_points(model, config)
   if args.plots and args.out is None:
     raise ValueError("--plots writes next to result.json: give --out DIR")
   with contextlib.ExitStack() as stack:

@@ -84,6 +84,12 @@ class Config:
       the problem (the stages after it search every timing). A search told which
       MTG the best point leaves off (internal rotation under a varus limit:
       docs/optimizers.md, "An MTG held off") reaches it far more often.
+    start_points: None, or timing vectors (K, 2 nm) that the first stage (a
+      pattern search or the gradient stage) starts from instead of its own (the
+      box's middle, random timings, a sample): a search warm-started from
+      known optima, e.g. the strike from the fastest pitches'
+      (docs/upper-body.md 10.6). The stage takes the best ``polish`` (pattern
+      search) or ``starts`` (gradient) of them, one per basin.
     polish: how many of the points the stage before it ended at pattern search
       polishes, one after another, the best first and one per basin
       (``search.run.distinct``); MATLAB's hybrid function polishes one, the best.
@@ -135,6 +141,7 @@ class Config:
   search_loop: str = "host"
   kernel: str = "xla"
   held_off: tuple = ()
+  start_points: tuple | None = None
   polish: int = 1
   starts: int = 8
   gradient_iterations: int = 40
@@ -169,6 +176,16 @@ class Config:
     object.__setattr__(self, "held_off", tuple(self.held_off))  # a list from JSON (a checkpoint) or TOML
     if self.held_off and "cmaes" not in stages:
       raise ValueError(f"held_off is the CMA-ES runs' restriction: the method needs a cmaes stage, got {self.method!r}")
+    if self.start_points is not None:
+      try:
+        x = np.asarray(self.start_points, dtype=float)
+      except (TypeError, ValueError):
+        x = None
+      if x is None or x.ndim != 2 or len(x) == 0 or not np.all(np.isfinite(x)):
+        raise ValueError(f"start_points must be a non-empty list of timing vectors (s), got {self.start_points!r}")
+      if stages[0] not in _STARTED:
+        raise ValueError(f"start points are for a method that begins with {' or '.join(_STARTED)}, got {self.method!r}")
+      object.__setattr__(self, "start_points", tuple(map(tuple, x.tolist())))  # lists from JSON (a checkpoint)
     if self.kernel not in objective.KERNELS:
       raise ValueError(f"kernel must be one of {objective.KERNELS}, got {self.kernel!r}")
     if self.kernel == "pallas" and self.load_limits:
@@ -213,6 +230,23 @@ class Config:
   def stages(self) -> list[str]:
     """The method's stages, in order."""
     return self.method.split("+")
+
+
+# The stages that take points to start from (Config.start_points): they polish what a stage before them ended at.
+_STARTED = ("patternsearch", "gradient")
+
+
+def check_start_points(model: Model, config: Config):
+  """Raises ``ValueError`` unless ``config.start_points`` (if any) are ``model``'s timing vectors in its box."""
+  if config.start_points is None:
+    return
+  x = np.asarray(config.start_points)
+  duration = model.definition.duration if config.duration is None else config.duration
+  if x.shape[1] != model.n_timings:
+    name, n = model.definition.name, model.n_timings
+    raise ValueError(f"a start point of the {name} model has {n} timings, got {x.shape[1]}")
+  if np.any(x < 0) or np.any(x > duration):
+    raise ValueError(f"start points' timings must lie in [0, {duration:g}] s, the duration")
 
 
 def _is_number(v):
@@ -349,6 +383,7 @@ def optimize(
     if resume.get("athlete", model.athlete.to_dict()) != model.athlete.to_dict():
       raise ValueError(f"the checkpoint is of another athlete ({resume['athlete']}): load that one's model")
   config = dataclasses.replace(config or preset("default"), **overrides)
+  check_start_points(model, config)
   problem = objective_of(model, config)
   run = run_lib.Run(problem, config, progress, checkpoint, resume)
   work = _stages(run, jax.random.key(config.seed))
@@ -368,6 +403,8 @@ def _stages(run, key):
   requests (``search.run.Evaluate``, ``Linearize``) the run makes; it ends at the last stage's end or the budget's."""
   starts = None
   try:
+    if run.config.start_points is not None:
+      starts = yield from run.unit("start points", lambda: pattern.start(run, run.config.start_points))
     for name in run.config.stages:
       starts = yield from STAGES[name].run(run, key, starts)
   except run_lib.OutOfBudget as e:

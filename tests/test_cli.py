@@ -17,6 +17,7 @@ import pytest
 import pitchjax
 from pitchjax import cli, paper, plots, results
 
+_OPTIMUM = str(pathlib.Path(__file__).resolve().parent / "data" / "optimum_27149.json")  # the paper's best known
 _KEYS = {"ball_velocity", "ball_speed", "ball_speed_mph", "release_angles_deg", "timings"}
 
 
@@ -240,6 +241,9 @@ def test_optimize_writes_result_trajectory_and_plots_then_renders_and_repeats(tm
     (["--preset", "cmaes", "--held-off", "IR,KNEE"], "no MTG 'KNEE' in the paper model"),
     (["--preset", "cmaes", "--held-off", "IR,"], "no MTG '' in the paper model"),
     (["--held-off", "IR"], "needs a cmaes stage"),
+    (["--method", "patternsearch", "--start-from", "nowhere.json"], "no such file: nowhere.json"),
+    (["--start-from", _OPTIMUM], "begins with patternsearch or gradient"),
+    (["--method", "gradient", "--model", "upper-body", "--start-from", _OPTIMUM], "has 40 timings, got 14"),
   ],
 )
 def test_optimize_bad_options(tmp_path, capsys, args, message):

@@ -1,6 +1,7 @@
 """optimize(): the hybrid keeps pattern search only if it is better, and reports every stage."""
 
 import dataclasses
+import json
 import pathlib
 import sys
 
@@ -140,6 +141,10 @@ def test_penalized_swarms_then_pattern_search_from_several_ends(arm):
     ({"initial_mesh_size": 0}, "initial_mesh_size"),
     ({"method": "cmaes", "held_off": "IR"}, "held_off must be a sequence"),
     ({"method": "pso", "held_off": ("IR",)}, "needs a cmaes stage"),
+    ({"method": "patternsearch", "start_points": [[0.0, 0.01], [0.0]]}, "non-empty list of timing vectors"),
+    ({"method": "patternsearch", "start_points": []}, "non-empty list of timing vectors"),
+    ({"method": "patternsearch", "start_points": [[0.0, np.nan]]}, "non-empty list of timing vectors"),
+    ({"method": "pso", "start_points": [[0.0] * 14]}, "begins with patternsearch or gradient"),
   ],
 )
 def test_bad_configuration(overrides, message):
@@ -243,6 +248,26 @@ def test_cmaes_runs_hold_off_the_mtgs_they_are_told_to(arm, held_off):
   assert np.all(np.delete(x, pairs) != 0.0)
   with pytest.raises(ValueError, match="no MTG 'KNEE' in the paper model"):
     solve.optimize(arm, config, held_off=("KNEE",))
+
+
+@pytest.mark.end_to_end
+def test_a_pattern_search_from_start_points_starts_at_them_and_resumes(arm):
+  # Started from the paper's best known optimum and a random point, the search's first unit is the two points
+  # evaluated, its polish the better one's; a checkpoint's JSON gives the same configuration back.
+  best = np.asarray(timings.as_array(timings.load(_ROOT / "tests" / "data" / "optimum_27149.json")), float)
+  other = np.asarray(arm.definition.duration * np.random.default_rng(0).uniform(size=arm.n_timings))
+  states = []
+  config = solve.preset("matlab", method="patternsearch", start_points=[best.tolist(), other], budget=200)
+  r = solve.optimize(arm, config, checkpoint=states.append)
+  assert [s["method"] for s in r.stages][0] == "patternsearch" and r.n_rollouts <= 200 and r.budget_spent
+  starts = states[0]["finished"]["start points"]
+  assert len(starts) == 2 and np.allclose(starts[0][0], best, atol=1e-7) and starts[0][1] < starts[1][1]
+  assert float(objective.walled_cost(r.evaluation, config.cost)) <= starts[0][1]  # the best evaluated: no worse
+  assert solve.checkpoint_config(json.loads(json.dumps(states[-1]))) == config
+  with pytest.raises(ValueError, match="has 14 timings, got 3"):
+    solve.optimize(arm, config, start_points=[[0.0, 0.01, 0.02]])
+  with pytest.raises(ValueError, match=r"must lie in \[0, 0.06\] s"):
+    solve.optimize(arm, config, start_points=[[0.07] * 14])
 
 
 def test_cmaes_without_its_package_says_which_to_install(arm, monkeypatch):

@@ -52,10 +52,10 @@ def polish(run, starts, stage):
 
 
 def start(run, x):
-  """The point ``x`` and its paper's cost, evaluated: a pattern search's start (a list of one point)."""
-  x = np.asarray(x, run.dtype)
-  _, walled = yield from run.evaluate(x[None])
-  return [(x, float(walled[0]))]
+  """The point ``x`` (or points, (K, D)) and its paper's cost, evaluated: a pattern search's starts (a list)."""
+  x = np.atleast_2d(np.asarray(x, run.dtype))
+  _, walled = yield from run.evaluate(x)
+  return [(xi, float(f)) for xi, f in zip(x, walled, strict=True)]
 
 
 def _search(run, x, f, name):
