@@ -656,6 +656,10 @@ def plan(config: Config, dim: int) -> list[tuple[str, int]]:
   ``Config.budget``; a linearization counted at ``Config.gradient_price``).
 
   A swarm stops on its stall test long before ``max_iterations`` as a rule:
-  the bound is what a run can take, not what it takes.
+  the bound is what a run can take, not what it takes.  Given start points
+  (``Config.start_points``), their evaluation comes first and the first stage
+  polishes them.
   """
-  return [STAGES[name].plan(config, dim, i == 0) for i, name in enumerate(config.stages)]
+  k = 0 if config.start_points is None else len(config.start_points)
+  given = [(f"{k} start point(s)", k)] if k else []
+  return given + [STAGES[name].plan(config, dim, i == 0 and not given) for i, name in enumerate(config.stages)]

@@ -264,6 +264,10 @@ def test_a_pattern_search_from_start_points_starts_at_them_and_resumes(arm):
   assert len(starts) == 2 and np.allclose(starts[0][0], best, atol=1e-7) and starts[0][1] < starts[1][1]
   assert float(objective.walled_cost(r.evaluation, config.cost)) <= starts[0][1]  # the best evaluated: no worse
   assert solve.checkpoint_config(json.loads(json.dumps(states[-1]))) == config
+  # The plan says so: the points first, then the stage from them (the gradient's without its sample).
+  assert solve.plan(config, arm.n_timings)[0] == ("2 start point(s)", 2)
+  gradient = solve.plan(dataclasses.replace(config, method="gradient", initial_sample=2000), arm.n_timings)
+  assert gradient[1][0].startswith("the augmented Lagrangian from 8 start(s)")
   with pytest.raises(ValueError, match="has 14 timings, got 3"):
     solve.optimize(arm, config, start_points=[[0.0, 0.01, 0.02]])
   with pytest.raises(ValueError, match=r"must lie in \[0, 0.06\] s"):
