@@ -299,17 +299,23 @@ def test_the_front_reports_the_limits_whose_searches_alone_fell_short():
     studies.tradeoff(None, seeds=0)
 
 
+@pytest.mark.end_to_end
 def test_a_limit_whose_warm_start_the_budget_stopped_takes_the_tighter_optimum(monkeypatch):
   """With no rollout left for the warm starts (``polish`` evaluating nothing, as when every search spent its
   budget), a looser limit slower than a tighter one stands at the tighter optimum, which meets both limits."""
   monkeypatch.setattr(pitchjax.solve.SideBySide, "polish", lambda self, starts, stage: self._drive({}))
   tiny = pitchjax.solve.preset("matlab", swarm_size=8, max_iterations=3, initial_sample=16, penalty=0.3, budget=1000)
-  front = studies.tradeoff(pitchjax.load_model(), "elbow_varus", [60.0, 90.0, 120.0], tiny)
-  vx = [np.nan_to_num(p.vx, nan=-np.inf) for p in front.points]
-  assert vx == sorted(vx)  # monotone
+  arm = pitchjax.load_model()
+  for seed in range(5):  # the first seed whose searches alone are not monotone (float32: seed 0, float64: another)
+    front = studies.tradeoff(arm, "elbow_varus", [60.0, 90.0, 120.0], dataclasses.replace(tiny, seed=seed))
+    vx = [np.nan_to_num(p.vx, nan=-np.inf) for p in front.points]
+    assert vx == sorted(vx)  # monotone either way
+    taken = [p for p in front.points if p.taken_from is not None]
+    if taken:
+      break
+  else:
+    pytest.fail("no seed of five gave searches whose front alone is not monotone: the case is not exercised")
   by_limit = {p.limit: p for p in front.points}
-  taken = [p for p in front.points if p.taken_from is not None]
-  assert taken  # seed 0's 120 N m search alone ends slower than 90 N m's (checked), so this case is exercised
   for p in taken:
     tighter = by_limit[p.taken_from]
     assert p.taken_from < p.limit and tighter.taken_from is None and p.result is tighter.result
