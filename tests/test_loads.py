@@ -4,6 +4,7 @@ import dataclasses
 import functools
 import json
 import pathlib
+import types
 import unittest.mock
 
 import jax
@@ -299,27 +300,35 @@ def test_the_front_reports_the_limits_whose_searches_alone_fell_short():
     studies.tradeoff(None, seeds=0)
 
 
-@pytest.mark.end_to_end
 def test_a_limit_whose_warm_start_the_budget_stopped_takes_the_tighter_optimum(monkeypatch):
-  """With no rollout left for the warm starts (``polish`` evaluating nothing, as when every search spent its
-  budget), a looser limit slower than a tighter one stands at the tighter optimum, which meets both limits."""
-  monkeypatch.setattr(pitchjax.solve.SideBySide, "polish", lambda self, starts, stage: self._drive({}))
-  tiny = pitchjax.solve.preset("matlab", swarm_size=8, max_iterations=3, initial_sample=16, penalty=0.3, budget=1000)
-  arm = pitchjax.load_model()
-  for seed in range(5):  # the first seed whose searches alone are not monotone (float32: seed 0, float64: another)
-    front = studies.tradeoff(arm, "elbow_varus", [60.0, 90.0, 120.0], dataclasses.replace(tiny, seed=seed))
-    vx = [np.nan_to_num(p.vx, nan=-np.inf) for p in front.points]
-    assert vx == sorted(vx)  # monotone either way
-    taken = [p for p in front.points if p.taken_from is not None]
-    if taken:
-      break
-  else:
-    pytest.fail("no seed of five gave searches whose front alone is not monotone: the case is not exercised")
-  by_limit = {p.limit: p for p in front.points}
-  for p in taken:
-    tighter = by_limit[p.taken_from]
-    assert p.taken_from < p.limit and tighter.taken_from is None and p.result is tighter.result
-    assert p.alone < p.vx and p.limit in front.failures
+  """Searches that spent their budget (their warm starts move nothing): a looser limit slower than a tighter one
+  stands at the tighter optimum, which meets both limits, and says so."""
+  alone = {60.0: 20.0, 90.0: 25.0, 120.0: 22.0, None: 24.0}  # v_x each limit's search ends at (None: no limit)
+
+  class Spent:
+    def __init__(self, model, configs, progress=None):
+      limits = [(c.load_limits or {}).get("elbow_varus") for c in configs]
+      self.results = [
+        types.SimpleNamespace(
+          evaluation=types.SimpleNamespace(cost=-alone[v], **dict.fromkeys(objective.REPORT_TOLERANCE, np.zeros(1))),
+          trajectory=types.SimpleNamespace(load_peak=np.full((2, len(loads.NAMES)), 50.0)),
+          timings=np.zeros(14),
+        )
+        for v in limits
+      ]
+
+    def run(self):
+      return list(self.results)
+
+    def polish(self, starts, stage):
+      return list(self.results)  # no rollout left: every search ends where it was
+
+  monkeypatch.setattr(studies.solve, "SideBySide", Spent)
+  front = studies.tradeoff(None, "elbow_varus", [60.0, 90.0, 120.0])
+  assert [p.vx for p in front.points] == [20.0, 25.0, 25.0, 25.0]  # monotone
+  assert [p.taken_from for p in front.points] == [None, None, 90.0, 90.0]
+  assert front.points[2].result is front.points[1].result is front.points[3].result
+  assert front.failures == [120.0, np.inf] and [p.alone for p in front.points] == [20.0, 25.0, 22.0, 24.0]
 
 
 @pytest.mark.end_to_end
