@@ -182,9 +182,19 @@ def tradeoff(
     v = np.nan_to_num([vx(found[r][j]) for j in idx], nan=-np.inf)
     return idx[int(np.argmax(v))], float(np.max(v))
 
-  def optimum(g):
-    """Bound g's fastest optimum's timings (2 nm,)."""
-    return timings_lib.as_array(found[groups[g][0]][best(g)[0]].timings)
+  def result(g):
+    """Bound g's best search's result."""
+    return found[groups[g][0]][best(g)[0]]
+
+  def ahead():
+    """Per bound, the tighter bound whose optimum beats its own by more than the slack (the fastest so far), or
+    None: where the front is not yet monotone."""
+    faster, lead = [], 0  # lead: the bound of the fastest optimum under the bounds so far
+    for g in range(len(groups)):
+      faster.append(lead if best(lead)[1] > best(g)[1] + _SLACK else None)
+      if best(g)[1] > best(lead)[1]:
+        lead = g
+    return faster
 
   def polish(starts, stage):
     """Pattern search of each bound g's best search from ``starts[g]``, side by side within each runner."""
@@ -200,26 +210,19 @@ def tradeoff(
   # from the next looser optimum instead, which breaks the limit, was tried: pattern search by the paper's cost
   # ended within about 50 polls, no better (docs/loads.md).
   for n in range(1, len(groups)):
-    starts, lead = {}, 0  # lead: the bound of the fastest optimum under the bounds so far
-    for g in range(len(groups)):
-      if best(lead)[1] > best(g)[1] + _SLACK:
-        starts[g] = optimum(lead)
-      elif best(g)[1] > best(lead)[1]:
-        lead = g
+    starts = {g: timings_lib.as_array(result(lead).timings) for g, lead in enumerate(ahead()) if lead is not None}
     if not starts:
       break
     polish(starts, f"warm start {n}")
 
   # A bound still slower than a tighter one (its warm start stopped by the budget) takes the tighter optimum.
-  points, lead = [], 0
-  for g, bound in enumerate([*limits, np.inf]):
-    if best(g)[1] > best(lead)[1]:
-      lead = g
-    own = best(g)[1] + _SLACK >= best(lead)[1]
-    r = found[groups[g if own else lead][0]][best(g if own else lead)[0]]
+  points = []
+  for g, (bound, lead) in enumerate(zip([*limits, np.inf], ahead(), strict=True)):
+    r = result(g if lead is None else lead)
     feasible = bool(objective.feasible_within_tolerance(r.evaluation))
     peak = float(np.max(r.trajectory.load_peak[:, i]))
-    points.append(Point(float(bound), vx(r), peak, feasible, r, searched[g], None if own else float(limits[lead])))
+    taken = None if lead is None else float(limits[lead])
+    points.append(Point(float(bound), vx(r), peak, feasible, r, searched[g], taken))
   return Front(component, points)
 
 
