@@ -88,7 +88,13 @@ def config(method: str, problem: str, seed: int, quick: bool = False) -> solve.C
   return solve.preset(name, **{**overrides, **settings, **extra, "seed": seed})
 
 
-def gradient_price(problem: objective.Problem, batch: int = 16, repeats: int = 3) -> float:
+def price_batch(quick: bool = False) -> int:
+  """The batch a linearization's price is measured at: the gradient runs' starts (16, or ``QUICK``'s), so that the
+  measurement compiles no program the runs do not use."""
+  return QUICK["starts"] if quick else METHODS["gradient"][1]["starts"]
+
+
+def gradient_price(problem: objective.Problem, batch: int, repeats: int = 3) -> float:
   """A linearization's cost in rollouts: the time of a batch of ``batch`` linearized over one rolled out."""
   x = timings.random_valid(1, batch)
   jax.block_until_ready(problem.eval(x))
@@ -235,8 +241,9 @@ def main():
     if unknown:
       parser.error(f"unknown {name}(s): {', '.join(sorted(unknown))}; one of {', '.join(known)}")
   arm = pitchjax.load_model()
-  price = gradient_price(solve.objective_of(arm, config("default", "vx", 0)))
-  print(f"a linearization costs {price:.1f} rollouts here (batch 16)", flush=True)
+  batch = price_batch(args.quick)
+  price = gradient_price(solve.objective_of(arm, config("default", "vx", 0)), batch)
+  print(f"a linearization costs {price:.1f} rollouts here (batch {batch})", flush=True)
   log = pathlib.Path(args.log)
   rows = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
   rows = [r for r in rows if r.get("quick", False) == args.quick]  # a quick run neither skips nor joins a full one
@@ -260,8 +267,8 @@ def main():
     "# The searches over seeds (benchmarks/pso_vs_gradient.py)",
     "",
     head,
-    f"A linearization costs {price:.1f} rollouts here (batch 16, measured in this run); rollout-equivalents are the "
-    "rollouts plus the linearizations at the price measured in the row's own run (kept in the log). A hit: "
+    f"A linearization costs {price:.1f} rollouts here (batch {batch}, measured in this run); rollout-equivalents "
+    "are the rollouts plus the linearizations at the price measured in the row's own run (kept in the log). A hit: "
     "feasible (within the report tolerance) and within 1 % of "
     "the problem's best known.",
     "",
