@@ -63,11 +63,6 @@ def _parser():
   o = sub.add_parser(
     "optimize", help="optimize the MTG timings (14 for the paper's arm) for the ball's velocity toward the batter"
   )
-  o.add_argument(
-    "--method",
-    default=None,
-    help=f"the stages, joined by '+': {', '.join(solve.METHODS)}, ... (default: the preset's)",
-  )
   o.add_argument("--seed", type=int, default=None, help="PRNG seed (default 0)")
   o.add_argument("--swarm-size", type=int, default=None, help="particles (default: the preset's)")
   o.add_argument("--max-iterations", type=int, default=None, help="PSO iteration limit (default: the preset's)")
@@ -103,12 +98,6 @@ def _parser():
     help="the swarms' cost: -v_x plus this many m/s per deg, N m or ms of violation (default: the preset's)",
   )
   o.add_argument(
-    "--polish",
-    type=int,
-    default=None,
-    help="pattern search from the best N ends of the stage before it (default: the preset's)",
-  )
-  o.add_argument(
     "--budget",
     type=int,
     default=None,
@@ -131,14 +120,6 @@ def _parser():
     default=None,
     metavar="MTGS",
     help="MTGs the CMA-ES runs hold off, comma-separated (e.g. IR; --preset cmaes; the polish searches every timing)",
-  )
-  o.add_argument(
-    "--start-from",
-    nargs="+",
-    default=None,
-    metavar="FILE",
-    help="timing or result files the first stage starts from (--method patternsearch or gradient; with --polish N "
-    "pattern search polishes the best N of them)",
   )
   for flag, name in _LOAD_FLAGS.items():
     unit = loads.COMPONENTS[name].unit
@@ -185,6 +166,25 @@ def _parser():
     help="the most rollout-equivalents of each search, its warm starts included (default: none)",
   )
   for p in (o, t):
+    p.add_argument(
+      "--method",
+      default=None,
+      help=f"the stages, joined by '+': {', '.join(solve.METHODS)}, ... (default: the preset's)",
+    )
+    p.add_argument(
+      "--polish",
+      type=int,
+      default=None,
+      help="pattern search from the best N ends of the stage before it (default: the preset's)",
+    )
+    p.add_argument(
+      "--start-from",
+      nargs="+",
+      default=None,
+      metavar="FILE",
+      help="timing or result files the first stage starts from (--method patternsearch or gradient; with --polish N "
+      "pattern search polishes the best N of them)",
+    )
     p.add_argument(
       "--preset",
       choices=solve.PRESETS,
@@ -356,9 +356,7 @@ def _optimize(args):
       "target": args.target,
       "target_tolerance": args.target_tolerance,
       "held_off": None if args.held_off is None else tuple(n.strip() for n in args.held_off.split(",")),
-      "start_points": None
-      if args.start_from is None
-      else tuple(tuple(np.asarray(timings_lib.as_array(timings_lib.load(f))).tolist()) for f in args.start_from),
+      "start_points": _start_points(args.start_from),
     }.items()
     if v is not None
   }
@@ -595,15 +593,29 @@ def _loads(args):
   print(results.loads_table(results.load_report(traj), args.result))
 
 
+def _start_points(files):
+  """``Config.start_points`` from ``--start-from``'s timing or result files (None: none given)."""
+  if files is None:
+    return None
+  return tuple(tuple(np.asarray(timings_lib.as_array(timings_lib.load(f))).tolist()) for f in files)
+
+
 def _tradeoff(args):
   try:
     limits = None if args.limits is None else [float(v) for v in args.limits.split(",")]
   except ValueError:
     raise ValueError(f"--limits takes comma-separated numbers, got {args.limits!r}") from None
-  overrides = {"budget": args.budget, "release_limits": dict(map(_release_band, args.release or ())) or None}
+  overrides = {
+    "method": args.method,
+    "polish": args.polish,
+    "start_points": _start_points(args.start_from),
+    "budget": args.budget,
+    "release_limits": dict(map(_release_band, args.release or ())) or None,
+  }
   config = solve.preset(args.preset, seed=args.seed, **{k: v for k, v in overrides.items() if v is not None})
   model = _model(args)
   objective.release_bounds(model.definition, config.release_limits)  # a band's angle is the model's
+  solve.check_start_points(model, config)
   if args.out is not None:
     results.check_writable(args.out, "--out")
 

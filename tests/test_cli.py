@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import pitchjax
-from pitchjax import cli, paper, plots, results
+from pitchjax import cli, paper, plots, results, timings
 
 _OPTIMUM = str(pathlib.Path(__file__).resolve().parent / "data" / "optimum_27149.json")  # the paper's best known
 _KEYS = {"ball_velocity", "ball_speed", "ball_speed_mph", "release_angles_deg", "timings"}
@@ -265,6 +265,34 @@ def test_tradeoff_searches_with_the_preset_given(monkeypatch, capsys, preset):
   assert cli.main(["tradeoff", "--preset", preset, "--seed", "3", "--budget", "500"]) == 2
   assert "stopped before the first search" in capsys.readouterr().err
   assert seen == [pitchjax.solve.preset(preset, seed=3, budget=500)]
+
+
+def test_tradeoff_starts_its_searches_from_the_points_given(monkeypatch, capsys):
+  seen = []
+
+  def tradeoff(model, component, limits, config, **kwargs):
+    seen.append(config)
+    raise ValueError("stopped before the first search")
+
+  monkeypatch.setattr(cli.studies, "tradeoff", tradeoff)
+  args = ["tradeoff", "--method", "patternsearch", "--polish", "2", "--start-from", _OPTIMUM, _OPTIMUM]
+  assert cli.main(args) == 2
+  assert "stopped before the first search" in capsys.readouterr().err
+  x = tuple(np.asarray(timings.as_array(timings.load(_OPTIMUM))).tolist())
+  assert seen == [pitchjax.solve.preset("default", method="patternsearch", polish=2, start_points=(x, x))]
+
+
+@pytest.mark.parametrize(
+  "args, message",
+  [
+    (["--start-from", _OPTIMUM], "begins with patternsearch or gradient"),
+    (["--method", "patternsearch", "--model", "upper-body", "--start-from", _OPTIMUM], "has 40 timings, got 14"),
+  ],
+)
+def test_tradeoff_refuses_start_points_it_cannot_use_in_one_line(capsys, args, message):
+  assert cli.main(["tradeoff", *args]) == 2
+  err = capsys.readouterr().err
+  assert err.count("\n") == 1 and message in err
 
 
 def test_an_interrupted_tradeoff_says_so_and_writes_nothing(monkeypatch, tmp_path, capsys):
