@@ -3,6 +3,7 @@ tiny size (their full runs are minutes to hours), and the convergence study matc
 and reads its timing files."""
 
 import importlib.util
+import json
 import pathlib
 import sys
 from unittest import mock
@@ -87,3 +88,16 @@ def test_a_sweeps_optimum_reads_the_same_in_mujoco_c(tmp_path):
   assert row["c_vx"] == pytest.approx(row["vx"], abs=1e-3)  # m/s: float32 against float64 at a finer step
   assert row["c_torque_excess"] < 0.1 and row["c_rom_excess"] < 1e-2  # the report tolerances (N m, deg)
   assert "| tilt=10 | 12.41, 12.41 |" in "\n".join(check._table([row], tmp_path))
+
+
+def test_a_fronts_point_reads_the_same_in_mujoco_c(tmp_path):
+  # The committed CPU front's tightest point (searched in float32), stepped again at 1e-5 s here.
+  check = _load(_ROOT / "benchmarks" / "front_check.py")
+  doc = json.loads((_ROOT / "benchmarks" / "results" / "tradeoff_cpu" / "front.json").read_text())
+  point = min(doc["points"], key=lambda p: np.inf if p["limit"] is None else p["limit"])
+  row = check._check(point, doc["component"])
+  assert row["limit"] == point["limit"] and row["c_meets"] and row["c_peak"] <= row["limit"] + 0.1
+  assert row["c_vx"] == pytest.approx(row["vx"], abs=1e-3)  # m/s: float32 against float64 at a finer step
+  assert row["c_torque_excess"] < 0.1 and row["c_rom_excess"] < 1e-2  # the report tolerances (N m, deg)
+  text = "\n".join(check._table([row], tmp_path, doc["component"], "here"))
+  assert f"| {row['limit']:g} | {row['vx']:.3f}, {row['c_vx']:.3f} |" in text and "tolerances in C: True" in text
