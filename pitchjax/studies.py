@@ -15,6 +15,11 @@ monotone, and names the limits where the searches alone fell short
 (``Front.failures``) instead of hiding them.  Where a search's budget left no
 rollout for its warm start, the tighter optimum itself stands for the looser
 limit (``Point.taken_from``).
+
+``fronts`` draws several such fronts at once, searches that differ in an angle
+held at release (the arm slot in bands, say), every search of them all side by
+side: on a GPU, where a batch of thousands costs about what a hundred does, a
+study of many fronts costs about one (``benchmarks/band_fronts.py``).
 """
 
 import dataclasses
@@ -136,11 +141,46 @@ def tradeoff(
   Raises:
     ValueError: an unknown component, bad limits or a bad number of seeds.
   """
+  (front,) = fronts(
+    model,
+    component,
+    limits,
+    [config or solve.preset("default")],
+    lowest=lowest,
+    n_levels=n_levels,
+    seeds=seeds,
+    progress=progress,
+  )
+  return front
+
+
+def fronts(
+  model,
+  component: str,
+  limits,
+  configs: list[solve.Config],
+  *,
+  lowest: float = DEFAULT_LOWEST,
+  n_levels: int = DEFAULT_LEVELS,
+  seeds: int = 1,
+  progress=None,
+) -> list[Front]:
+  """``tradeoff``'s front for each of ``configs`` (searches that may differ in their release limits: the same
+  limits on ``component`` with an angle held in each of several bands), every search of them all side by side.
+
+  Default limits (``limits`` None) are one grid for all, from the largest of
+  the fronts' unconstrained peaks.  Each front is made monotone on its own.
+
+  Raises:
+    ValueError: as ``tradeoff``; no configurations, or configurations that
+      cannot run side by side (``solve.SideBySide``).
+  """
   if component not in loads.COMPONENTS:
     raise ValueError(f"no load component {component!r}; the components are {', '.join(loads.NAMES)}")
   if not (isinstance(seeds, int) and not isinstance(seeds, bool) and seeds >= 1):
     raise ValueError(f"seeds must be an integer >= 1, got {seeds!r}")
-  config = config or solve.preset("default")
+  if not configs:
+    raise ValueError("fronts needs at least one configuration")
   if limits is None:
     _check_levels(lowest, n_levels)  # before the first search
   else:
@@ -148,82 +188,93 @@ def tradeoff(
     for v in limits:
       loads.limit_vector({component: float(v)})  # each one checked
   i = loads.NAMES.index(component)
+  cost = configs[0].cost
 
   def side_by_side(phase, bounds):
-    """A ``SideBySide`` of ``seeds`` searches per bound, seed-major within each bound."""
-    configs = [
-      dataclasses.replace(config, seed=config.seed + j, load_limits=None if np.isinf(b) else {component: float(b)})
+    """A ``SideBySide`` of ``seeds`` searches per configuration and bound, configuration-major, then bound, then
+    seed."""
+    searches = [
+      dataclasses.replace(c, seed=c.seed + j, load_limits=None if np.isinf(b) else {component: float(b)})
+      for c in configs
       for b in bounds
       for j in range(seeds)
     ]
     report = None if progress is None else lambda *a: progress(phase, *a)
-    return solve.SideBySide(model, configs, report)
+    return solve.SideBySide(model, searches, report)
 
   def vx(r):
     """A result's v_x, NaN if infeasible."""
     ok = bool(objective.feasible_within_tolerance(r.evaluation))
-    return float(objective.forward_velocity(r.evaluation.cost, config.cost)) if ok else np.nan
+    return float(objective.forward_velocity(r.evaluation.cost, cost)) if ok else np.nan
 
   runners = [side_by_side("unconstrained", [np.inf])]
   found = [runners[0].run()]  # per runner, its searches' results
   if limits is None:
-    peak = max(found[0], key=lambda r: np.nan_to_num(vx(r), nan=-np.inf)).trajectory.load_peak[:, i]
-    limits = levels(float(np.max(peak)), lowest, n_levels)
+    fastest = [
+      max(found[0][s * seeds : (s + 1) * seeds], key=lambda r: np.nan_to_num(vx(r), nan=-np.inf))
+      for s in range(len(configs))
+    ]
+    limits = levels(max(float(np.max(r.trajectory.load_peak[:, i])) for r in fastest), lowest, n_levels)
   limits = np.sort(limits)
   runners.append(side_by_side("limits", limits))
   found.append(runners[1].run())
-  # The bounds by increasing value, the unconstrained last: each one's (runner, its searches there).
-  groups = [(1, range(k * seeds, (k + 1) * seeds)) for k in range(len(limits))] + [(0, range(seeds))]
-  searched = [tuple(vx(found[r][j]) for j in idx) for r, idx in groups]
+  n = len(limits)
+  # Per front, its bounds by increasing value, the unconstrained last: each one's (runner, its searches there).
+  groups = [
+    [(1, range((s * n + k) * seeds, (s * n + k + 1) * seeds)) for k in range(n)]
+    + [(0, range(s * seeds, (s + 1) * seeds))]
+    for s in range(len(configs))
+  ]
 
-  def best(g):
-    """Bound g's best search: (its index in its runner, its v_x; -inf if none is feasible)."""
-    r, idx = groups[g]
+  def best(s, g):
+    """Front s's bound g's best search: (its index in its runner, its v_x; -inf if none is feasible)."""
+    r, idx = groups[s][g]
     v = np.nan_to_num([vx(found[r][j]) for j in idx], nan=-np.inf)
     return idx[int(np.argmax(v))], float(np.max(v))
 
-  def result(g):
-    """Bound g's best search's result."""
-    return found[groups[g][0]][best(g)[0]]
+  def result(s, g):
+    """Front s's bound g's best search's result."""
+    return found[groups[s][g][0]][best(s, g)[0]]
 
-  def ahead():
-    """Per bound, the tighter bound whose optimum beats its own by more than the slack (the fastest so far), or
-    None: where the front is not yet monotone."""
+  def ahead(s):
+    """Per bound of front s, the tighter bound whose optimum beats its own by more than the slack (the fastest so
+    far), or None: where the front is not yet monotone."""
     faster, lead = [], 0  # lead: the bound of the fastest optimum under the bounds so far
-    for g in range(len(groups)):
-      faster.append(lead if best(lead)[1] > best(g)[1] + _SLACK else None)
-      if best(g)[1] > best(lead)[1]:
+    for g in range(n + 1):
+      faster.append(lead if best(s, lead)[1] > best(s, g)[1] + _SLACK else None)
+      if best(s, g)[1] > best(s, lead)[1]:
         lead = g
     return faster
 
-  def polish(starts, stage):
-    """Pattern search of each bound g's best search from ``starts[g]``, side by side within each runner."""
-    todo = [{} for _ in runners]
-    for g, x in starts.items():
-      todo[groups[g][0]][best(g)[0]] = x
-    for r, t in enumerate(todo):
-      if t:
-        found[r] = runners[r].polish(t, stage)
-
-  # A limit slower than a tighter one is polished from the tighter optimum, which meets its limit, until the
+  searched = [[tuple(vx(found[r][j]) for j in idx) for r, idx in front] for front in groups]
+  # A limit slower than a tighter one is polished from the tighter optimum, which meets its limit, until every
   # front is monotone (each pass lifts at least the slowest, so as many passes as bounds at most).  Polishing
   # from the next looser optimum instead, which breaks the limit, was tried: pattern search by the paper's cost
   # ended within about 50 polls, no better (docs/loads.md).
-  for n in range(1, len(groups)):
-    starts = {g: timings_lib.as_array(result(lead).timings) for g, lead in enumerate(ahead()) if lead is not None}
-    if not starts:
+  for k in range(1, n + 1):
+    todo = [{} for _ in runners]  # per runner, {search: the point it starts from}
+    for s in range(len(configs)):
+      for g, lead in enumerate(ahead(s)):
+        if lead is not None:
+          todo[groups[s][g][0]][best(s, g)[0]] = timings_lib.as_array(result(s, lead).timings)
+    if not any(todo):
       break
-    polish(starts, f"warm start {n}")
+    for r, starts in enumerate(todo):
+      if starts:
+        found[r] = runners[r].polish(starts, f"warm start {k}")
 
   # A bound still slower than a tighter one (its warm start stopped by the budget) takes the tighter optimum.
-  points = []
-  for g, (bound, lead) in enumerate(zip([*limits, np.inf], ahead(), strict=True)):
-    r = result(g if lead is None else lead)
-    feasible = bool(objective.feasible_within_tolerance(r.evaluation))
-    peak = float(np.max(r.trajectory.load_peak[:, i]))
-    taken = None if lead is None else float(limits[lead])
-    points.append(Point(float(bound), vx(r), peak, feasible, r, searched[g], taken))
-  return Front(component, points)
+  out = []
+  for s in range(len(configs)):
+    points = []
+    for g, (bound, lead) in enumerate(zip([*limits, np.inf], ahead(s), strict=True)):
+      r = result(s, g if lead is None else lead)
+      feasible = bool(objective.feasible_within_tolerance(r.evaluation))
+      peak = float(np.max(r.trajectory.load_peak[:, i]))
+      taken = None if lead is None else float(limits[lead])
+      points.append(Point(float(bound), vx(r), peak, feasible, r, searched[s][g], taken))
+    out.append(Front(component, points))
+  return out
 
 
 def front_table(front: Front) -> list[str]:

@@ -101,3 +101,16 @@ def test_a_fronts_point_reads_the_same_in_mujoco_c(tmp_path):
   assert row["c_torque_excess"] < 0.1 and row["c_rom_excess"] < 1e-2  # the report tolerances (N m, deg)
   text = "\n".join(check._table([row], tmp_path, doc["component"], "here"))
   assert f"| {row['limit']:g} | {row['vx']:.3f}, {row['c_vx']:.3f} |" in text and "tolerances in C: True" in text
+
+
+def test_the_least_varus_at_a_speed_is_read_off_a_front_with_its_bracket():
+  least = _load(_ROOT / "benchmarks" / "band_fronts.py").least
+
+  def point(limit, vx, peak, feasible=True):
+    return {"limit": limit, "vx": vx, "peak": peak, "feasible": feasible}
+
+  # 30 N m: infeasible; 40: too slow; 50 and 60: fast enough, 60's optimum peaking lower than 50's limit allows.
+  points = [point(30, 0, 0, False), point(40, 18.0, 39), point(50, 19.5, 48), point(60, 20.0, 45), point(None, 21, 70)]
+  peak, at, below = least(points, 19.0)
+  assert (peak, at["limit"], below) == (45, 60, 40)
+  assert least(points, 22.0) == (None, None, 60) and least(points, 10.0)[2] == 30

@@ -300,21 +300,19 @@ def test_the_front_reports_the_limits_whose_searches_alone_fell_short():
     studies.tradeoff(None, seeds=0)
 
 
-def test_a_limit_whose_warm_start_the_budget_stopped_takes_the_tighter_optimum(monkeypatch):
-  """Searches that spent their budget (their warm starts move nothing): a looser limit slower than a tighter one
-  stands at the tighter optimum, which meets both limits, and says so."""
-  alone = {60.0: 20.0, 90.0: 25.0, 120.0: 22.0, None: 24.0}  # v_x each limit's search ends at (None: no limit)
+def _spent(alone):
+  """A ``SideBySide`` of searches that spent their budget: each ends at ``alone(config)``'s v_x, its warm starts
+  move nothing."""
 
   class Spent:
     def __init__(self, model, configs, progress=None):
-      limits = [(c.load_limits or {}).get("elbow_varus") for c in configs]
       self.results = [
         types.SimpleNamespace(
-          evaluation=types.SimpleNamespace(cost=-alone[v], **dict.fromkeys(objective.REPORT_TOLERANCE, np.zeros(1))),
+          evaluation=types.SimpleNamespace(cost=-alone(c), **dict.fromkeys(objective.REPORT_TOLERANCE, np.zeros(1))),
           trajectory=types.SimpleNamespace(load_peak=np.full((2, len(loads.NAMES)), 50.0)),
           timings=np.zeros(14),
         )
-        for v in limits
+        for c in configs
       ]
 
     def run(self):
@@ -323,12 +321,43 @@ def test_a_limit_whose_warm_start_the_budget_stopped_takes_the_tighter_optimum(m
     def polish(self, starts, stage):
       return list(self.results)  # no rollout left: every search ends where it was
 
-  monkeypatch.setattr(studies.solve, "SideBySide", Spent)
+  return Spent
+
+
+def _varus(config):
+  return (config.load_limits or {}).get("elbow_varus")
+
+
+def test_a_limit_whose_warm_start_the_budget_stopped_takes_the_tighter_optimum(monkeypatch):
+  """Searches that spent their budget (their warm starts move nothing): a looser limit slower than a tighter one
+  stands at the tighter optimum, which meets both limits, and says so."""
+  alone = {60.0: 20.0, 90.0: 25.0, 120.0: 22.0, None: 24.0}  # v_x each limit's search ends at (None: no limit)
+  monkeypatch.setattr(studies.solve, "SideBySide", _spent(lambda c: alone[_varus(c)]))
   front = studies.tradeoff(None, "elbow_varus", [60.0, 90.0, 120.0])
   assert [p.vx for p in front.points] == [20.0, 25.0, 25.0, 25.0]  # monotone
   assert [p.taken_from for p in front.points] == [None, None, 90.0, 90.0]
   assert front.points[2].result is front.points[1].result is front.points[3].result
   assert front.failures == [120.0, np.inf] and [p.alone for p in front.points] == [20.0, 25.0, 22.0, 24.0]
+
+
+def test_fronts_side_by_side_are_each_made_monotone_on_their_own(monkeypatch):
+  """Two fronts, one with an angle held at release: each its own searches, its own warm starts and its own
+  tighter optima (the other's faster optimum, under another band, stands for none of its limits)."""
+  alone = {
+    None: {60.0: 20.0, 90.0: 25.0, 120.0: 22.0, None: 24.0},
+    "held": {60.0: 26.0, 90.0: 17.0, 120.0: 23.0, None: 23.0},
+  }
+  monkeypatch.setattr(
+    studies.solve, "SideBySide", _spent(lambda c: alone["held" if c.release_limits else None][_varus(c)])
+  )
+  free, held = pitchjax.solve.preset("default"), pitchjax.solve.preset("default", release_limits={"elbow": (0, 40)})
+  fronts = studies.fronts(None, "elbow_varus", [60.0, 90.0, 120.0], [free, held])
+  assert [p.vx for p in fronts[0].points] == [20.0, 25.0, 25.0, 25.0]
+  assert [p.vx for p in fronts[1].points] == [26.0, 26.0, 26.0, 26.0]
+  assert [p.taken_from for p in fronts[1].points] == [None, 60.0, 60.0, 60.0]
+  assert [p.alone for p in fronts[1].points] == [26.0, 17.0, 23.0, 23.0]
+  with pytest.raises(ValueError, match="at least one configuration"):
+    studies.fronts(None, "elbow_varus", [60.0], [])
 
 
 @pytest.mark.end_to_end

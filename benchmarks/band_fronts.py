@@ -1,0 +1,257 @@
+"""What an angle held at release costs the elbow at a given ball speed: a speed-load front in each band (issue 34).
+
+For each level of ``--angle`` (the shoulder's abduction, the arm slot, or a trunk tilt), the angle at release held
+in level +- ``--half-width`` (``Config.release_limits``), and once with no band: the best v_x under each of
+``--limits`` on the elbow's varus moment, every search of every front side by side (``studies.fronts``; on a GPU one
+batch a poll for them all).  The least varus that still throws at a speed v* is read off each front: the smallest
+peak among its feasible optima at v* or faster (an upper bound: a point that meets it exists), above the largest
+limit whose optimum stays under v* (a lower bound, as far as the searches are the best under their limits).  The
+speeds are ``--fraction`` of the v_x of each ``--of`` file (by default 0.95 of the upper body's fastest strike and
+fastest pitch).  By default each search is pattern search from known optima (``--start-from``), as the upper body's
+front is (docs/upper-body.md 10.7).
+
+``--check`` then steps each answer's optimum again by MuJoCo C at 1e-5 s (``reference.fine_check``) and writes the
+table with C's readings; it reads the fronts the run wrote, so a GPU's fronts are checked on any CPU.  A run is not
+checkpointed (``studies.fronts`` is not): it writes ``fronts.json`` at its end.
+
+    python benchmarks/band_fronts.py --angle shoulder_abduction --levels -30,-15,0,15,30 --limits 30,40,50,60
+        --start-from FILE... --out DIR [--budget N] [--polish N]
+    python benchmarks/band_fronts.py --check --out DIR
+
+Writes ``DIR/fronts.json``, ``DIR/table.md`` and ``DIR/figure.png`` (the fronts; the least varus at each speed
+against the level).
+"""
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import time
+
+import numpy as np
+
+import pitchjax
+from pitchjax import loads, reference, results, solve, studies, timings
+
+_RESULTS = pathlib.Path(__file__).resolve().parent / "results"
+_VARUS = loads.NAMES.index("elbow_varus")
+# The upper body's fastest strike and fastest pitch (docs/upper-body.md 10.6 and 10.3).
+_OF = (
+  _RESULTS / "upper_body" / "strike_warm" / "more" / "benchmarks_results_upper_body_vx_s0_r5_rom45.json",
+  _RESULTS / "upper_body" / "cmaes_cpu" / "vx_s5.json",
+)
+
+
+def _speed_of(path) -> float:
+  """The v_x (m/s) a result file (or a best-known file) records."""
+  doc = json.loads(pathlib.Path(path).read_text())
+  return float(doc["ball_velocity"][0] if "ball_velocity" in doc else doc["ball_velocity_x"])
+
+
+def _point(p: studies.Point) -> dict:
+  return {
+    "limit": None if np.isinf(p.limit) else p.limit,
+    "vx": p.vx,
+    "peak": p.peak,
+    "feasible": p.feasible,
+    "taken_from": p.taken_from,
+    "searched": [None if np.isnan(v) else v for v in p.searched],
+    "rollouts": p.result.n_rollouts,
+    "timings": np.asarray(timings.as_array(p.result.timings), dtype=float).tolist(),
+  }
+
+
+def least(points: list[dict], speed: float):
+  """The least varus peak among ``points``' feasible optima at ``speed`` or faster, that point, and the largest
+  limit whose optimum is slower (a lower bound; None if the tightest reaches it); (None, None, bound) if none does."""
+  fast = [p for p in points if p["feasible"] and p["vx"] >= speed]
+  slow = [p["limit"] for p in points if p["limit"] is not None and not (p["feasible"] and p["vx"] >= speed)]
+  below = max(slow, default=None)
+  if not fast:
+    return None, None, below
+  best = min(fast, key=lambda p: p["peak"])
+  return best["peak"], best, below
+
+
+def _check(model, point) -> dict:
+  check = reference.fine_check(model, np.asarray(point["timings"]))
+  return {
+    "c_vx": float(check.ball_vel[0]),
+    "c_varus": float(check.load_peak[_VARUS]),
+    "c_torque_excess": float(check.torque.max()),
+    "c_rom_excess": float(check.rom.max()),
+  }
+
+
+def _table(doc, checks) -> list[str]:
+  angle, speeds = doc["angle"], doc["speeds"]
+  lines = [
+    f"# Elbow varus against {angle} at release: a front in each band (benchmarks/band_fronts.py)",
+    "",
+    f"Searched on: {doc['searched_on']}; {doc['rollouts']} rollouts in {doc['wall_time']:.0f} s. Limits on the "
+    f"elbow's varus (N m): {', '.join(f'{v:g}' for v in doc['limits'])}. Each search: {doc['method']}.",
+    "",
+    "## The fronts: v_x (m/s) under each limit (peak varus, N m); -: none feasible",
+    "",
+    "| band (deg) | " + " | ".join(f"{v:g}" for v in doc["limits"]) + " | none |",
+    "| --- | " + " | ".join("---" for _ in doc["limits"]) + " | --- |",
+  ]
+  for f in doc["fronts"]:
+    cells = [f"{p['vx']:.2f} ({p['peak']:.0f})" if p["feasible"] else "-" for p in f["points"]]
+    lines.append(f"| {f['label']} | " + " | ".join(cells) + " |")
+  lines += [
+    "",
+    "## The least varus at each speed",
+    "",
+    "Upper bound: the least peak among the front's feasible optima at the speed or faster (MuJoCo C at 1e-5 s "
+    "beside it, with C's v_x and its torque and ROM excesses, where checked); lower bound: the largest limit "
+    "whose optimum is slower.",
+    "",
+    "| band (deg) | speed (m/s) | least varus (N m) | above (N m) | at v_x (m/s) | C: v_x, varus, torque, ROM |",
+    "| --- | --- | --- | --- | --- | --- |",
+  ]
+  for f in doc["fronts"]:
+    for v in speeds:
+      peak, point, below = least(f["points"], v)
+      if point is None:
+        lines.append(f"| {f['label']} | {v:.2f} | not reached | {below:g} | | |")
+        continue
+      c = checks.get((f["label"], v))
+      where = (
+        ""
+        if c is None
+        else (f"{c['c_vx']:.3f}, {c['c_varus']:.1f}, {c['c_torque_excess']:.2f} N m, {c['c_rom_excess']:.3f} deg")
+      )
+      lines.append(
+        f"| {f['label']} | {v:.2f} | {peak:.1f} | {'-' if below is None else f'{below:g}'} | {point['vx']:.3f} | "
+        f"{where} |"
+      )
+  return lines
+
+
+def _figure(doc, path):
+  import matplotlib
+
+  matplotlib.use("Agg")
+  from matplotlib import pyplot as plt
+
+  fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
+  for f in doc["fronts"]:
+    pts = [p for p in f["points"] if p["feasible"] and p["limit"] is not None]
+    axes[0].plot([p["limit"] for p in pts], [p["vx"] for p in pts], "o-", label=f["label"])
+  axes[0].set_xlabel("limit on |elbow varus| (N m)")
+  axes[0].set_ylabel("best v_x (m/s)")
+  axes[0].legend(fontsize=7)
+  banded = [f for f in doc["fronts"] if f["level"] is not None]
+  for v in doc["speeds"]:
+    found = [(f["level"], least(f["points"], v)[0]) for f in banded]
+    found = [(lv, peak) for lv, peak in found if peak is not None]
+    axes[1].plot([lv for lv, _ in found], [peak for _, peak in found], "s-", label=f"at {v:.2f} m/s or faster")
+  axes[1].set_xlabel(f"{doc['angle']} at release, band centre (deg)")
+  axes[1].set_ylabel("least peak |elbow varus| found (N m)")
+  axes[1].legend(fontsize=7)
+  for ax in axes:
+    ax.grid(alpha=0.3)
+  fig.savefig(path, dpi=120)
+  plt.close(fig)
+
+
+def _write(doc, out, checks):
+  results.write_atomic(out / "table.md", "\n".join(_table(doc, checks)) + "\n")
+  _figure(doc, out / "figure.png")
+  print((out / "table.md").read_text())
+
+
+def _progress(every=50):
+  """A line every ``every`` batches: the phase, the searches done and the rollouts so far."""
+  batches = 0
+
+  def report(phase, done, total, rollouts, seconds):
+    nonlocal batches
+    batches += 1
+    if batches % every == 0 or done == total:
+      print(f"[{phase}] {done}/{total} searches done, {rollouts} rollouts in {seconds:.0f} s", flush=True)
+
+  return report
+
+
+def _run(args, parser, out):
+  model = pitchjax.load_model(args.model)
+  if args.angle not in model.definition.release_angles:
+    parser.error(f"--angle must be one of {model.definition.release_angles}, got {args.angle!r}")
+  try:
+    levels = [float(v) for v in args.levels.split(",")]
+    limits = [float(v) for v in args.limits.split(",")]
+  except ValueError:
+    parser.error("--levels and --limits take comma-separated numbers")
+  starts = tuple(tuple(np.asarray(timings.as_array(timings.load(f))).tolist()) for f in args.start_from)
+  base = solve.preset(args.preset, method="patternsearch", polish=args.polish, start_points=starts, budget=args.budget)
+  solve.check_start_points(model, base)
+  bands = [None, *({args.angle: (v - args.half_width, v + args.half_width)} for v in levels)]
+  configs = [dataclasses.replace(base, release_limits=b) for b in bands]
+  speeds = [args.fraction * _speed_of(f) for f in args.of]
+  t0 = time.perf_counter()
+  fronts = studies.fronts(model, "elbow_varus", limits, configs, progress=_progress())
+  wall = time.perf_counter() - t0
+  env = results.environment()
+  d, v = env["device"], env["versions"]
+  doc = {
+    "angle": args.angle,
+    "model": args.model,
+    "limits": limits,
+    "speeds": speeds,
+    "of": [str(f) for f in args.of],
+    "method": f"pattern search (MATLAB's rules, the paper's cost) from the best {args.polish} of "
+    f"{len(starts)} start points, at most {args.budget} rollouts a search, warm starts included",
+    "searched_on": f"{d['kind']} ({d['platform']}) x {d['count']}, jax {v['jax']}, mujoco {v['mujoco']}",
+    "rollouts": int(sum(p.result.n_rollouts for f in fronts for p in f.points)),
+    "wall_time": wall,
+    "fronts": [
+      {
+        "level": None if b is None else lv,
+        "label": "none" if b is None else f"{b[args.angle][0]:g} to {b[args.angle][1]:g}",
+        "points": [_point(p) for p in f.points],
+      }
+      for b, lv, f in zip(bands, [None, *levels], fronts, strict=True)
+    ],
+  }
+  results.write_json(out / "fronts.json", doc)
+  return doc
+
+
+def main():
+  parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+  parser.add_argument("--out", required=True, help="the folder of fronts.json, table.md and figure.png")
+  parser.add_argument("--check", action="store_true", help="step the answers of DIR/fronts.json in MuJoCo C")
+  parser.add_argument("--model", default="upper-body")
+  parser.add_argument("--angle", default="shoulder_abduction", help="a joint's angle, or a trunk tilt")
+  parser.add_argument("--levels", default="-30,-15,0,15,30", help="band centres (deg, the model's coordinates)")
+  parser.add_argument("--half-width", type=float, default=5.0, help="each band is level +- this (deg)")
+  parser.add_argument("--limits", default="25,30,35,40,45,50,55,60", help="limits on |elbow varus| (N m)")
+  parser.add_argument("--start-from", nargs="+", default=None, metavar="FILE", help="timing or result files")
+  parser.add_argument("--polish", type=int, default=3, help="pattern search from the best N start points")
+  parser.add_argument("--budget", type=int, default=20000, help="the most rollouts of each search")
+  parser.add_argument("--preset", choices=solve.PRESETS, default="default")
+  parser.add_argument("--fraction", type=float, default=0.95, help="the speeds: this fraction of each --of's v_x")
+  parser.add_argument("--of", nargs="+", default=[str(f) for f in _OF], metavar="FILE", help="result files")
+  args = parser.parse_args()
+  out = pathlib.Path(args.out)
+  if args.check:
+    doc = json.loads((out / "fronts.json").read_text())
+    model = pitchjax.load_model(doc["model"])
+    checks = {}
+    for f in doc["fronts"]:
+      for v in doc["speeds"]:
+        point = least(f["points"], v)[1]
+        if point is not None:
+          checks[(f["label"], v)] = _check(model, point)
+  else:
+    if not args.start_from:
+      parser.error("--start-from FILE... is needed to search (or --check a run's fronts)")
+    out.mkdir(parents=True, exist_ok=True)
+    doc, checks = _run(args, parser, out), {}
+  _write(doc, out, checks)
+
+
+if __name__ == "__main__":
+  main()
