@@ -14,7 +14,7 @@ front is (docs/upper-body.md 10.7).
 table with C's readings; it reads the fronts the run wrote, so a GPU's fronts are checked on any CPU.  A run is not
 checkpointed (``studies.fronts`` is not): it writes ``fronts.json`` at its end.
 
-    python benchmarks/band_fronts.py --angle shoulder_abduction --levels -30,-15,0,15,30 --limits 30,40,50,60
+    python benchmarks/band_fronts.py --angle shoulder_abduction --levels=-20,-10,0,10,20,30 --limits 30,40,50
         --start-from FILE... --out DIR [--budget N] [--polish N]
     python benchmarks/band_fronts.py --check --out DIR
 
@@ -225,7 +225,9 @@ def main():
   parser.add_argument("--check", action="store_true", help="step the answers of DIR/fronts.json in MuJoCo C")
   parser.add_argument("--model", default="upper-body")
   parser.add_argument("--angle", default="shoulder_abduction", help="a joint's angle, or a trunk tilt")
-  parser.add_argument("--levels", default="-30,-15,0,15,30", help="band centres (deg, the model's coordinates)")
+  parser.add_argument(
+    "--levels", default="-20,-10,0,10,20,30", help="band centres (deg, the model's coordinates; --levels=-20,...)"
+  )
   parser.add_argument("--half-width", type=float, default=5.0, help="each band is level +- this (deg)")
   parser.add_argument("--limits", default="25,30,35,40,45,50,55,60", help="limits on |elbow varus| (N m)")
   parser.add_argument("--start-from", nargs="+", default=None, metavar="FILE", help="timing or result files")

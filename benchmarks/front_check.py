@@ -5,7 +5,12 @@ as the search's rollout read them and as MuJoCo C reads them, C's torque and ROM
 the limit within the report tolerance (``objective.REPORT_TOLERANCE``'s load term).  A front is checked only if every
 point is; the table says which are not.
 
-    python benchmarks/front_check.py benchmarks/results/upper_body/front_warm
+``--known FILE...`` (result, timing, ``front.json``, ``fronts.json`` or ``levels.jsonl`` files: every optimum found
+on the model by any search) adds, per limit, the fastest of those points that the search's rollout finds feasible
+under it (evaluated again under today's model, whatever their files say): a front's point slower than that is not
+the best reachable under its limit.
+
+    python benchmarks/front_check.py benchmarks/results/upper_body/front_warm [--known FILE...]
 
 Writes ``DIR/check.md`` and ``DIR/check.png`` (v_x against the limit, the search's and C's; the component's peak
 against the limit).
@@ -18,15 +23,14 @@ import pathlib
 import numpy as np
 
 import pitchjax
-from pitchjax import athlete, loads, objective, reference, results, timings
+from pitchjax import athlete, loads, objective, reference, results, solve, timings
 
 
 def _check(point: dict, component: str) -> dict:
   """A front's point (``front.json``'s entry), read by its search and by MuJoCo C at 1e-5 s."""
   saved = point.get("athlete")  # fronts written before a result named its model and athlete are the paper's
   model = pitchjax.load_model(point.get("model", "paper"), athlete=None if saved is None else athlete.from_dict(saved))
-  t = point["timings"]
-  x = np.asarray(timings.as_array(timings.Timings(np.asarray(t["t_on"]), np.asarray(t["t_off"]))), float)
+  x = _vector(point["timings"])
   check = reference.fine_check(model, x, point["duration"])
   limit = np.inf if point["limit"] is None else point["limit"]
   c_peak = float(check.load_peak[loads.NAMES.index(component)])
@@ -45,7 +49,47 @@ def _check(point: dict, component: str) -> dict:
   }
 
 
-def _table(rows, folder, component, searched) -> list[str]:
+def _vector(t) -> np.ndarray:
+  """A timing vector (2 nm,) from a file's ``timings`` entry: ``{"t_on": [...], "t_off": [...]}`` or a flat list."""
+  if isinstance(t, dict):
+    t = timings.as_array(timings.Timings(np.asarray(t["t_on"]), np.asarray(t["t_off"])))
+  return np.ravel(np.asarray(t, float))
+
+
+def _known_points(files, dim) -> tuple[np.ndarray, list[str]]:
+  """The timing vectors (K, dim) of ``files`` (see the docstring) and, per vector, its file."""
+  xs, names = [], []
+  for path in map(pathlib.Path, files):
+    if path.suffix == ".jsonl":
+      found = [r["timings"] for r in map(json.loads, path.read_text().splitlines())]
+    else:
+      doc = json.loads(path.read_text())
+      points = doc.get("points") or [p for f in doc.get("fronts", []) for p in f["points"]]
+      found = [p["timings"] for p in points] if points else [timings.as_array(timings.load(path))]
+    for x in map(_vector, found):
+      if x.size == dim:
+        xs.append(x)
+        names.append(str(path))
+  return np.array(xs), names
+
+
+def best_known(model, component, limits, files) -> list[tuple[float, str] | None]:
+  """Per limit (inf: none), the fastest of ``files``' points feasible under it (the search's rollout) and its file,
+  or None."""
+  x, names = _known_points(files, model.n_timings)
+  finite = max(v for v in limits if np.isfinite(v))
+  problem = solve.objective_of(model, solve.preset("default", load_limits={component: finite}))
+  out = []
+  for limit in limits:
+    bound = np.full(loads.SIZE, np.inf) if np.isinf(limit) else loads.limit_vector({component: limit})
+    ev = problem.eval(x, load_limits=bound)
+    vx = np.where(objective.feasible_within_tolerance(ev), np.asarray(ev.ball_velocity)[:, 0], -np.inf)
+    k = int(np.argmax(vx))
+    out.append(None if not np.isfinite(vx[k]) else (float(vx[k]), names[k]))
+  return out
+
+
+def _table(rows, folder, component, searched, known=None) -> list[str]:
   unit = loads.COMPONENTS[component].unit
   ok = all(
     r["c_meets"]
@@ -59,15 +103,17 @@ def _table(rows, folder, component, searched) -> list[str]:
     f"Searched on: {searched}. Checked on: {results.header()}",
     "",
     f"| limit on {component} ({unit}) | v_x (m/s): search, C | peak ({unit}): search, C | C meets the limit | "
-    "C: torque, ROM excess | feasible (search) | taken from | rollouts |",
-    "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    "C: torque, ROM excess | feasible (search) | taken from | rollouts | best known under the limit (m/s), from |",
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
   ]
-  for r in rows:
+  for k, r in enumerate(rows):
     limit = "none" if np.isinf(r["limit"]) else f"{r['limit']:g}"
     taken = "" if r["taken_from"] is None else f"{r['taken_from']:g}"
+    best = "" if known is None else ("none feasible" if known[k] is None else f"{known[k][0]:.3f}, {known[k][1]}")
     lines.append(
       f"| {limit} | {r['vx']:.3f}, {r['c_vx']:.3f} | {r['peak']:.2f}, {r['c_peak']:.2f} | {r['c_meets']} | "
-      f"{r['c_torque_excess']:.3f} N m, {r['c_rom_excess']:.4f} deg | {r['feasible']} | {taken} | {r['rollouts']} |"
+      f"{r['c_torque_excess']:.3f} N m, {r['c_rom_excess']:.4f} deg | {r['feasible']} | {taken} | {r['rollouts']} | "
+      f"{best} |"
     )
   vx = [r["c_vx"] for r in rows]
   monotone = bool(np.all(np.diff(vx) >= -1e-3))
@@ -109,6 +155,7 @@ def _figure(rows, component, path):
 def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("front", help="a front's folder (pitchjax tradeoff --out)")
+  parser.add_argument("--known", nargs="+", default=None, metavar="FILE", help="optima found by other searches")
   args = parser.parse_args()
   folder = pathlib.Path(args.front)
   if not (folder / "front.json").exists():
@@ -119,7 +166,11 @@ def main():
   env = doc["points"][0]["environment"]
   d, v = env["device"], env["versions"]
   searched = f"{d['kind']} ({d['platform']}) x {d['count']}, jax {v['jax']}, mujoco {v['mujoco']}"
-  text = "\n".join(_table(rows, folder, component, searched))
+  known = None
+  if args.known:
+    model = pitchjax.load_model(doc["points"][0].get("model", "paper"))
+    known = best_known(model, component, [r["limit"] for r in rows], args.known)
+  text = "\n".join(_table(rows, folder, component, searched, known))
   (folder / "check.md").write_text(text + "\n")
   _figure(rows, component, folder / "check.png")
   print(text)

@@ -114,3 +114,13 @@ def test_the_least_varus_at_a_speed_is_read_off_a_front_with_its_bracket():
   peak, at, below = least(points, 19.0)
   assert (peak, at["limit"], below) == (45, 60, 40)
   assert least(points, 22.0) == (None, None, 60) and least(points, 10.0)[2] == 30
+
+
+def test_the_best_known_under_each_limit_is_the_fastest_point_feasible_under_it(arm):
+  check = _load(_ROOT / "benchmarks" / "front_check.py")
+  files = [str(_ROOT / "benchmarks" / "results" / name) for name in ("best_known.json", "best_known_varus90.json")]
+  saved = [json.loads(pathlib.Path(f).read_text())["ball_velocity_x"] for f in files]  # as their searches read them
+  tight, free = check.best_known(arm, "elbow_varus", [90.0, np.inf], files)
+  assert tight == (pytest.approx(saved[1], abs=1e-3), files[1])  # its varus peaks at 38 N m, the other's at 153
+  assert free == (pytest.approx(saved[0], abs=1e-3), files[0])
+  assert check.best_known(arm, "elbow_varus", [1.0], files) == [None]
