@@ -184,7 +184,7 @@ def _run(args, parser, out):
     limits = [float(v) for v in args.limits.split(",")]
   except ValueError:
     parser.error("--levels and --limits take comma-separated numbers")
-  starts = tuple(tuple(np.asarray(timings.as_array(timings.load(f))).tolist()) for f in args.start_from)
+  starts = timings.load_points(args.start_from)
   base = solve.preset(args.preset, method="patternsearch", polish=args.polish, start_points=starts, budget=args.budget)
   solve.check_start_points(model, base)
   bands = [None, *({args.angle: (v - args.half_width, v + args.half_width)} for v in levels)]

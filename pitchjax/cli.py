@@ -356,7 +356,7 @@ def _optimize(args):
       "target": args.target,
       "target_tolerance": args.target_tolerance,
       "held_off": None if args.held_off is None else tuple(n.strip() for n in args.held_off.split(",")),
-      "start_points": _start_points(args.start_from),
+      "start_points": None if args.start_from is None else timings_lib.load_points(args.start_from),
     }.items()
     if v is not None
   }
@@ -593,13 +593,6 @@ def _loads(args):
   print(results.loads_table(results.load_report(traj), args.result))
 
 
-def _start_points(files):
-  """``Config.start_points`` from ``--start-from``'s timing or result files (None: none given)."""
-  if files is None:
-    return None
-  return tuple(tuple(np.asarray(timings_lib.as_array(timings_lib.load(f))).tolist()) for f in files)
-
-
 def _tradeoff(args):
   try:
     limits = None if args.limits is None else [float(v) for v in args.limits.split(",")]
@@ -608,7 +601,7 @@ def _tradeoff(args):
   overrides = {
     "method": args.method,
     "polish": args.polish,
-    "start_points": _start_points(args.start_from),
+    "start_points": None if args.start_from is None else timings_lib.load_points(args.start_from),
     "budget": args.budget,
     "release_limits": dict(map(_release_band, args.release or ())) or None,
   }

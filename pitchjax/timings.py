@@ -133,3 +133,12 @@ def load(path) -> Timings:
   if len(doc["t_on"]) != len(doc["t_off"]):
     raise ValueError(f"{path}: t_on has {len(doc['t_on'])} numbers and t_off {len(doc['t_off'])}: one pair per MTG")
   return Timings(np.asarray(doc["t_on"], dtype=float), np.asarray(doc["t_off"], dtype=float))
+
+
+def load_points(paths) -> tuple[tuple[float, ...], ...]:
+  """The timing vectors of files (``load``'s), as ``solve.Config.start_points`` holds them: one tuple (2 nm,) each.
+
+  Raises:
+    ValueError: as ``load``.
+  """
+  return tuple(tuple(np.asarray(as_array(load(p)), dtype=float).tolist()) for p in paths)
