@@ -91,11 +91,12 @@ def best_known(model, component, limits, files) -> list[tuple[float, str] | None
 
 def _table(rows, folder, component, searched, known=None) -> list[str]:
   unit = loads.COMPONENTS[component].unit
+  feasible = [r for r in rows if r["feasible"]]  # a limit under which no search found a feasible point has none
   ok = all(
     r["c_meets"]
     and r["c_torque_excess"] <= objective.REPORT_TOLERANCE["torque"]
     and r["c_rom_excess"] <= objective.REPORT_TOLERANCE["rom"]
-    for r in rows
+    for r in feasible
   )
   lines = [
     f"# {folder.name}: each point of the front stepped again by MuJoCo C at 1e-5 s (benchmarks/front_check.py)",
@@ -115,12 +116,11 @@ def _table(rows, folder, component, searched, known=None) -> list[str]:
       f"{r['c_torque_excess']:.3f} N m, {r['c_rom_excess']:.4f} deg | {r['feasible']} | {taken} | {r['rollouts']} | "
       f"{best} |"
     )
-  vx = [r["c_vx"] for r in rows]
-  monotone = bool(np.all(np.diff(vx) >= -1e-3))
+  monotone = bool(np.all(np.diff([r["c_vx"] for r in feasible]) >= -1e-3))
   lines += [
     "",
-    f"Every point within the report tolerances in C: {ok}. v_x in C non-decreasing with the limit (to 1e-3 m/s): "
-    f"{monotone}.",
+    f"Every feasible point ({len(feasible)} of {len(rows)}) within the report tolerances in C: {ok}. Their v_x in C "
+    f"non-decreasing with the limit (to 1e-3 m/s): {monotone}.",
   ]
   return lines
 

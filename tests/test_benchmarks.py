@@ -100,7 +100,7 @@ def test_a_fronts_point_reads_the_same_in_mujoco_c(tmp_path):
   assert row["c_vx"] == pytest.approx(row["vx"], abs=1e-3)  # m/s: float32 against float64 at a finer step
   assert row["c_torque_excess"] < 0.1 and row["c_rom_excess"] < 1e-2  # the report tolerances (N m, deg)
   text = "\n".join(check._table([row], tmp_path, doc["component"], "here"))
-  assert f"| {row['limit']:g} | {row['vx']:.3f}, {row['c_vx']:.3f} |" in text and "tolerances in C: True" in text
+  assert f"| {row['limit']:g} | {row['vx']:.3f}, {row['c_vx']:.3f} |" in text and "(1 of 1) within the report tolerances in C: True" in text
 
 
 def test_the_least_varus_at_a_speed_is_read_off_a_front_with_its_bracket():
