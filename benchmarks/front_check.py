@@ -136,8 +136,13 @@ def _figure(rows, component, path):
   free = [r for r in rows if not np.isfinite(r["limit"])]
   fig, axes = plt.subplots(1, 2, figsize=(9.5, 3.8), constrained_layout=True)
   at = [r["limit"] for r in limited]
-  axes[0].plot(at, [r["vx"] for r in limited], "o-", label="search")
-  axes[0].plot(at, [r["c_vx"] for r in limited], "kx", label="MuJoCo C, 1e-5 s")
+  ok = [r for r in limited if r["feasible"]]
+  axes[0].plot([r["limit"] for r in ok], [r["vx"] for r in ok], "o-", label="search")
+  axes[0].plot([r["limit"] for r in ok], [r["c_vx"] for r in ok], "kx", label="MuJoCo C, 1e-5 s")
+  for r in (r for r in limited if not r["feasible"]):
+    axes[0].axvline(r["limit"], color="r", ls=":", lw=1)
+  if len(ok) < len(limited):
+    axes[0].plot([], [], "r:", label="no feasible point found")
   for r in free:
     axes[0].axhline(r["c_vx"], color="0.5", ls="--", label=f"no limit ({r['c_peak']:.1f} {unit} at its optimum)")
   axes[0].set_ylabel("v_x at release (m/s)")
