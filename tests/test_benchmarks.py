@@ -90,6 +90,7 @@ def test_a_sweeps_optimum_reads_the_same_in_mujoco_c(tmp_path):
   assert "| tilt=10 | 12.41, 12.41 |" in "\n".join(check._table([row], tmp_path))
 
 
+@pytest.mark.end_to_end
 def test_a_fronts_point_reads_the_same_in_mujoco_c(tmp_path):
   # The committed CPU front's tightest point (searched in float32), stepped again at 1e-5 s here.
   check = _load(_ROOT / "benchmarks" / "front_check.py")
@@ -100,7 +101,10 @@ def test_a_fronts_point_reads_the_same_in_mujoco_c(tmp_path):
   assert row["c_vx"] == pytest.approx(row["vx"], abs=1e-3)  # m/s: float32 against float64 at a finer step
   assert row["c_torque_excess"] < 0.1 and row["c_rom_excess"] < 1e-2  # the report tolerances (N m, deg)
   text = "\n".join(check._table([row], tmp_path, doc["component"], "here"))
-  assert f"| {row['limit']:g} | {row['vx']:.3f}, {row['c_vx']:.3f} |" in text and "(1 of 1) within the report tolerances in C: True" in text
+  assert (
+    f"| {row['limit']:g} | {row['vx']:.3f}, {row['c_vx']:.3f} |" in text
+    and "(1 of 1) within the report tolerances in C: True" in text
+  )
 
 
 def test_the_least_varus_at_a_speed_is_read_off_a_front_with_its_bracket():
@@ -116,6 +120,7 @@ def test_the_least_varus_at_a_speed_is_read_off_a_front_with_its_bracket():
   assert least(points, 22.0) == (None, None, 60) and least(points, 10.0)[2] == 30
 
 
+@pytest.mark.end_to_end
 def test_the_best_known_under_each_limit_is_the_fastest_point_feasible_under_it(arm):
   check = _load(_ROOT / "benchmarks" / "front_check.py")
   files = [str(_ROOT / "benchmarks" / "results" / name) for name in ("best_known.json", "best_known_varus90.json")]
