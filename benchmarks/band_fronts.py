@@ -144,9 +144,13 @@ def _figure(doc, path):
   axes[0].legend(fontsize=7)
   banded = [f for f in doc["fronts"] if f["level"] is not None]
   for v in doc["speeds"]:
-    found = [(f["level"], least(f["points"], v)[0]) for f in banded]
-    found = [(lv, peak) for lv, peak in found if peak is not None]
-    axes[1].plot([lv for lv, _ in found], [peak for _, peak in found], "s-", label=f"at {v:.2f} m/s or faster")
+    peaks = [least(f["points"], v)[0] for f in banded]  # a gap where the band's front does not reach v
+    axes[1].plot(
+      [f["level"] for f in banded],
+      [np.nan if p is None else p for p in peaks],
+      "s--",
+      label=f"at {v:.2f} m/s or faster",
+    )
   axes[1].set_xlabel(f"{doc['angle']} at release, band centre (deg)")
   axes[1].set_ylabel("least peak |elbow varus| found (N m)")
   axes[1].legend(fontsize=7)
