@@ -11,8 +11,10 @@ fastest pitch).  By default each search is pattern search from known optima (``-
 front is (docs/upper-body.md 10.7).
 
 ``--check`` then steps each answer's optimum again by MuJoCo C at 1e-5 s (``reference.fine_check``) and writes the
-table with C's readings; it reads the fronts the run wrote, so a GPU's fronts are checked on any CPU.  A run is not
-checkpointed (``studies.fronts`` is not): it writes ``fronts.json`` at its end.
+table with C's readings; it reads the fronts the run wrote, so a GPU's fronts are checked on any CPU.  Each search
+checkpoints in ``DIR/searches/`` as its units end (the start points, each polish: ``studies.fronts``'s checkpoints), so
+a run stopped (a GPU call's time limit) and started again with the same arguments goes on from there; the folder goes
+once ``fronts.json`` is written.
 
     python benchmarks/band_fronts.py --angle shoulder_abduction --levels=-20,-10,0,10,20,30 --limits 30,40,50
         --start-from FILE... --out DIR [--budget N] [--polish N]
@@ -26,12 +28,13 @@ import argparse
 import dataclasses
 import json
 import pathlib
+import shutil
 import time
 
 import numpy as np
 
 import pitchjax
-from pitchjax import loads, reference, results, solve, studies, timings
+from pitchjax import loads, objective, reference, results, solve, studies, timings
 
 _RESULTS = pathlib.Path(__file__).resolve().parent / "results"
 _VARUS = loads.NAMES.index("elbow_varus")
@@ -73,6 +76,41 @@ def least(points: list[dict], speed: float):
   return best["peak"], best, below
 
 
+def known_least(model, doc, files) -> dict:
+  """Per (front's label, speed) of ``doc``, the least varus peak among the points of ``files`` (any search's results,
+  ``front_check``'s reader) feasible in that front's band with v_x at the speed or faster, and its file; or None.
+
+  Evidence against the fronts' answers: a known point below one is a search that fell short."""
+  import front_check  # beside this script, on the path when it runs as one
+
+  x, names = front_check.known_points(files, model.n_timings)
+  # One problem for every band (each eval gives its own): it reads the angles at release if any front holds one.
+  banded = next((_band(doc, f) for f in doc["fronts"] if f["level"] is not None), None)
+  problem = solve.objective_of(model, solve.preset("default", load_limits={"elbow_varus": 1.0}, release_limits=banded))
+  peak = np.where(np.arange(loads.SIZE) == _VARUS, 0.0, np.inf)  # varus "limited" to 0: its excess is its peak
+  out = {}
+  for f in doc["fronts"]:
+    band = _band(doc, f)
+    bands = objective.free_bands(model.definition) if band is None else objective.release_bounds(model.definition, band)
+    ev = problem.eval(x, load_limits=peak, release_bands=bands)
+    varus = np.asarray(ev.load)[:, _VARUS]
+    ok = np.asarray(objective.feasible_within_tolerance(ev._replace(load=np.zeros_like(ev.load))))  # no varus limit
+    vx = np.asarray(ev.ball_velocity)[:, 0]
+    for v in doc["speeds"]:
+      k = np.flatnonzero(ok & (vx >= v))
+      best = None if not k.size else k[int(np.argmin(varus[k]))]
+      out[(f["label"], v)] = None if best is None else (float(varus[best]), names[best])
+  return out
+
+
+def _band(doc, front) -> dict | None:
+  """The release band of one of ``doc``'s fronts (``{angle: (lo, hi)}``), None for the front without one."""
+  if front["level"] is None:
+    return None
+  lo, hi = map(float, front["label"].split(" to "))
+  return {doc["angle"]: (lo, hi)}
+
+
 def _check(model, point) -> dict:
   check = reference.fine_check(model, np.asarray(point["timings"]))
   return {
@@ -83,7 +121,7 @@ def _check(model, point) -> dict:
   }
 
 
-def _table(doc, checks) -> list[str]:
+def _table(doc, checks, known=None) -> list[str]:
   angle, speeds = doc["angle"], doc["speeds"]
   lines = [
     f"# Elbow varus against {angle} at release: a front in each band (benchmarks/band_fronts.py)",
@@ -105,16 +143,20 @@ def _table(doc, checks) -> list[str]:
     "",
     "Upper bound: the least peak among the front's feasible optima at the speed or faster (MuJoCo C at 1e-5 s "
     "beside it, with C's v_x and its torque and ROM excesses, where checked); lower bound: the largest limit "
-    "whose optimum is slower.",
+    "whose optimum is slower. Known: the least peak among the points any search wrote (`--known`) that meet the "
+    "band and throw at the speed or faster (the search's rollout), where given.",
     "",
-    "| band (deg) | speed (m/s) | least varus (N m) | above (N m) | at v_x (m/s) | C: v_x, varus, torque, ROM |",
-    "| --- | --- | --- | --- | --- | --- |",
+    "| band (deg) | speed (m/s) | least varus (N m) | above (N m) | at v_x (m/s) | C: v_x, varus, torque, ROM | "
+    "known: least varus (N m), from |",
+    "| --- | --- | --- | --- | --- | --- | --- |",
   ]
   for f in doc["fronts"]:
     for v in speeds:
       peak, point, below = least(f["points"], v)
+      k = None if known is None else known[(f["label"], v)]
+      them = "" if known is None else ("none" if k is None else f"{k[0]:.1f}, {k[1]}")
       if point is None:
-        lines.append(f"| {f['label']} | {v:.2f} | not reached | {below:g} | | |")
+        lines.append(f"| {f['label']} | {v:.2f} | not reached | {below:g} | | | {them} |")
         continue
       c = checks.get((f["label"], v))
       where = (
@@ -124,7 +166,7 @@ def _table(doc, checks) -> list[str]:
       )
       lines.append(
         f"| {f['label']} | {v:.2f} | {peak:.1f} | {'-' if below is None else f'{below:g}'} | {point['vx']:.3f} | "
-        f"{where} |"
+        f"{where} | {them} |"
       )
   return lines
 
@@ -160,8 +202,8 @@ def _figure(doc, path):
   plt.close(fig)
 
 
-def _write(doc, out, checks):
-  results.write_atomic(out / "table.md", "\n".join(_table(doc, checks)) + "\n")
+def _write(doc, out, checks, known=None):
+  results.write_atomic(out / "table.md", "\n".join(_table(doc, checks, known)) + "\n")
   _figure(doc, out / "figure.png")
   print((out / "table.md").read_text())
 
@@ -195,7 +237,7 @@ def _run(args, parser, out):
   configs = [dataclasses.replace(base, release_limits=b) for b in bands]
   speeds = [args.fraction * _speed_of(f) for f in args.of]
   t0 = time.perf_counter()
-  fronts = studies.fronts(model, "elbow_varus", limits, configs, progress=_progress())
+  fronts = studies.fronts(model, "elbow_varus", limits, configs, progress=_progress(), checkpoints=out / "searches")
   wall = time.perf_counter() - t0
   env = results.environment()
   d, v = env["device"], env["versions"]
@@ -209,7 +251,7 @@ def _run(args, parser, out):
     f"{len(starts)} start points, at most {args.budget} rollouts a search, warm starts included",
     "searched_on": f"{d['kind']} ({d['platform']}) x {d['count']}, jax {v['jax']}, mujoco {v['mujoco']}",
     "rollouts": int(sum(p.result.n_rollouts for f in fronts for p in f.points)),
-    "wall_time": wall,
+    "wall_time": wall,  # this process's: a run resumed from checkpoints counts its own
     "fronts": [
       {
         "level": None if b is None else lv,
@@ -220,6 +262,7 @@ def _run(args, parser, out):
     ],
   }
   results.write_json(out / "fronts.json", doc)
+  shutil.rmtree(out / "searches")  # the fronts written: nothing left to resume
   return doc
 
 
@@ -227,6 +270,9 @@ def main():
   parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
   parser.add_argument("--out", required=True, help="the folder of fronts.json, table.md and figure.png")
   parser.add_argument("--check", action="store_true", help="step the answers of DIR/fronts.json in MuJoCo C")
+  parser.add_argument(
+    "--known", nargs="+", default=None, metavar="FILE", help="with --check: the least varus among these files' points"
+  )
   parser.add_argument("--model", default="upper-body")
   parser.add_argument("--angle", default="shoulder_abduction", help="a joint's angle, or a trunk tilt")
   parser.add_argument(
@@ -251,12 +297,13 @@ def main():
         point = least(f["points"], v)[1]
         if point is not None:
           checks[(f["label"], v)] = _check(model, point)
+    known = None if args.known is None else known_least(model, doc, args.known)
   else:
     if not args.start_from:
       parser.error("--start-from FILE... is needed to search (or --check a run's fronts)")
     out.mkdir(parents=True, exist_ok=True)
-    doc, checks = _run(args, parser, out), {}
-  _write(doc, out, checks)
+    doc, checks, known = _run(args, parser, out), {}, None
+  _write(doc, out, checks, known)
 
 
 if __name__ == "__main__":

@@ -9,8 +9,8 @@ told, and ``--seed``):
 * ``pitchjax.optimize`` called twice in this process: the first call compiles,
   the second runs compiled programs only (a notebook's second run).
 
-    python benchmarks/default_run.py [--preset default] [--seed 0] [--kernel xla] [--console-only]
-        [--out benchmarks/results/default_run.md]
+    python benchmarks/default_run.py [--preset default] [--seed 0] [--kernel xla] [--search-loop host]
+        [--console-only] [--out benchmarks/results/default_run.md]
 """
 
 import argparse
@@ -25,12 +25,12 @@ import pitchjax
 from pitchjax import objective, results, solve
 
 
-def _console(preset, seed, kernel, cache, out):
+def _console(preset, seed, kernel, loop, cache, out):
   """Runs ``pitchjax optimize`` in a fresh process; its wall time (s) and result document."""
   env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
   env["XDG_CACHE_HOME"] = cache
   t0 = time.perf_counter()
-  cmd = ["optimize", "--preset", preset, "--seed", str(seed), "--kernel", kernel, "--out", out]
+  cmd = ["optimize", "--preset", preset, "--seed", str(seed), "--kernel", kernel, "--search-loop", loop, "--out", out]
   subprocess.run(
     [sys.executable, "-c", "from pitchjax import cli; cli.run()", *cmd],
     env=env,
@@ -48,13 +48,15 @@ def main():
   parser.add_argument("--seed", type=int, default=0)
   parser.add_argument("--out", default="benchmarks/results/default_run.md")
   parser.add_argument("--kernel", choices=objective.KERNELS, default="xla", help="how the search's batches roll out")
+  parser.add_argument("--search-loop", choices=solve.SEARCH_LOOPS, default="host", help="where the swarms' loop runs")
   parser.add_argument("--console-only", action="store_true", help="only the two console-script runs")
   args = parser.parse_args()
   rows = []
   with tempfile.TemporaryDirectory() as tmp:
     cache = os.path.join(tmp, "cache")
     for label in ("console script, fresh process, empty cache", "console script, fresh process, warm cache"):
-      wall, doc = _console(args.preset, args.seed, args.kernel, cache, os.path.join(tmp, label[-10:].replace(" ", "_")))
+      run = os.path.join(tmp, label[-10:].replace(" ", "_"))
+      wall, doc = _console(args.preset, args.seed, args.kernel, args.search_loop, cache, run)
       rows.append((label, wall, doc["n_rollouts"], doc["wall_time"], doc["ball_velocity"][0]))
       stages = doc["stages"]
       print(rows[-1], flush=True)
@@ -62,7 +64,8 @@ def main():
   in_process = ("pitchjax.optimize in this process, first call", "pitchjax.optimize in this process, second call")
   for label in () if args.console_only else in_process:
     t0 = time.perf_counter()
-    r = solve.optimize(arm, solve.preset(args.preset, seed=args.seed, kernel=args.kernel))
+    config = solve.preset(args.preset, seed=args.seed, kernel=args.kernel, search_loop=args.search_loop)
+    r = solve.optimize(arm, config)
     wall = time.perf_counter() - t0
     stages = r.stages
     rows.append((label, wall, r.n_rollouts, r.wall_time, float(r.evaluation.ball_velocity[0])))
@@ -77,7 +80,7 @@ def main():
       results.header(),
       f"`pitchjax.solve.preset({args.preset!r})` "
       f"({(solve.DEFAULT if args.preset == 'default' else {}) or 'MATLAB defaults'}), seed {args.seed}, "
-      f"kernel {args.kernel!r}. "
+      f"kernel {args.kernel!r}, search loop {args.search_loop!r}. "
       "Wall: the whole process or call; "
       "in-run: `Result.wall_time` (from the optimizer's start to its end).",
       "",

@@ -56,7 +56,7 @@ def _vector(t) -> np.ndarray:
   return np.ravel(np.asarray(t, float))
 
 
-def _known_points(files, dim) -> tuple[np.ndarray, list[str]]:
+def known_points(files, dim) -> tuple[np.ndarray, list[str]]:
   """The timing vectors (K, dim) of ``files`` (see the docstring) and, per vector, its file."""
   xs, names = [], []
   for path in map(pathlib.Path, files):
@@ -76,7 +76,7 @@ def _known_points(files, dim) -> tuple[np.ndarray, list[str]]:
 def best_known(model, component, limits, files) -> list[tuple[float, str] | None]:
   """Per limit (inf: none), the fastest of ``files``' points feasible under it (the search's rollout) and its file,
   or None."""
-  x, names = _known_points(files, model.n_timings)
+  x, names = known_points(files, model.n_timings)
   finite = max(v for v in limits if np.isfinite(v))
   problem = solve.objective_of(model, solve.preset("default", load_limits={component: finite}))
   out = []

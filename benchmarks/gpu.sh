@@ -5,16 +5,22 @@
 #
 #   bash benchmarks/gpu.sh generation   # throughput: a generation of 100 (host loop, device loop, kernel)
 #   bash benchmarks/gpu.sh default      # the default run, cold and warm, with --kernel xla and --kernel pallas
+#   bash benchmarks/gpu.sh loops        # the default run, cold and warm, the swarms' loop on the host and on the device
 #   bash benchmarks/gpu.sh profile      # where a warm run's time goes: imports, then cProfile of a warm run
 #   bash benchmarks/gpu.sh cmaes        # pycma's share of the CMA-ES preset's run (benchmarks/cmaes_host.py)
 #   bash benchmarks/gpu.sh upper "2 3"  # the upper body's default search, the seeds given
 #   bash benchmarks/gpu.sh sweep SPEC... # committed sweep specs (their variants side by side), as $out/NAME.tgz;
-#                                        # LIMIT=SECONDS stops each after that long (nothing of a stopped group is kept)
+#                                        # LIMIT=SECONDS stops each after that long (a stopped group keeps each
+#                                        # search's finished units in its variants' checkpoints, in the archive)
+#   bash benchmarks/gpu.sh bands ARGS... # benchmarks/band_fronts.py ARGS (not --out) into $out/bands, stopped after
+#                                        # LIMIT seconds (540); its searches' checkpoints come back as
+#                                        # $out/searches.tgz: put that file at .gpu/searches.tgz (carry .gpu) and run
+#                                        # the same command again to go on
 set -uo pipefail
 case "${1:-}" in
-  generation | default | profile | cmaes | upper | sweep) ;;
+  generation | default | loops | profile | cmaes | upper | sweep | bands) ;;
   *)
-    echo "usage: bash benchmarks/gpu.sh generation|default|profile|cmaes|upper [SEEDS]|sweep SPEC..." >&2
+    echo "usage: bash benchmarks/gpu.sh generation|default|loops|profile|cmaes|upper [SEEDS]|sweep SPEC...|bands ARGS..." >&2
     exit 2 ;;
 esac
 cd "$(dirname "$0")/.."
@@ -33,6 +39,14 @@ case "$1" in
   default)
     for kernel in xla pallas; do
       python3 benchmarks/default_run.py --console-only --kernel "$kernel" --out "$out/default_run_$kernel.md"
+    done ;;
+  loops)
+    python3 -X importtime -c "import pitchjax.cli" 2> "$out/importtime.txt"
+    sort -t'|' -k2 -n -r "$out/importtime.txt" | head -8
+    for run in "pallas host" "pallas device" "xla device"; do
+      read -r kernel loop <<< "$run"
+      python3 benchmarks/default_run.py --console-only --kernel "$kernel" --search-loop "$loop" \
+        --out "$out/default_run_${kernel}_$loop.md"
     done ;;
   profile)
     python3 -X importtime -c "import pitchjax.cli" 2> "$out/importtime.txt"
@@ -61,11 +75,13 @@ s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
       for f in "$run"/*.json; do cp "$f" "$out/upper_body_s${seed}_$(basename "$f")"; done
     done ;;
   sweep)
-    # Each sweep's folder (variants/NAME/ is two folders down, deeper than a call brings back) and log as one archive.
+    # Each sweep's folder (variants/NAME/ is two folders down, deeper than a call brings back) and log as one archive;
+    # an archive of an earlier call at .gpu/NAME.tgz (carry .gpu) is unpacked first, so the sweep goes on from it.
     shift
     for spec in "$@"; do
       name="$(basename "$spec" .toml)"
       run="$(mktemp -d)/$name"
+      if [ -f ".gpu/$name.tgz" ]; then tar xzf ".gpu/$name.tgz" -C "$(dirname "$run")"; fi
       t0=$(date +%s)
       timeout -s TERM "${LIMIT:-1000000}" python3 -c "from pitchjax import cli; cli.run()" sweep "$spec" --out "$run" \
         > "$run.log" 2>&1
@@ -74,4 +90,14 @@ s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
       mv "$run.log" "$run/"
       tar czf "$out/$name.tgz" -C "$(dirname "$run")" "$name"
     done ;;
+  bands)
+    shift
+    mkdir -p "$out/bands"
+    if [ -f .gpu/searches.tgz ]; then tar xzf .gpu/searches.tgz -C "$out/bands"; fi
+    timeout -s INT "${LIMIT:-540}" python3 benchmarks/band_fronts.py --out "$out/bands" "$@" > "$out/bands.log" 2>&1
+    echo "band_fronts: rc $?"
+    tail -5 "$out/bands.log"
+    if [ -d "$out/bands/searches" ]; then
+      tar czf "$out/searches.tgz" -C "$out/bands" searches && rm -r "$out/bands/searches"
+    fi ;;
 esac

@@ -21,6 +21,7 @@ import fcntl
 import functools
 import json
 import os
+import shutil
 import signal
 import sys
 import tempfile
@@ -29,7 +30,7 @@ import time
 import jax
 import numpy as np
 
-from pitchjax import flight, loads, objective, plots, render, results, search, sensitivity, sim, solve, studies, sweeps
+from pitchjax import flight, loads, objective, render, results, search, sensitivity, sim, solve, studies, sweeps
 from pitchjax import model as model_lib
 from pitchjax import timings as timings_lib
 from pitchjax.search import cmaes
@@ -204,7 +205,12 @@ def _parser():
   t.add_argument("--levels", type=int, default=studies.DEFAULT_LEVELS, help="default limits below the free peak")
   t.add_argument("--seed", type=int, default=0, help="the first search's PRNG seed")
   t.add_argument("--seeds", type=int, default=1, help="searches per limit (seeds --seed, --seed + 1, ...); the best")
-  t.add_argument("--out", metavar="DIR", default=None, help="write DIR/front.md, front.json and front.png")
+  t.add_argument(
+    "--out",
+    metavar="DIR",
+    default=None,
+    help="write DIR/front.md, front.json and front.png, and DIR/searches/ as it goes (run again to go on)",
+  )
   w = sub.add_parser("sweep", help="one optimization per variant of a study spec (pitchjax.sweeps), resumable")
   w.add_argument("spec", metavar="SPEC", help="a TOML or JSON sweep spec (docs/athletes.md, Sweeps)")
   w.add_argument("--out", metavar="DIR", required=True, help="DIR/sweep.csv and DIR/variants/NAME/result.json")
@@ -415,6 +421,8 @@ def _optimize(args):
       with contextlib.suppress(FileNotFoundError):  # none if the budget ended the run before a unit did
         os.remove(os.path.join(args.out, _CHECKPOINT))
     if args.plots:
+      from pitchjax import plots  # matplotlib: imported by the commands that draw (docs/speed.md)
+
       sens = sensitivity.sensitivity(
         model, result.timings, duration=config.duration, dt=config.dt, integrator=config.integrator, validate=False
       )
@@ -609,6 +617,7 @@ def _tradeoff(args):
   model = _model(args)
   objective.release_bounds(model.definition, config.release_limits)  # a band's angle is the model's
   solve.check_start_points(model, config)
+  searches = None if args.out is None else os.path.join(args.out, _SEARCHES)
   if args.out is not None:
     results.check_writable(args.out, "--out")
 
@@ -624,9 +633,11 @@ def _tradeoff(args):
         n_levels=args.levels,
         seeds=args.seeds,
         progress=_checked(bar, signals),
+        checkpoints=searches,
       )
     except KeyboardInterrupt:
-      raise _Interrupted(signals[-1], "nothing was written: a front does not resume, run it again") from None
+      then = "nothing was written (no --out)" if searches is None else f"the same command goes on from {searches}"
+      raise _Interrupted(signals[-1], then) from None
     finally:
       bar.close()
   lines = studies.front_table(front)
@@ -664,9 +675,16 @@ def _tradeoff(args):
       "failures": [None if np.isinf(v) else v for v in front.failures],
     }
     results.write_json(os.path.join(args.out, "front.json"), doc)
+    from pitchjax import plots  # matplotlib: imported by the commands that draw (docs/speed.md)
+
     fig = plots.front(front)
     fig.savefig(os.path.join(args.out, "front.png"), dpi=120)
+    shutil.rmtree(searches)  # the front written: nothing left to resume
     print(f"wrote front.md, front.json and front.png to {args.out}")
+
+
+# Under a front's --out, the searches' checkpoints (studies.tradeoff's checkpoints).
+_SEARCHES = "searches"
 
 
 class _SweepProgress(_StatusLine):

@@ -30,7 +30,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+
+from pitchjax import model as model_lib
 
 # The bodies whose load from their parent is reported, and the joint each stands for.
 BODIES = ("upper_arm", "forearm")
@@ -118,7 +119,7 @@ def from_mujoco(m, d) -> np.ndarray:
 
 def from_mjx(mj_model, mjx_model, d):
   """The components (SIZE,) from MJX data with ``qacc`` set and kinematics, com_pos and com_vel run: traceable."""
-  d = mjx.rne_postconstraint(mjx_model, d)
+  d = model_lib.mjx().rne_postconstraint(mjx_model, d)
   cfrc_int = d._impl.cfrc_int  # MJX 3.17 keeps it with the implementation's fields (Data.cfrc_int is deprecated)
   frame = [
     _in_load_frame(mj_model, jnp, b, d.qpos, cfrc_int, d.subtree_com, d.xanchor, d.xmat) for b in body_ids(mj_model)

@@ -6,10 +6,11 @@ initial state and duration: the data its MJCF does not hold, from
 33's upper body) and an MJCF in ``assets/``.  ``load_model`` reads the MJCF on
 the host (for an athlete, edited with ``mujoco.MjSpec`` first:
 ``pitchjax.athlete``), checks that it has the definition's joints and the ball
-this package relies on, puts it on the device with ``mjx.put_model(m,
-impl="jax")`` and reads its tree for ``pitchjax.chain``.  ``scaled`` changes a
-loaded model's parameters (``Definition.parameters``) by factors that may be
-traced: what the parameter sensitivity differentiates.
+this package relies on and reads its tree for ``pitchjax.chain``
+(``Model.mjx_model``, the model on the device for MJX's dynamics, is made on
+first use).  ``scaled`` changes a loaded model's parameters
+(``Definition.parameters``) by factors that may be traced: what the parameter
+sensitivity differentiates.
 """
 
 import contextlib
@@ -28,10 +29,17 @@ import numpy as np
 from pitchjax import athlete as athlete_lib
 from pitchjax import chain, mtg, paper, upper_body
 
-# mujoco-mjx prints "Failed to import warp" to stdout when its optional Warp
-# backend is absent; this package uses the JAX implementation only.
-with contextlib.redirect_stdout(io.StringIO()):
-  from mujoco import mjx
+
+@functools.cache
+def mjx():
+  """``mujoco.mjx``, imported on the first call: only MJX's dynamics (``dynamics="mjx"``) and the checks against it
+  need it, and it is a third of the package's import (its mesh library among it: docs/speed.md)."""
+  # mujoco-mjx prints "Failed to import warp" to stdout when its optional Warp
+  # backend is absent; this package uses the JAX implementation only.
+  with contextlib.redirect_stdout(io.StringIO()):
+    from mujoco import mjx as module
+  return module
+
 
 # Table III's coefficients of the passive law, per joint (mtg.passive_torque).
 PASSIVE_COEFFICIENTS = ("k1", "k2", "k3", "k4", "theta1", "theta2")
@@ -283,7 +291,6 @@ class Model:
   Attributes:
     definition: what the model is (its joints, MTGs, limits, initial state, duration; ``MODELS``).
     mj_model: the MuJoCo model, on the host.
-    mjx_model: the same model on the default device (``impl="jax"``).
     params: the MTG set.
     q0: (nj,) initial joint angles (rad) (the paper's: Table II).
     qdot0: (nj,) initial joint velocities (rad/s).
@@ -296,7 +303,6 @@ class Model:
 
   definition: Definition
   mj_model: mujoco.MjModel
-  mjx_model: mjx.Model
   params: mtg.Params
   q0: np.ndarray
   qdot0: np.ndarray
@@ -305,6 +311,13 @@ class Model:
   dynamics: str
   tree: chain.Tree
   athlete: athlete_lib.Athlete = athlete_lib.Athlete()
+
+  @functools.cached_property
+  def mjx_model(self):
+    """The same model on the default device (``impl="jax"``; ``mjx.Model``), made on first use (concrete arrays,
+    also when the first use is inside a trace)."""
+    with jax.ensure_compile_time_eval():
+      return mjx().put_model(self.mj_model, impl="jax")
 
   @property
   def joints(self) -> tuple:
@@ -456,8 +469,7 @@ def _load(definition: Definition, path: pathlib.Path, mtime_ns: int, x64: bool, 
     params, qdot0 = _scaled_mtgs(definition, params, qdot0, factors)
   else:
     athlete = athlete_lib.Athlete()
-  mx = mjx.put_model(m, impl="jax")
-  return Model(definition, m, mx, params, q0, qdot0, ball, path, dynamics, chain.tree(m, ball), athlete)
+  return Model(definition, m, params, q0, qdot0, ball, path, dynamics, chain.tree(m, ball), athlete)
 
 
 def segment_values(definition: Definition, m: mujoco.MjModel) -> dict:

@@ -285,13 +285,15 @@ def _violation(ev: Evaluation):
   return sum(getattr(ev, name).sum(axis=-1) for name in CONSTRAINTS)
 
 
-def walled_cost(ev: Evaluation, cost: str = "neg_vx") -> np.ndarray:
+def walled_cost(ev: Evaluation, cost: str = "neg_vx", tolerant: bool = False) -> np.ndarray:
   """The paper's cost of evaluated points, whatever cost they were searched by: what a result is ranked by.
 
-  On the host, in NumPy: the search calls it on every batch.
+  On the host, in NumPy: the search calls it on every batch.  ``tolerant``: a point feasible within
+  ``REPORT_TOLERANCE`` counts as feasible (how start points found in other arithmetic are ranked: docs/optimizers.md).
   """
   ev = Evaluation(*map(np.asarray, ev))
-  value = _walled(_raw_cost(ev.ball_velocity[..., 0], cost, np), _violation(ev), ev.feasible, np)
+  feasible = feasible_within_tolerance(ev) if tolerant else ev.feasible
+  value = _walled(_raw_cost(ev.ball_velocity[..., 0], cost, np), _violation(ev), feasible, np)
   return np.where(np.isfinite(ev.cost), value, np.inf)
 
 

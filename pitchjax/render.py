@@ -18,7 +18,6 @@ import io
 import os
 from typing import NamedTuple
 
-import matplotlib.pyplot as plt
 import mujoco
 import numpy as np
 
@@ -332,6 +331,8 @@ def _stick_figure(model, shots, scenery, arm, width, height):
   """Matplotlib frames: the model's stick figure (``Definition.stick_figure``: the paper's hip-neck-shoulder-elbow-
   wrist-ball) in 3-D, with the ball's path traced; after the first ``arm`` frames, the scenery's segments (the plate
   and the zone), the whole field in view."""
+  import matplotlib.pyplot as plt  # only here: a quarter of the command line's import (docs/speed.md)
+
   m, d = model.mj_model, mujoco.MjData(model.mj_model)
   bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in model.definition.stick_figure]
 

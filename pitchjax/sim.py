@@ -26,7 +26,6 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from mujoco import mjx
 
 from pitchjax import chain, devices, mtg
 from pitchjax import loads as loads_lib
@@ -293,7 +292,8 @@ def step_function(model: Model, integrator: str, width, t_on, t_off, stages: str
   def forward(q, qdot, tau):
     if model.dynamics == "chain":
       return chain.forward(model.tree, q, qdot, tau)
-    d = mjx.make_data(model.mj_model).replace(qpos=jnp.stack(q), qvel=jnp.stack(qdot), qfrc_applied=jnp.stack(tau))
+    d = model_lib.mjx().make_data(model.mj_model)
+    d = d.replace(qpos=jnp.stack(q), qvel=jnp.stack(qdot), qfrc_applied=jnp.stack(tau))
     with _FULL_FLOAT32:
       return tuple(_forward(model.mjx_model, d).qacc)
 
@@ -407,7 +407,7 @@ def joint_loads(model: Model, wanted, q, qdot, qacc):
   bodies = loads_lib.body_ids(model.mj_model)
   if model.dynamics == "chain":
     return jnp.stack(loads_lib.anatomical(chain.loads(model.tree, q, qdot, qacc, bodies), wanted), axis=-1)
-  m = model.mjx_model
+  m, mjx = model.mjx_model, model_lib.mjx()
   d = mjx.make_data(model.mj_model).replace(qpos=q, qvel=qdot, qacc=qacc)
   with _FULL_FLOAT32:
     d = mjx.com_vel(m, mjx.com_pos(m, mjx.kinematics(m, d)))
@@ -436,13 +436,15 @@ def _batched_like(a, like):
   return a + (0 * jnp.sum(like)).astype(a.dtype)
 
 
-def _forward(m: mjx.Model, d: mjx.Data) -> mjx.Data:
-  """``mjx.forward`` reduced to the stages this model uses: qacc = M(q)^-1 (qfrc_applied - bias(q, qdot)).
+def _forward(m, d):
+  """``mjx.forward`` reduced to the stages this model uses: qacc = M(q)^-1 (qfrc_applied - bias(q, qdot)), of an
+  ``mjx.Model`` and ``mjx.Data``.
 
   The MJCF has no actuators, tendons, constraints, contacts or passive forces
   (``pitchjax.load_model`` refuses one that has). XLA drops most of their
   work anyway: skipping them saved 3 % of a step (``benchmarks/results/step_profile.md``).
   """
+  mjx = model_lib.mjx()
   d = mjx.com_pos(m, mjx.kinematics(m, d))
   d = mjx.factor_m(m, mjx.crb(m, d))
   d = mjx.fwd_acceleration(m, mjx.rne(m, mjx.com_vel(m, d)))
@@ -453,6 +455,7 @@ def ball_state(model: Model, q, qdot):
   """World position (3,) and linear velocity (3,) of the ball's centre at state (q, qdot), (nj,) arrays."""
   if model.dynamics == "chain":
     return tuple(jnp.stack(c) for c in chain.site_state(model.tree, q, qdot))
+  mjx = model_lib.mjx()
   d = mjx.make_data(model.mj_model).replace(qpos=q, qvel=qdot)
   with _FULL_FLOAT32:
     return _ball(model, mjx.com_pos(model.mjx_model, mjx.kinematics(model.mjx_model, d)))
@@ -471,10 +474,10 @@ def release_angles_deg(model: Model, q):
   return jnp.concatenate([angles, model_lib.trunk_tilts_deg(axis, jnp)])
 
 
-def _ball(model: Model, d: mjx.Data):
-  """The ball's position and velocity ``J(q) qdot`` from data whose kinematics and com_pos are done."""
+def _ball(model: Model, d):
+  """The ball's position and velocity ``J(q) qdot`` from ``mjx.Data`` whose kinematics and com_pos are done."""
   pos = d.site_xpos[model.ball_site]
-  jacp, _ = mjx.jac(model.mjx_model, d, pos, model.mj_model.site_bodyid[model.ball_site])
+  jacp, _ = model_lib.mjx().jac(model.mjx_model, d, pos, model.mj_model.site_bodyid[model.ball_site])
   return pos, jacp.T @ d.qvel
 
 

@@ -89,7 +89,9 @@ class Config:
       box's middle, random timings, a sample): a search warm-started from
       known optima, e.g. the strike from the fastest pitches'
       (docs/upper-body.md 10.6). The stage takes the best ``polish`` (pattern
-      search) or ``starts`` (gradient) of them, one per basin.
+      search) or ``starts`` (gradient) of them, one per basin, ranked with a
+      point feasible within the report tolerance as feasible (found in other
+      arithmetic, an optimum reads a little past its active limits here).
     polish: how many of the points the stage before it ended at pattern search
       polishes, one after another, the best first and one per basin
       (``search.run.distinct``); MATLAB's hybrid function polishes one, the best.
@@ -217,7 +219,8 @@ class Config:
       raise ValueError("the sample stage needs initial_sample >= 1")
     objective.check_penalty(self.penalty)
     loads.limit_vector(self.load_limits)
-    objective.check_release_limits(self.release_limits)
+    if self.release_limits is not None:  # as (lo, hi) floats: a checkpoint's lists give the same configuration back
+      object.__setattr__(self, "release_limits", objective.check_release_limits(self.release_limits))
     if self.objective not in objective.OBJECTIVES:
       raise ValueError(f"objective must be one of {objective.OBJECTIVES}, got {self.objective!r}")
     if self.target is not None and self.objective != "strike":
@@ -404,7 +407,7 @@ def _stages(run, key):
   starts = None
   try:
     if run.config.start_points is not None:
-      starts = yield from run.unit("start points", lambda: pattern.start(run, run.config.start_points))
+      starts = yield from run.unit("start points", lambda: pattern.start(run, run.config.start_points, tolerant=True))
     for name in run.config.stages:
       starts = yield from STAGES[name].run(run, key, starts)
   except run_lib.OutOfBudget as e:
@@ -469,7 +472,10 @@ class SideBySide:
   rollout does not depend on what else is in its batch, but XLA's may differ
   in the last bit between batch shapes).  On a GPU a batch of thousands takes
   about the time of a hundred, so K searches cost little more than one; on a
-  CPU they cost what they cost one after another.  Not checkpointed.
+  CPU they cost what they cost one after another.  Each search may be
+  checkpointed as ``optimize`` checkpoints a run (``checkpoints``, ``resumes``):
+  resumed, it reads its finished units back and runs the rest side by side
+  with the others'.
 
   Example::
 
@@ -478,19 +484,33 @@ class SideBySide:
   """
 
   def __init__(
-    self, model: Model, configs: list[Config], progress: Callable | None = None, factors: list[dict] | None = None
+    self,
+    model: Model,
+    configs: list[Config],
+    progress: Callable | None = None,
+    factors: list[dict] | None = None,
+    checkpoints: list[Checkpoint | None] | None = None,
+    resumes: list[dict | None] | None = None,
   ):
     """``progress``: called after every batch as ``progress(searches done, searches, rollouts, seconds)``, the
     rollouts and seconds since the searches were made.  ``factors``: per search, ``{parameter: factor}`` on
     ``model`` (``model.definition.parameters`` or its groups; the chain dynamics), or None: the model as it is.
+    ``checkpoints``, ``resumes``: per search, ``optimize``'s ``checkpoint`` and ``resume`` (or None); a search
+    resumed is made with its configuration (the checkpoint's must be the one given).
 
     Raises:
       ValueError: no configurations, configurations that differ in more than their seeds, load and release limits,
-        factors not one per configuration, or factors with a gradient stage (derivatives are of the model as loaded).
+        factors, checkpoints or resumes not one per configuration, a resume of another configuration, or factors
+        with a gradient stage (derivatives are of the model as loaded).
     """
     configs = list(configs)
     if not configs:
       raise ValueError("SideBySide needs at least one configuration")
+    checkpoints = _one_each(checkpoints, configs, "checkpoints")
+    resumes = _one_each(resumes, configs, "resumes")
+    for i, (c, state) in enumerate(zip(configs, resumes, strict=True)):
+      if state is not None and checkpoint_config(state) != c:
+        raise ValueError(f"search {i}'s resume is of another configuration than the one given")
     for c in configs:
       if c.search_loop != "host":
         raise ValueError("side by side, every batch goes through the host: search_loop must be 'host'")
@@ -502,9 +522,7 @@ class SideBySide:
     for c in configs:
       for name, v in (c.load_limits or {}).items():
         union[name] = max(v, union.get(name, v))
-    factors = [{}] * len(configs) if factors is None else list(factors)
-    if len(factors) != len(configs):
-      raise ValueError(f"one factors table per configuration: {len(configs)} configurations, {len(factors)} tables")
+    factors = [{} if f is None else f for f in _one_each(factors, configs, "factors")]
     parameters = tuple(sorted({n for f in factors for n in f}))
     if parameters and batch_key(configs[0], factors=True) is None:
       raise ValueError("a gradient stage differentiates the model as loaded: no factors side by side with one")
@@ -521,7 +539,9 @@ class SideBySide:
     self.bands = [free if b is None else b for b in bands] if banded else bands
     # And its factors (P,) on the problem's parameters (1 where it gives none).
     self.factors = [np.array([f.get(n, 1.0) for n in parameters]) for f in factors]
-    self.runs = [run_lib.Run(self.problem, c) for c in configs]
+    self.runs = [
+      run_lib.Run(self.problem, c, None, ck, state) for c, ck, state in zip(configs, checkpoints, resumes, strict=True)
+    ]
     self.progress, self.start = progress, time.perf_counter()
 
   def run(self) -> list[Result]:
@@ -585,6 +605,14 @@ class SideBySide:
     return np.concatenate(
       [np.broadcast_to(per_search[i], (n, *per_search[i].shape)) for i, n in zip(members, rows, strict=True)]
     )
+
+
+def _one_each(given, configs, what) -> list:
+  """``given`` (one per configuration, or None: None for each) as a list, refused if not one per configuration."""
+  given = [None] * len(configs) if given is None else list(given)
+  if len(given) != len(configs):
+    raise ValueError(f"one of {what} per configuration: {len(configs)} configurations, {len(given)} {what}")
+  return given
 
 
 def batch_key(config: Config, factors: bool = False):

@@ -23,11 +23,14 @@ study of many fronts costs about one (``benchmarks/band_fronts.py``).
 """
 
 import dataclasses
+import functools
+import json
+import pathlib
 from typing import NamedTuple
 
 import numpy as np
 
-from pitchjax import loads, objective, solve
+from pitchjax import loads, objective, results, solve
 from pitchjax import timings as timings_lib
 
 DEFAULT_LOWEST = 40.0  # the default front's tightest varus limit (N m), below the published 64 (pitchjax.literature)
@@ -112,6 +115,7 @@ def tradeoff(
   n_levels: int = DEFAULT_LEVELS,
   seeds: int = 1,
   progress=None,
+  checkpoints=None,
 ) -> Front:
   """The best v_x (m/s) under each limit on ``component``'s magnitude, and without one.
 
@@ -134,6 +138,10 @@ def tradeoff(
     progress: called after every batch as ``progress(phase, searches done,
       searches, rollouts, seconds)``; the phase is ``"unconstrained"`` or
       ``"limits"``, warm starts included.
+    checkpoints: None, or a folder where each search writes its state as its
+      units of work end (``solve.optimize``'s checkpoint, one file a search):
+      a front stopped and run again with the same folder and arguments goes on
+      from there (a file of another search is ignored, then overwritten).
 
   Returns:
     The front.
@@ -150,6 +158,7 @@ def tradeoff(
     n_levels=n_levels,
     seeds=seeds,
     progress=progress,
+    checkpoints=checkpoints,
   )
   return front
 
@@ -164,12 +173,14 @@ def fronts(
   n_levels: int = DEFAULT_LEVELS,
   seeds: int = 1,
   progress=None,
+  checkpoints=None,
 ) -> list[Front]:
   """``tradeoff``'s front for each of ``configs`` (searches that may differ in their release limits: the same
   limits on ``component`` with an angle held in each of several bands), every search of them all side by side.
 
   Default limits (``limits`` None) are one grid for all, from the largest of
   the fronts' unconstrained peaks.  Each front is made monotone on its own.
+  ``checkpoints``: as ``tradeoff``'s.
 
   Raises:
     ValueError: as ``tradeoff``; no configurations, or configurations that
@@ -187,6 +198,8 @@ def fronts(
     limits = np.asarray(limits, dtype=float)
     for v in limits:
       loads.limit_vector({component: float(v)})  # each one checked
+  if checkpoints is not None:
+    results.check_writable(pathlib.Path(checkpoints), "the searches' checkpoints")  # makes it
   i = loads.NAMES.index(component)
   cost = configs[0].cost
 
@@ -200,7 +213,11 @@ def fronts(
       for j in range(seeds)
     ]
     report = None if progress is None else lambda *a: progress(phase, *a)
-    return solve.SideBySide(model, searches, report)
+    if checkpoints is None:
+      return solve.SideBySide(model, searches, report)
+    paths = [pathlib.Path(checkpoints) / f"{phase}_{j}.json" for j in range(len(searches))]
+    saves = [functools.partial(results.write_json, path) for path in paths]
+    return solve.SideBySide(model, searches, report, None, saves, list(map(_resume, paths, searches)))
 
   def vx(r):
     """A result's v_x, NaN if infeasible."""
@@ -275,6 +292,14 @@ def fronts(
       points.append(Point(float(bound), vx(r), peak, feasible, r, searched[s][g], taken))
     out.append(Front(component, points))
   return out
+
+
+def _resume(path: pathlib.Path, config: solve.Config) -> dict | None:
+  """The state a search of ``config`` checkpointed at ``path``, or None (none there, or another search's)."""
+  if not path.is_file():
+    return None
+  state = json.loads(path.read_text())
+  return state if solve.checkpoint_config(state) == config else None
 
 
 def front_table(front: Front) -> list[str]:

@@ -24,10 +24,11 @@ bands run side by side (``solve.SideBySide``: one batch a generation for all of
 them, each athlete's rows scaling the paper's model by his factors,
 ``pitchjax.model.scaled``, each row judged by its own variant's limits and bands);
 the others (another duration's step count, another objective) one group after
-another, since each needs programs of its own.  A group side by side is one
-unit: a sweep stopped within it runs it again whole, as does a variant stopped
-within its search (``KeyboardInterrupt``, SIGTERM from the command line: it is
-not written).
+another, since each needs programs of its own.  Each search writes
+``variants/NAME/checkpoint.json`` as its units of work end (a swarm, a
+polish: ``solve.optimize``'s checkpoint): a sweep stopped within a group
+(``KeyboardInterrupt``, SIGTERM from the command line) goes on from each
+search's last finished unit, side by side again.
 
 Across processes (several hosts, or one host's cores): JAX's multi-process
 runtime (``jax.distributed.initialize``, one call per process with the same
@@ -40,6 +41,7 @@ but the barrier passes between the processes (docs/athletes.md, "Sweeps").
 
 import csv
 import dataclasses
+import functools
 import io
 import itertools
 import json
@@ -245,10 +247,15 @@ def _barrier(name: str) -> None:
 
 
 def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) -> None:
-  """Runs the searches of one group (side by side if several, each athlete as factors on the paper's arm) and
-  writes each variant's result."""
+  """Runs the searches of one group (side by side if several, each athlete as factors on the paper's arm), each
+  checkpointed in its variant's folder and resumed from there, and writes each variant's result."""
+  for v in vs:
+    (folder / v.name).mkdir(exist_ok=True)
+  checkpoints = [functools.partial(_write_checkpoint, folder, v) for v in vs]
+  resumes = [_read_checkpoint(folder, v) for v in vs]
   if len(vs) == 1:
-    found = [solve.optimize(_model(vs[0]), vs[0].config, progress=search_progress)]
+    config = None if resumes[0] else vs[0].config
+    found = [solve.optimize(_model(vs[0]), config, search_progress, checkpoints[0], resumes[0])]
   else:
     reference = model_lib.load_model(vs[0].model)
     values = model_lib.segment_values(reference.definition, reference.mj_model)
@@ -259,15 +266,35 @@ def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) ->
       def progress(done, total, rollouts, seconds):
         search_progress(f"side by side, {done}/{total} searches done", 0, np.nan, rollouts, seconds)
 
-    found = solve.SideBySide(reference, [v.config for v in vs], progress, factors=factors).run()
+    configs = [v.config for v in vs]
+    found = solve.SideBySide(reference, configs, progress, factors, checkpoints, resumes).run()
   if any(r.interrupted for r in found):  # solve.optimize returns what it had: not the variant's result
     raise KeyboardInterrupt
   for v, result in zip(vs, found, strict=True):
     doc = results.result_document(result, _model(v)) | _record(v)
     where = folder / v.name
-    where.mkdir(exist_ok=True)
     results.write_atomic(where / "trajectory.npz", results.trajectory_npz(result.trajectory))
     results.write_json(where / "result.json", doc)  # last: its presence marks the variant done
+    (where / _CHECKPOINT).unlink(missing_ok=True)
+
+
+_CHECKPOINT = "checkpoint.json"
+
+
+def _write_checkpoint(folder: pathlib.Path, v: Variant, state: dict) -> None:
+  """A search's state (``solve.optimize``'s checkpoint), with the variant it is of and its athlete (side by side,
+  the state's own names the paper's arm, which the athlete's factors scaled)."""
+  record = {"athlete": v.athlete.to_dict(), "sweep_variant": _record(v)}
+  results.write_json(folder / v.name / _CHECKPOINT, state | record)
+
+
+def _read_checkpoint(folder: pathlib.Path, v: Variant) -> dict | None:
+  """The variant's search's checkpoint, if it is of this very variant (else None: it starts afresh)."""
+  path = folder / v.name / _CHECKPOINT
+  if not path.is_file():
+    return None
+  state = json.loads(path.read_text())
+  return state if state.get("sweep_variant") == _as_json(_record(v)) else None
 
 
 def _read(folder: pathlib.Path, v: Variant) -> dict | None:

@@ -95,7 +95,7 @@ def test_jacobian_matches_mjx(x64):
   # The derivatives of the fused expression are those of MJX's stages
   # (tests/test_gradient.py checks the rollout's against finite differences).
   arm = pitchjax.load_model(dynamics="mjx")
-  d0 = sim.mjx.make_data(arm.mj_model)
+  d0 = pitchjax.model.mjx().make_data(arm.mj_model)
 
   def generic(q, qdot, tau):
     return sim._forward(arm.mjx_model, d0.replace(qpos=q, qvel=qdot, qfrc_applied=tau)).qacc

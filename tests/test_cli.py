@@ -127,6 +127,17 @@ def test_console_script_exit_code(tmp_path):
   assert "Traceback" not in run.stderr
 
 
+@pytest.mark.end_to_end  # a console-script child: once, in the default pass
+def test_the_command_line_and_the_default_model_import_neither_mjx_nor_matplotlib():
+  # Each is imported where it is used (MJX's dynamics, a figure): on an H200's host a third of a warm run's start.
+  code = (
+    "import sys, pitchjax, pitchjax.cli; pitchjax.load_model(); pitchjax.load_model('upper-body');"
+    "print(sorted(m for m in ('mujoco.mjx', 'matplotlib') if m in sys.modules))"
+  )
+  run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+  assert run.stdout.strip() == "[]"
+
+
 def _own_cache(tmp_path):
   """The environment of a console-script child whose compilation cache is its own, under ``tmp_path/cache/pitchjax``
   (no cache chosen): the console script caches every program, and two CI runs in which a child wrote into the test
@@ -136,6 +147,7 @@ def _own_cache(tmp_path):
   return env
 
 
+@pytest.mark.end_to_end  # a console-script child: once, in the default pass
 def test_console_script_ends_quietly_when_its_reader_closes(tmp_path):
   # `pitchjax simulate | head -1`: the reader gone before the table is written.
   read, write = os.pipe()
@@ -295,7 +307,7 @@ def test_tradeoff_refuses_start_points_it_cannot_use_in_one_line(capsys, args, m
   assert err.count("\n") == 1 and message in err
 
 
-def test_an_interrupted_tradeoff_says_so_and_writes_nothing(monkeypatch, tmp_path, capsys):
+def test_an_interrupted_tradeoff_says_so_and_where_it_goes_on_from(monkeypatch, tmp_path, capsys):
   def tradeoff(model, component, limits, config, *, progress, **kwargs):
     progress("searches", 0, 3, 8, 0.1)
     signal.raise_signal(signal.SIGTERM)
@@ -313,7 +325,7 @@ def test_an_interrupted_tradeoff_says_so_and_writes_nothing(monkeypatch, tmp_pat
   finally:
     signal.signal(signal.SIGTERM, previous)
   last = capsys.readouterr().err.splitlines()[-1]
-  assert last == "pitchjax: interrupted: nothing was written: a front does not resume, run it again"
+  assert last == f"pitchjax: interrupted: the same command goes on from {out / 'searches'}"
   assert not (out / "front.md").exists()
 
 

@@ -381,4 +381,30 @@ def test_tradeoff_runs_its_limits_side_by_side_and_writes_a_monotone_front(tmp_p
         assert p["peak"] <= p["limit"] + objective.REPORT_TOLERANCE["load"]
   assert (out / "front.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
   assert "| limit on elbow_varus (N m) |" in (out / "front.md").read_text()
+  assert not (out / "searches").exists()  # the front written, its checkpoints go
+  # Stopped as the second limit's swarm ends (the unconstrained search's swarm and the first limit's done: the
+  # pattern searches after them end at the budget, inside their unit), the same command goes on from the searches'
+  # checkpoints and writes the same front.
+  again = tmp_path / "again"
+  finish, ended = pitchjax.search.run.Run.finish, []
+
+  def stopped(self, name, points):
+    if len(ended) == 2:
+      raise KeyboardInterrupt
+    ended.append(name)
+    finish(self, name, points)
+
+  capsys.readouterr()
+  with unittest.mock.patch.object(pitchjax.solve, "preset", lambda name, **kw: dataclasses.replace(tiny, **kw)):
+    with unittest.mock.patch.object(pitchjax.search.run.Run, "finish", stopped):
+      assert cli.main([*args[:-1], str(again)]) == 130
+    assert capsys.readouterr().err.strip().endswith(f"the same command goes on from {again / 'searches'}")
+    assert len(list((again / "searches").glob("*.json"))) == 2 and not (again / "front.json").exists()
+    assert cli.main([*args[:-1], str(again)]) == 0
+  resumed = json.loads((again / "front.json").read_text())
+
+  def path(d):
+    return [(p["limit"], p["ball_velocity"], p["timings"], p["n_rollouts"]) for p in d["points"]]
+
+  assert path(resumed) == path(doc)
   capsys.readouterr()

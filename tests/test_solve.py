@@ -184,6 +184,28 @@ def test_searches_side_by_side_end_as_they_would_alone_and_take_warm_starts(arm)
   assert untouched.n_rollouts == side[1].n_rollouts
 
 
+@pytest.mark.end_to_end
+def test_searches_side_by_side_resume_each_from_its_checkpoint(arm):
+  # Two searches of two swarms each, checkpointed; resumed from their states after the first swarm, they end where
+  # the whole run ended, having run the second swarms only.
+  configs = [dataclasses.replace(_TINY, restarts=2, seed=s) for s in (0, 3)]
+  states, batches = ([], []), ([], [])
+  whole = solve.SideBySide(arm, configs, lambda *a: batches[0].append(a), checkpoints=[s.append for s in states]).run()
+  assert [len(s) for s in states] == [2, 2] and list(states[0][0]["finished"]) == ["pso 1/2"]
+  assert [len(s[0]["stages"]) for s in states] == [1, 1]  # each state as it was then, not the run's list since
+  firsts = [json.loads(json.dumps(s[0])) for s in states]  # as read back from a file
+  resumed = solve.SideBySide(arm, configs, lambda *a: batches[1].append(a), resumes=firsts).run()
+  for a, b in zip(whole, resumed, strict=True):
+    np.testing.assert_array_equal(timings.as_array(a.timings), timings.as_array(b.timings))
+    assert float(a.evaluation.cost) == float(b.evaluation.cost) and a.n_rollouts == b.n_rollouts
+    assert [dict(s, wall_time=0) for s in a.stages] == [dict(s, wall_time=0) for s in b.stages]
+  assert 0 < len(batches[1]) < len(batches[0])
+  with pytest.raises(ValueError, match="search 0's resume is of another configuration"):
+    solve.SideBySide(arm, configs, resumes=firsts[::-1])
+  with pytest.raises(ValueError, match="one of checkpoints per configuration: 2 configurations, 1 checkpoints"):
+    solve.SideBySide(arm, configs, checkpoints=[None])
+
+
 @pytest.mark.parametrize(
   "configs, message",
   [
@@ -252,20 +274,28 @@ def test_cmaes_runs_hold_off_the_mtgs_they_are_told_to(arm, held_off):
 
 @pytest.mark.end_to_end
 def test_a_pattern_search_from_start_points_starts_at_them_and_resumes(arm):
-  # Started from the paper's best known optimum and a random point, the search's first unit is the two points
-  # evaluated, its polish the better one's; a checkpoint's JSON gives the same configuration back.
-  best = np.asarray(timings.as_array(timings.load(_ROOT / "tests" / "data" / "optimum_27149.json")), float)
+  # Started from the paper's best known optimum, a random point and a slower optimum, the search's first unit is the
+  # three points evaluated, its polish the best one's; a checkpoint's JSON gives the same configuration back.  The
+  # best known reads 5.6e-4 N m past a torque limit here (round-off; feasible within the report tolerance): ranked by
+  # the strict wall it would come after the 22.94 m/s optimum, and the search would polish that one.
+  data = _ROOT / "tests" / "data"
+  best, slower = (
+    np.asarray(timings.as_array(timings.load(data / f)), float)
+    for f in ("optimum_27149.json", "optimum_varus90_22944.json")
+  )
   other = np.asarray(arm.definition.duration * np.random.default_rng(0).uniform(size=arm.n_timings))
   states = []
-  config = solve.preset("matlab", method="patternsearch", start_points=[best.tolist(), other], budget=200)
+  config = solve.preset("matlab", method="patternsearch", start_points=[best.tolist(), other, slower], budget=200)
   r = solve.optimize(arm, config, checkpoint=states.append)
   assert [s["method"] for s in r.stages][0] == "patternsearch" and r.n_rollouts <= 200 and r.budget_spent
   starts = states[0]["finished"]["start points"]
-  assert len(starts) == 2 and np.allclose(starts[0][0], best, atol=1e-7) and starts[0][1] < starts[1][1]
-  assert float(objective.walled_cost(r.evaluation, config.cost)) <= starts[0][1]  # the best evaluated: no worse
+  assert len(starts) == 3 and np.allclose(starts[0][0], best, atol=1e-7) and starts[0][1] < starts[2][1] < 0
+  assert not objective.Problem(arm).eval(best[None]).feasible[0]  # strictly, past its limit
+  # The best evaluated: strictly feasible, a neighbour of the start (within 1e-4 m/s of its value as ranked).
+  assert r.evaluation.feasible and float(objective.walled_cost(r.evaluation, config.cost)) <= starts[0][1] + 1e-4
   assert solve.checkpoint_config(json.loads(json.dumps(states[-1]))) == config
   # The plan says so: the points first, then the stage from them (the gradient's without its sample).
-  assert solve.plan(config, arm.n_timings)[0] == ("2 start point(s)", 2)
+  assert solve.plan(config, arm.n_timings)[0] == ("3 start point(s)", 3)
   gradient = solve.plan(dataclasses.replace(config, method="gradient", initial_sample=2000), arm.n_timings)
   assert gradient[1][0].startswith("the augmented Lagrangian from 8 start(s)")
   with pytest.raises(ValueError, match="has 14 timings, got 3"):

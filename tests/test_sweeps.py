@@ -14,6 +14,7 @@ import pytest
 
 import pitchjax
 from pitchjax import athlete, cli, reference, sim, sweeps
+from pitchjax.search import run as run_lib
 
 # A sweep of four tiny searches: two groups (penalties), each of two athletes side by side.
 _TINY = """
@@ -77,6 +78,37 @@ def test_a_sweep_resumes_and_two_processes_write_one_processs_table(tmp_path):
   assert rows[1]["vx"] == pytest.approx(c.ball_vel[0], rel=_TOL_VS_C) and rows[0]["vx"] != rows[1]["vx"]
 
 
+@pytest.mark.end_to_end
+def test_a_sweep_stopped_within_a_group_goes_on_from_each_searchs_last_unit(tmp_path, monkeypatch):
+  # Two seeds side by side, two swarms each (tests/test_solve.py's searches: their programs); stopped as the first
+  # search's second swarm ends, the sweep goes on from the checkpoints and writes what an uninterrupted sweep writes.
+  config = {"method": "pso", "swarm_size": 8, "max_iterations": 3, "initial_sample": 16, "penalty": 0.3}
+  spec = {"preset": "matlab", "config": config | {"budget": 1000, "restarts": 2}, "grid": {"seed": [0, 3]}}
+  batches = [], []
+  whole = sweeps.run(spec, tmp_path / "whole", search_progress=lambda *a: batches[0].append(a))
+  finish, ended = run_lib.Run.finish, []
+
+  def stopped(self, name, points):
+    if len(ended) == 2:
+      raise KeyboardInterrupt
+    ended.append(name)
+    finish(self, name, points)
+
+  monkeypatch.setattr(run_lib.Run, "finish", stopped)
+  with pytest.raises(KeyboardInterrupt):
+    sweeps.run(spec, tmp_path / "stopped")
+  monkeypatch.setattr(run_lib.Run, "finish", finish)
+  folders = sorted((tmp_path / "stopped" / "variants").iterdir())
+  assert ended == ["pso 1/2", "pso 1/2"] and not list(tmp_path.glob("stopped/variants/*/result.json"))
+  assert [list(json.loads((f / "checkpoint.json").read_text())["finished"]) for f in folders] == [["pso 1/2"]] * 2
+  resumed = sweeps.run(spec, tmp_path / "stopped", search_progress=lambda *a: batches[1].append(a))
+  assert [{k: v for k, v in r.items() if k != "wall_time"} for r in resumed] == [
+    {k: v for k, v in r.items() if k != "wall_time"} for r in whole
+  ]
+  assert not list(tmp_path.glob("stopped/variants/*/checkpoint.json"))  # a variant done leaves none
+  assert 2 * len(batches[1]) == len(batches[0])  # the second swarms' batches only
+
+
 @pytest.mark.parametrize(
   "spec, message",
   [
@@ -125,7 +157,7 @@ def test_variants_under_different_release_bands_run_side_by_side():
   spec = {"model": "upper-body", "variants": [{"name": f"v{i}", "release_limits": b} for i, b in enumerate(bands)]}
   spec["variants"][3]["penalty"] = 1.0
   vs = sweeps.variants(spec)
-  assert vs[1].config.release_limits == {"shoulder_abduction": [0, 5]}
+  assert vs[1].config.release_limits == {"shoulder_abduction": (0.0, 5.0)}  # as float pairs, whatever the spec wrote
   assert sweeps._groups(vs) == [[0, 1, 2], [3]]
 
 

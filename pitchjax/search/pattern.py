@@ -10,6 +10,7 @@ feasible points.
 
 import numpy as np
 
+from pitchjax import objective
 from pitchjax.optim import pattern_search
 from pitchjax.search.run import distinct, numbered
 
@@ -51,10 +52,16 @@ def polish(run, starts, stage):
   return sorted(ends, key=lambda xf: xf[1])
 
 
-def start(run, x):
-  """The point ``x`` (or points, (K, D)) and its paper's cost, evaluated: a pattern search's starts (a list)."""
+def start(run, x, tolerant=False):
+  """The point ``x`` (or points, (K, D)) and its paper's cost, evaluated: a pattern search's starts (a list).
+
+  ``tolerant``: ranked with a point feasible within the report tolerance as feasible (``objective.walled_cost``), as
+  start points from files are: found in other arithmetic (another device, another batch), an optimum reads a little
+  past its active limits here, and by the strict wall it would rank below every strictly feasible start."""
   x = np.atleast_2d(np.asarray(x, run.dtype))
-  _, walled = yield from run.evaluate(x)
+  ev, walled = yield from run.evaluate(x)
+  if tolerant:
+    walled = objective.walled_cost(ev, run.config.cost, tolerant=True)
   return [(xi, float(f)) for xi, f in zip(x, walled, strict=True)]
 
 

@@ -76,7 +76,7 @@ class Run:
     if resume is not None:
       self.rollouts, self.gradients, before = resume["rollouts"], resume["gradients"], resume["wall_time"]
       self.history = [tuple(h) for h in resume["history"]]
-      self.stages = resume["stages"]
+      self.stages = list(resume["stages"])  # copies: the state stays as it was given
       self.finished = {k: [(np.asarray(x, self.dtype), f) for x, f in v] for k, v in resume["finished"].items()}
       if resume["best_x"] is not None:
         self.best_x, self.best_f = np.asarray(resume["best_x"], self.dtype), resume["best_f"]
@@ -180,7 +180,7 @@ class Run:
         "gradients": self.gradients,
         "wall_time": self.elapsed(),
         "history": [list(h) for h in self.history],
-        "stages": self.stages,
+        "stages": list(self.stages),  # as they are now: the run goes on appending
         "finished": {k: [(x.tolist(), f) for x, f in v] for k, v in self.finished.items()},
         "best_x": None if self.best_x is None else self.best_x.tolist(),
         "best_f": self.best_f,
