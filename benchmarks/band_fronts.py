@@ -3,12 +3,14 @@
 For each level of ``--angle`` (the shoulder's abduction, the arm slot, or a trunk tilt), the angle at release held
 in level +- ``--half-width`` (``Config.release_limits``), and once with no band: the best v_x under each of
 ``--limits`` on the elbow's varus moment, every search of every front side by side (``studies.fronts``; on a GPU one
-batch a poll for them all).  The least varus that still throws at a speed v* is read off each front: the smallest
+batch a poll for them all).  With ``--by`` (a second angle) and ``--by-levels``, a band for each pair of levels, both
+angles held at once: a map.  The least varus that still throws at a speed v* is read off each front: the smallest
 peak among its feasible optima at v* or faster (an upper bound: a point that meets it exists), above the largest
 limit whose optimum stays under v* (a lower bound, as far as the searches are the best under their limits).  The
 speeds are ``--fraction`` of the v_x of each ``--of`` file (by default 0.95 of the upper body's fastest strike and
-fastest pitch).  By default each search is pattern search from known optima (``--start-from``), as the upper body's
-front is (docs/upper-body.md 10.7).
+fastest pitch).  By default each search is pattern search from known optima (``--start-from``: every point of the
+files given, result, timing, front or fronts files or a search's ``levels.jsonl``, each point once), as the upper
+body's front is (docs/upper-body.md 10.7).
 
 ``--check`` then steps each answer's optimum again by MuJoCo C at 1e-5 s (``reference.fine_check``) and writes the
 table with C's readings; it reads the fronts the run wrote, so a GPU's fronts are checked on any CPU.  Each search
@@ -17,15 +19,16 @@ a run stopped (a GPU call's time limit) and started again with the same argument
 once ``fronts.json`` is written.
 
     python benchmarks/band_fronts.py --angle shoulder_abduction --levels=-20,-10,0,10,20,30 --limits 30,40,50
-        --start-from FILE... --out DIR [--budget N] [--polish N]
+        --start-from FILE... --out DIR [--budget N] [--polish N] [--by trunk_lateral_tilt --by-levels=-10,0,10]
     python benchmarks/band_fronts.py --check --out DIR
 
-Writes ``DIR/fronts.json``, ``DIR/table.md`` and ``DIR/figure.png`` (the fronts; the least varus at each speed
-against the level).
+Writes ``DIR/fronts.json``, ``DIR/table.md`` and ``DIR/figure.png`` (the fronts and the least varus at each speed
+against the level; for a map, the least varus at each speed over the two angles' levels).
 """
 
 import argparse
 import dataclasses
+import itertools
 import json
 import pathlib
 import shutil
@@ -103,12 +106,18 @@ def known_least(model, doc, files) -> dict:
   return out
 
 
+def _angles(doc) -> list[str]:
+  """The angles ``doc``'s bands hold: ``--angle``, and ``--by`` for a map."""
+  return [doc["angle"], *([doc["by"]] if doc.get("by") else [])]
+
+
 def _band(doc, front) -> dict | None:
-  """The release band of one of ``doc``'s fronts (``{angle: (lo, hi)}``), None for the front without one."""
+  """The release band of one of ``doc``'s fronts (``{angle: (lo, hi)}``, an angle each), None for the front without
+  one."""
   if front["level"] is None:
     return None
-  lo, hi = map(float, front["label"].split(" to "))
-  return {doc["angle"]: (lo, hi)}
+  parts = front["label"].split(", ")
+  return {a: tuple(map(float, part.split(" to "))) for a, part in zip(_angles(doc), parts, strict=True)}
 
 
 def _check(model, point) -> dict:
@@ -122,9 +131,9 @@ def _check(model, point) -> dict:
 
 
 def _table(doc, checks, known=None) -> list[str]:
-  angle, speeds = doc["angle"], doc["speeds"]
+  speeds = doc["speeds"]
   lines = [
-    f"# Elbow varus against {angle} at release: a front in each band (benchmarks/band_fronts.py)",
+    f"# Elbow varus against {' and '.join(_angles(doc))} at release: a front in each band (benchmarks/band_fronts.py)",
     "",
     f"Searched on: {doc['searched_on']}; {doc['rollouts']} rollouts in {doc['wall_time']:.0f} s. Limits on the "
     f"elbow's varus (N m): {', '.join(f'{v:g}' for v in doc['limits'])}. Each search: {doc['method']}.",
@@ -168,7 +177,35 @@ def _table(doc, checks, known=None) -> list[str]:
         f"| {f['label']} | {v:.2f} | {peak:.1f} | {'-' if below is None else f'{below:g}'} | {point['vx']:.3f} | "
         f"{where} | {them} |"
       )
+  if doc.get("by"):
+    for v in speeds:
+      rows, cols, grid = _map(doc, v)
+      lines += [
+        "",
+        f"## The map at {v:.2f} m/s: the least varus (N m) by {doc['angle']} (rows) and {doc['by']} (columns), band "
+        "centres (deg); -: not reached",
+        "",
+        "| | " + " | ".join(f"{c:g}" for c in cols) + " |",
+        "| --- | " + " | ".join("---" for _ in cols) + " |",
+        *(
+          f"| {r:g} | " + " | ".join("-" if np.isnan(g) else f"{g:.1f}" for g in row) + " |"
+          for r, row in zip(rows, grid, strict=True)
+        ),
+      ]
   return lines
+
+
+def _map(doc, speed):
+  """A map's levels of ``--angle`` (rows) and ``--by`` (columns), and the least varus at ``speed`` in each cell (NaN
+  where its front does not reach it)."""
+  banded = [f for f in doc["fronts"] if f["level"] is not None]
+  rows = sorted({f["level"][0] for f in banded})
+  cols = sorted({f["level"][1] for f in banded})
+  grid = np.full((len(rows), len(cols)), np.nan)
+  for f in banded:
+    peak = least(f["points"], speed)[0]
+    grid[rows.index(f["level"][0]), cols.index(f["level"][1])] = np.nan if peak is None else peak
+  return rows, cols, grid
 
 
 def _figure(doc, path):
@@ -177,6 +214,9 @@ def _figure(doc, path):
   matplotlib.use("Agg")
   from matplotlib import pyplot as plt
 
+  if doc.get("by"):
+    _map_figure(doc, plt, path)
+    return
   fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
   for f in doc["fronts"]:
     pts = [p for p in f["points"] if p["feasible"] and p["limit"] is not None]
@@ -202,6 +242,24 @@ def _figure(doc, path):
   plt.close(fig)
 
 
+def _map_figure(doc, plt, path):
+  """A map's figure: the least varus at each speed over the two angles' bands, a panel a speed."""
+  fig, axes = plt.subplots(1, len(doc["speeds"]), figsize=(5 * len(doc["speeds"]), 4), constrained_layout=True)
+  for ax, v in zip(np.atleast_1d(axes), doc["speeds"], strict=True):
+    rows, cols, grid = _map(doc, v)
+    image = ax.imshow(grid, origin="lower", cmap="viridis", aspect="auto")
+    for (i, j), g in np.ndenumerate(grid):
+      ax.text(j, i, "-" if np.isnan(g) else f"{g:.0f}", ha="center", va="center", color="w", fontsize=8)
+    ax.set_xticks(range(len(cols)), [f"{c:g}" for c in cols])
+    ax.set_yticks(range(len(rows)), [f"{r:g}" for r in rows])
+    ax.set_xlabel(f"{doc['by']} at release, band centre (deg)")
+    ax.set_ylabel(f"{doc['angle']} at release, band centre (deg)")
+    ax.set_title(f"least peak |elbow varus| found (N m), {v:.2f} m/s or faster", fontsize=9)
+    fig.colorbar(image, ax=ax)
+  fig.savefig(path, dpi=120)
+  plt.close(fig)
+
+
 def _write(doc, out, checks, known=None):
   results.write_atomic(out / "table.md", "\n".join(_table(doc, checks, known)) + "\n")
   _figure(doc, out / "figure.png")
@@ -223,17 +281,28 @@ def _progress(every=50):
 
 def _run(args, parser, out):
   model = pitchjax.load_model(args.model)
-  if args.angle not in model.definition.release_angles:
-    parser.error(f"--angle must be one of {model.definition.release_angles}, got {args.angle!r}")
+  angles = [args.angle, *([args.by] if args.by else [])]
+  for flag, angle in zip(("--angle", "--by")[: len(angles)], angles, strict=True):
+    if angle not in model.definition.release_angles:
+      parser.error(f"{flag} must be one of {model.definition.release_angles}, got {angle!r}")
+  if args.by == args.angle:
+    parser.error("--by must be another angle than --angle")
   try:
-    levels = [float(v) for v in args.levels.split(",")]
+    grids = [[float(v) for v in levels.split(",")] for levels in (args.levels, args.by_levels)[: len(angles)]]
     limits = [float(v) for v in args.limits.split(",")]
   except ValueError:
-    parser.error("--levels and --limits take comma-separated numbers")
-  starts = timings.load_points(args.start_from)
+    parser.error("--levels, --by-levels and --limits take comma-separated numbers")
+  cells = list(itertools.product(*grids))  # a level of each angle: a band, or a cell of the map
+  import front_check  # beside this script, on the path when it runs as one
+
+  found, _ = front_check.known_points(args.start_from, model.n_timings)
+  if not len(found):
+    parser.error(f"--start-from: no timings of the {args.model} model in those files")
+  starts = tuple(map(tuple, np.unique(found, axis=0).tolist()))  # each point once, however many files hold it
   base = solve.preset(args.preset, method="patternsearch", polish=args.polish, start_points=starts, budget=args.budget)
   solve.check_start_points(model, base)
-  bands = [None, *({args.angle: (v - args.half_width, v + args.half_width)} for v in levels)]
+  hw = args.half_width
+  bands = [None, *({a: (v - hw, v + hw) for a, v in zip(angles, cell, strict=True)} for cell in cells)]
   configs = [dataclasses.replace(base, release_limits=b) for b in bands]
   speeds = [args.fraction * _speed_of(f) for f in args.of]
   t0 = time.perf_counter()
@@ -243,6 +312,7 @@ def _run(args, parser, out):
   d, v = env["device"], env["versions"]
   doc = {
     "angle": args.angle,
+    "by": args.by,
     "model": args.model,
     "limits": limits,
     "speeds": speeds,
@@ -254,11 +324,11 @@ def _run(args, parser, out):
     "wall_time": wall,  # this process's: a run resumed from checkpoints counts its own
     "fronts": [
       {
-        "level": None if b is None else lv,
-        "label": "none" if b is None else f"{b[args.angle][0]:g} to {b[args.angle][1]:g}",
+        "level": None if b is None else (cell[0] if len(cell) == 1 else list(cell)),
+        "label": "none" if b is None else ", ".join(f"{b[a][0]:g} to {b[a][1]:g}" for a in angles),
         "points": [_point(p) for p in f.points],
       }
-      for b, lv, f in zip(bands, [None, *levels], fronts, strict=True)
+      for b, cell, f in zip(bands, [None, *cells], fronts, strict=True)
     ],
   }
   results.write_json(out / "fronts.json", doc)
@@ -278,9 +348,17 @@ def main():
   parser.add_argument(
     "--levels", default="-20,-10,0,10,20,30", help="band centres (deg, the model's coordinates; --levels=-20,...)"
   )
+  parser.add_argument("--by", default=None, help="a second angle: a band for each pair of levels (a map)")
+  parser.add_argument("--by-levels", default="-10,0,10,20,30", help="with --by: its band centres (deg)")
   parser.add_argument("--half-width", type=float, default=5.0, help="each band is level +- this (deg)")
   parser.add_argument("--limits", default="25,30,35,40,45,50,55,60", help="limits on |elbow varus| (N m)")
-  parser.add_argument("--start-from", nargs="+", default=None, metavar="FILE", help="timing or result files")
+  parser.add_argument(
+    "--start-from",
+    nargs="+",
+    default=None,
+    metavar="FILE",
+    help="files of points (front_check.known_points reads them)",
+  )
   parser.add_argument("--polish", type=int, default=3, help="pattern search from the best N start points")
   parser.add_argument("--budget", type=int, default=20000, help="the most rollouts of each search")
   parser.add_argument("--preset", choices=solve.PRESETS, default="default")

@@ -120,6 +120,42 @@ def test_the_least_varus_at_a_speed_is_read_off_a_front_with_its_bracket():
   assert least(points, 22.0) == (None, None, 60) and least(points, 10.0)[2] == 30
 
 
+def test_a_map_holds_two_angles_a_band_and_reads_the_least_varus_in_each_cell():
+  bands = _load(_ROOT / "benchmarks" / "band_fronts.py")
+
+  def front(level, label, peak):  # one feasible point at 20 m/s peaking at ``peak``, or none (None)
+    return {"level": level, "label": label, "points": [{"limit": 50.0, "vx": 20.0, "peak": peak, "feasible": True}]}
+
+  doc = {
+    "angle": "shoulder_abduction",
+    "by": "trunk_lateral_tilt",
+    "limits": [50.0],
+    "speeds": [19.0],
+    "searched_on": "here",
+    "rollouts": 0,
+    "wall_time": 0.0,
+    "method": "none",
+    "fronts": [
+      front(None, "none", 30.0),
+      front([0.0, -10.0], "-5 to 5, -15 to -5", 41.0),
+      front([0.0, 10.0], "-5 to 5, 5 to 15", 45.0),
+      front([10.0, -10.0], "5 to 15, -15 to -5", 38.0),
+      {"level": [10.0, 10.0], "label": "5 to 15, 5 to 15", "points": [{"limit": 50.0, "feasible": False}]},
+    ],
+  }
+  assert bands._band(doc, doc["fronts"][2]) == {"shoulder_abduction": (-5.0, 5.0), "trunk_lateral_tilt": (5.0, 15.0)}
+  assert bands._band(doc, doc["fronts"][0]) is None
+  rows, cols, grid = bands._map(doc, 19.0)
+  assert rows == [0.0, 10.0] and cols == [-10.0, 10.0]
+  np.testing.assert_array_equal(grid, [[41.0, 45.0], [38.0, np.nan]])  # the last cell's front is infeasible
+  text = "\n".join(bands._table(doc, {}))
+  assert "| 0 | 41.0 | 45.0 |" in text and "| 10 | 38.0 | - |" in text
+  one = {**doc, "by": None, "fronts": [front(None, "none", 30.0), front(0.0, "-5 to 5", 41.0)]}
+  assert bands._band(one, one["fronts"][1]) == {"shoulder_abduction": (-5.0, 5.0)} and "## The map at" not in "\n".join(
+    bands._table(one, {})
+  )
+
+
 @pytest.mark.end_to_end
 def test_the_best_known_under_each_limit_is_the_fastest_point_feasible_under_it(arm):
   check = _load(_ROOT / "benchmarks" / "front_check.py")
