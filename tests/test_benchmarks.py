@@ -156,6 +156,38 @@ def test_a_map_holds_two_angles_a_band_and_reads_the_least_varus_in_each_cell():
   )
 
 
+def test_the_duration_sweep_stretches_its_starts_and_tables_the_slope(arm):
+  sweep = _load(_ROOT / "benchmarks" / "duration_sweep.py")
+
+  def row(duration, vx):
+    return {
+      "duration": duration,
+      "vx": vx,
+      "feasible": True,
+      "varus": 50.0,
+      "rollouts": 1,
+      "wall_time": 1.0,
+      "device": "cpu",
+      "search": "s",
+    }
+
+  text = "\n".join(sweep._table([row(0.12, 20.0), row(0.145, 21.0)], {}))
+  assert "| 0.12 | 20.000 | yes | 50.0 | 0.40 |" in text and "| 0.145 | 21.000 | yes | 50.0 |  |" in text
+  seen = {}
+
+  class Searched(Exception):
+    pass
+
+  def optimize(model, config):  # the search's configuration is what this test is about: no search
+    seen["config"] = config
+    raise Searched
+
+  args = mock.Mock(polish=1, budget=10)
+  with mock.patch.object(solve, "optimize", optimize), pytest.raises(Searched):
+    sweep._search(arm, 0.03, np.array([[0.0, 0.06] * 7]), args)
+  assert seen["config"].duration == 0.03 and seen["config"].start_points == ((0.0, 0.03) * 7,)
+
+
 @pytest.mark.end_to_end
 def test_the_best_known_under_each_limit_is_the_fastest_point_feasible_under_it(arm):
   check = _load(_ROOT / "benchmarks" / "front_check.py")
