@@ -295,10 +295,10 @@ def _run(args, parser, out):
   cells = list(itertools.product(*grids))  # a level of each angle: a band, or a cell of the map
   import front_check  # beside this script, on the path when it runs as one
 
-  found, _ = front_check.known_points(args.start_from, model.n_timings)
-  if not len(found):
-    parser.error(f"--start-from: no timings of the {args.model} model in those files")
-  starts = tuple(map(tuple, np.unique(found, axis=0).tolist()))  # each point once, however many files hold it
+  try:
+    starts = tuple(map(tuple, front_check.start_points(args.start_from, model.n_timings).tolist()))
+  except ValueError as e:
+    parser.error(f"--start-from: {e}")
   base = solve.preset(args.preset, method="patternsearch", polish=args.polish, start_points=starts, budget=args.budget)
   solve.check_start_points(model, base)
   hw = args.half_width

@@ -2,7 +2,7 @@
 
 The duration is a setting, swept as the paper swept its own (docs/upper-body.md 5.2): for each of ``--durations``,
 pattern search (MATLAB's rules, the paper's cost) from the best ``--polish`` of every known optimum (``--start-from``:
-every point of the files given, as ``front_check.known_points`` reads them, each once), each stretched to the
+every point of the files given, ``front_check.start_points``), each stretched to the
 duration (every switch time times T / the model's duration: the same motor program, faster or slower), at most
 ``--budget`` rollouts a duration.  A row per duration is appended to ``DIR/durations.jsonl`` as it ends, so a run
 stopped goes on from there; ``--check`` steps each optimum again by MuJoCo C at 1e-5 s over its duration
@@ -148,10 +148,10 @@ def main():
       parser.error("--start-from FILE... is needed to search (or --check a run's rows)")
     import front_check  # beside this script, on the path when it runs as one
 
-    found, _ = front_check.known_points(args.start_from, model.n_timings)
-    if not len(found):
-      parser.error(f"--start-from: no timings of the {args.model} model in those files")
-    starts = np.unique(found, axis=0)
+    try:
+      starts = front_check.start_points(args.start_from, model.n_timings)
+    except ValueError as e:
+      parser.error(f"--start-from: {e}")
     out.mkdir(parents=True, exist_ok=True)
     done = {r["duration"] for r in _rows(log)}
     for duration in durations:

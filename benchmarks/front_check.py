@@ -73,6 +73,18 @@ def known_points(files, dim) -> tuple[np.ndarray, list[str]]:
   return np.array(xs), names
 
 
+def start_points(files, dim) -> np.ndarray:
+  """Every timing vector (K, dim) of ``files`` (``known_points``), each once: a search's starts.
+
+  Raises:
+    ValueError: none of the files holds one of ``dim`` timings.
+  """
+  x, _ = known_points(files, dim)
+  if not len(x):
+    raise ValueError(f"no timing vectors of {dim} timings in those files")
+  return np.unique(x, axis=0)
+
+
 def best_known(model, component, limits, files) -> list[tuple[float, str] | None]:
   """Per limit (inf: none), the fastest of ``files``' points feasible under it (the search's rollout) and its file,
   or None."""
