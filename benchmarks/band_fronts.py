@@ -247,9 +247,11 @@ def _map_figure(doc, plt, path):
   fig, axes = plt.subplots(1, len(doc["speeds"]), figsize=(5 * len(doc["speeds"]), 4), constrained_layout=True)
   for ax, v in zip(np.atleast_1d(axes), doc["speeds"], strict=True):
     rows, cols, grid = _map(doc, v)
+    ax.set_facecolor("0.85")  # a cell whose front does not reach the speed
     image = ax.imshow(grid, origin="lower", cmap="viridis", aspect="auto")
     for (i, j), g in np.ndenumerate(grid):
-      ax.text(j, i, "-" if np.isnan(g) else f"{g:.0f}", ha="center", va="center", color="w", fontsize=8)
+      reached = not np.isnan(g)
+      ax.text(j, i, f"{g:.0f}" if reached else "-", ha="center", va="center", color="w" if reached else "k", fontsize=8)
     ax.set_xticks(range(len(cols)), [f"{c:g}" for c in cols])
     ax.set_yticks(range(len(rows)), [f"{r:g}" for r in rows])
     ax.set_xlabel(f"{doc['by']} at release, band centre (deg)")
