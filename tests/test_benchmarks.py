@@ -123,7 +123,7 @@ def test_the_least_varus_at_a_speed_is_read_off_a_front_with_its_bracket():
 def test_a_map_holds_two_angles_a_band_and_reads_the_least_varus_in_each_cell():
   bands = _load(_ROOT / "benchmarks" / "band_fronts.py")
 
-  def front(level, label, peak):  # one feasible point at 20 m/s peaking at ``peak``, or none (None)
+  def front(level, label, peak):  # a front of one feasible point, at 20 m/s, peaking at ``peak``
     return {"level": level, "label": label, "points": [{"limit": 50.0, "vx": 20.0, "peak": peak, "feasible": True}]}
 
   doc = {
