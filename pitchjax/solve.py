@@ -404,6 +404,8 @@ def optimize(
 def _stages(run, key):
   """The configuration's stages, in order, each from the points the one before it ended at: a generator of the
   requests (``search.run.Evaluate``, ``Linearize``) the run makes; it ends at the last stage's end or the budget's."""
+  if run.stopped == "budget":  # resumed from the state its budget stopped it in: it ended there
+    return
   starts = None
   try:
     if run.config.start_points is not None:
@@ -411,8 +413,7 @@ def _stages(run, key):
     for name in run.config.stages:
       starts = yield from STAGES[name].run(run, key, starts)
   except run_lib.OutOfBudget as e:
-    run.stop("budget")
-    run.needed = e.args[0]
+    run.stop("budget", e.args[0])
 
 
 def _answer(problem, request):
@@ -559,8 +560,8 @@ class SideBySide:
       try:
         points = yield from run.unit(f"{stage} start", lambda: pattern.start(run, x))
         yield from pattern.polish(run, points, stage)
-      except run_lib.OutOfBudget:
-        run.stop("budget")
+      except run_lib.OutOfBudget as e:
+        run.stop("budget", e.args[0])
 
     return self._drive({i: work(self.runs[i], x) for i, x in starts.items()})
 

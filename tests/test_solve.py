@@ -294,6 +294,14 @@ def test_a_pattern_search_from_start_points_starts_at_them_and_resumes(arm):
   # The best evaluated: strictly feasible, a neighbour of the start (within 1e-4 m/s of its value as ranked).
   assert r.evaluation.feasible and float(objective.walled_cost(r.evaluation, config.cost)) <= starts[0][1] + 1e-4
   assert solve.checkpoint_config(json.loads(json.dumps(states[-1]))) == config
+  # The budget stopped it inside its polish, and it checkpointed there: resumed, it ends where it ended, asking for
+  # nothing (it would otherwise run the polish again, to the same end).
+  assert states[-1]["stopped"] == "budget" and list(states[-1]["finished"]) == ["start points"]
+  calls = []
+  again = solve.optimize(arm, resume=json.loads(json.dumps(states[-1])), progress=lambda *a: calls.append(a))
+  assert calls == [] and again.budget_spent and again.n_rollouts == r.n_rollouts
+  np.testing.assert_array_equal(timings.as_array(again.timings), timings.as_array(r.timings))
+  assert [dict(s, wall_time=0) for s in again.stages] == [dict(s, wall_time=0) for s in r.stages]
   # The plan says so: the points first, then the stage from them (the gradient's without its sample).
   assert solve.plan(config, arm.n_timings)[0] == ("3 start point(s)", 3)
   gradient = solve.plan(dataclasses.replace(config, method="gradient", initial_sample=2000), arm.n_timings)

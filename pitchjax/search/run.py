@@ -78,6 +78,7 @@ class Run:
       self.history = [tuple(h) for h in resume["history"]]
       self.stages = list(resume["stages"])  # copies: the state stays as it was given
       self.finished = {k: [(np.asarray(x, self.dtype), f) for x, f in v] for k, v in resume["finished"].items()}
+      self.stopped, self.needed = resume.get("stopped"), resume.get("needed")  # "budget": it ended there
       if resume["best_x"] is not None:
         self.best_x, self.best_f = np.asarray(resume["best_x"], self.dtype), resume["best_f"]
     self.start = time.perf_counter() - before
@@ -149,12 +150,15 @@ class Run:
       }
     )
 
-  def stop(self, reason):
+  def stop(self, reason, needed=None):
     """Ends the stage in progress (between two, a row ``"run"``) for ``reason``: exit flag -1, MATLAB's for a run
-    stopped from outside."""
-    self.stopped = reason
+    stopped from outside.  A run its budget stopped (``needed``: the rollouts its refused request would have taken
+    it to) checkpoints there: resumed, it ends where it ended, not running its last unit again."""
+    self.stopped, self.needed = reason, needed
     name, start = self.open or ("run", self.begin("run"))
     self.end(name, -1, reason, None, start, self.best_f)
+    if reason == "budget":
+      self.save()
 
   def unit(self, name, work):
     """The points (``Point`` list) that the generator ``work()`` returns, run once: a resumed run reads them back."""
@@ -184,6 +188,9 @@ class Run:
         "finished": {k: [(x.tolist(), f) for x, f in v] for k, v in self.finished.items()},
         "best_x": None if self.best_x is None else self.best_x.tolist(),
         "best_f": self.best_f,
+        # An interrupted run goes on when resumed; one its budget stopped does not.
+        "stopped": self.stopped if self.stopped == "budget" else None,
+        "needed": self.needed,
       }
     )
 
