@@ -206,8 +206,9 @@ def test_load_model_names_the_models():
 
 def _two_states(q, qdot=None):
   """A trajectory of the upper body of two states (at 0 and 0.1 s; at rest for no ``qdot``) with its loads, the ball
-  at 30 m/s toward the batter at the end."""
-  return sim.Trajectory(
+  at 30 m/s toward the batter at the end; in a rollout's precision (float32 unless float64 is on)."""
+  dtype = jax.dtypes.canonicalize_dtype(np.float64)
+  traj = sim.Trajectory(
     time=np.array([0.0, 0.1]),
     q=q,
     qdot=np.zeros((2, 10)) if qdot is None else qdot,
@@ -219,6 +220,7 @@ def _two_states(q, qdot=None):
     loads=np.zeros((1, loads.SIZE)),
     load_peak=np.arange(loads.SIZE, dtype=float)[None],
   )
+  return jax.tree.map(lambda a: np.asarray(a, dtype), traj)
 
 
 def test_validation_reads_segment_spins_tilts_and_times(ub):
