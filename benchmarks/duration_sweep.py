@@ -133,13 +133,13 @@ def main():
   args = parser.parse_args()
   out = pathlib.Path(args.out)
   log = out / "durations.jsonl"
-  model = pitchjax.load_model(args.model)
   try:
     durations = [float(v) for v in args.durations.split(",")]
   except ValueError:
     parser.error("--durations takes comma-separated numbers (s)")
   if not all(d > 0 for d in durations):
     parser.error("--durations must be positive")
+  model = pitchjax.load_model(args.model)  # after the options are checked: a bad one fails at once
   checks = {}
   if args.check:
     checks = {r["duration"]: _check(model, r) for r in _rows(log)}
