@@ -100,8 +100,12 @@ def shard(batch):
   pad = padded_size(b) - b
 
   def one(x):
+    # A concrete batch is padded on the host: in jnp, each batch size's concatenation was a program of its own to
+    # compile (five a size, 60 of a default run's 195 on a GPU: docs/speed.md, "a cold run").
+    xp = jnp if isinstance(x, jax.core.Tracer) else np
+    x = xp.asarray(x)
     if pad:
-      x = jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)])
+      x = xp.concatenate([x, xp.repeat(x[-1:], pad, axis=0)])
     return jax.device_put(x, sharding)
 
   return jax.tree.map(one, batch), b

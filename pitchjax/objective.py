@@ -617,7 +617,7 @@ class Problem:
     (B, P) factors on ``parameters`` (``factors`` (P,) or (B, P) if given, else 1) and its (B, na, 2) release bands
     (``release_bands`` (na, 2) or (B, na, 2) if given, else the problem's)."""
     dtype = self.model.params.t_max.dtype
-    x = jnp.asarray(x, dtype)
+    x = np.asarray(x, dtype)
     if load_limits is not None and self.load_limits is None:
       raise ValueError("load limits for a problem made without them (Problem(load_limits=...) computes the loads)")
     limits = np.full(loads.SIZE, np.inf) if self.load_limits is None else self.load_limits
@@ -632,7 +632,7 @@ class Problem:
     if release_bands is not None and self.release is None:
       raise ValueError("release bands for a problem made without them (Problem(release_limits=...) reads the angles)")
     bands = np.broadcast_to(self._bands if release_bands is None else release_bands, (x.shape[0], *self._bands.shape))
-    batch = (x, jnp.asarray(limits, dtype), jnp.asarray(factors, dtype), jnp.asarray(bands, dtype))
+    batch = (x, np.asarray(limits, dtype), np.asarray(factors, dtype), np.asarray(bands, dtype))
     (flat, limits, factors, bands), b = devices.shard(batch)
     return flat, limits, factors, bands, b
 

@@ -390,9 +390,14 @@ def _step_loads(model: Model, wanted: tuple, records, integrator: str, h):
   the step (docs/loads.md, "Speed").
   """
   weights = _RK4_W if integrator == "rk4" else np.ones(1)
-  per_stage = [jax.vmap(functools.partial(joint_loads, model, wanted))(*map(_stack, r)) for r in records]
+  # Every evaluation of every stage in one batch, so that the loads are traced (and compiled) once, not once a
+  # stage: RK4's four copies were more than half of a trajectory program (docs/speed.md, "Compile time").
+  evaluations = [jnp.stack([_stack(r[i]) for r in records]) for i in range(3)]  # (stages, steps, nv) each
+  stages, n = evaluations[0].shape[:2]
+  flat = jax.vmap(functools.partial(joint_loads, model, wanted))(*(e.reshape(stages * n, -1) for e in evaluations))
+  per_stage = flat.reshape(stages, n, -1)
   mean = sum(w * x for w, x in zip(weights, per_stage, strict=True))
-  (peak,) = _seen(h[:, None], (functools.reduce(jnp.maximum, [jnp.abs(x) for x in per_stage]),))
+  (peak,) = _seen(h[:, None], (jnp.max(jnp.abs(per_stage), axis=0),))
   return mean, peak
 
 
@@ -539,7 +544,8 @@ def simulate(
     x = timings_lib.validate(x, model.mtgs)
   batch = x.shape[:-1]
   dtype = model.params.t_max.dtype
-  flat, b = devices.shard(jnp.reshape(jnp.asarray(x, dtype), (-1, size)))
+  xp = jnp if isinstance(x, jax.core.Tracer) else np  # a concrete batch reshaped on the host: no program to compile
+  flat, b = devices.shard(xp.reshape(xp.asarray(x, dtype), (-1, size)))
   traj = trajectories(model, n_steps, dt, integrator)(flat, jnp.asarray(width, dtype))
   if not loads:
     traj = traj._replace(loads=None, load_peak=None)
