@@ -104,7 +104,7 @@ def _on_host(run, key, pending, p):
   if not slots:
     return
   firsts, marks, ends = (list(a) for a in zip(*started, strict=True))
-  swarm_keys, state = jax.tree.map(lambda *a: jnp.stack(a), *firsts)
+  swarm_keys, state = _stack(firsts)
   generation = -1  # generation 0: the initial swarms
   while any(r is not None for r in slots):
     swarm_keys, k = _split(swarm_keys)
@@ -124,8 +124,20 @@ def _on_host(run, key, pending, p):
       slots[i] = queue.pop(0) if queue else None
       if slots[i] is not None:
         first, marks[i], ends[i] = yield from _start(run, key, slots[i], p)
-        swarm_keys, state = jax.tree.map(lambda a, b, i=i: a.at[i].set(b), (swarm_keys, state), first)
+        swarm_keys, state = _put((swarm_keys, state), i, first)
     _record(run, generation)
+
+
+# The swarms' states stacked, and one slot's replaced, each as one program: eager, every leaf's stack or update
+# was a program of its own to compile (docs/speed.md, "A cold run's compiles").
+@jax.jit
+def _stack(trees):
+  return jax.tree.map(lambda *a: jnp.stack(a), *trees)
+
+
+@jax.jit
+def _put(tree, i, new):
+  return jax.tree.map(lambda a, b: a.at[i].set(b), tree, new)
 
 
 def _record(run, generation):
