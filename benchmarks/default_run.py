@@ -9,13 +9,18 @@ told, and ``--seed``):
 * ``pitchjax.optimize`` called twice in this process: the first call compiles,
   the second runs compiled programs only (a notebook's second run).
 
+``--compiles`` logs every compile of the console runs (``JAX_LOG_COMPILES``) and
+tabulates them: how many programs, their compile and tracing times, the costliest.
+
     python benchmarks/default_run.py [--preset default] [--seed 0] [--kernel xla] [--search-loop host]
-        [--console-only] [--out benchmarks/results/default_run.md]
+        [--console-only] [--compiles] [--out benchmarks/results/default_run.md]
 """
 
 import argparse
+import collections
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -25,21 +30,44 @@ import pitchjax
 from pitchjax import objective, results, solve
 
 
-def _console(preset, seed, kernel, loop, cache, out):
-  """Runs ``pitchjax optimize`` in a fresh process; its wall time (s) and result document."""
+def _console(preset, seed, kernel, loop, cache, out, compiles):
+  """Runs ``pitchjax optimize`` in a fresh process; its wall time (s), result document and, if ``compiles``, its
+  log of compiles (else None)."""
   env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
   env["XDG_CACHE_HOME"] = cache
+  if compiles:
+    env["JAX_LOG_COMPILES"] = "1"
   t0 = time.perf_counter()
   cmd = ["optimize", "--preset", preset, "--seed", str(seed), "--kernel", kernel, "--search-loop", loop, "--out", out]
-  subprocess.run(
+  done = subprocess.run(
     [sys.executable, "-c", "from pitchjax import cli; cli.run()", *cmd],
     env=env,
     check=True,
     stdout=subprocess.DEVNULL,
+    stderr=subprocess.PIPE if compiles else None,
+    text=True,
   )
   wall = time.perf_counter() - t0
   with open(os.path.join(out, "result.json")) as f:
-    return wall, json.load(f)
+    return wall, json.load(f), done.stderr
+
+
+def compile_rows(log: str, label: str, shown: float = 1.0) -> list[str]:
+  """Table rows of a ``JAX_LOG_COMPILES`` log: the programs compiled, their compile and tracing times, and each
+  program whose compiles took more than ``shown`` s in all."""
+  compiled = [(n, float(t)) for n, t in re.findall(r"Finished XLA compilation of (\S+) in ([0-9.]+) sec", log)]
+  traced = sum(float(t) for t in re.findall(r"Finished tracing \S+ for jit in ([0-9.]+) sec", log))
+  by_name = collections.defaultdict(lambda: [0, 0.0])
+  for name, t in compiled:
+    by_name[name][0] += 1
+    by_name[name][1] += t
+  big = sorted(((t, n, name) for name, (n, t) in by_name.items() if t > shown), reverse=True)
+  rest = [(n, t) for name, (n, t) in by_name.items() if t <= shown]
+  costliest = ", ".join(f"`{name}` {t:.1f} s" + (f" ({n} programs)" if n > 1 else "") for t, n, name in big)
+  return [
+    f"| {label} | {len(compiled)} | {sum(t for _, t in compiled):.1f} | {traced:.1f} | {costliest} | "
+    f"{sum(n for n, _ in rest)} programs, {sum(t for _, t in rest):.1f} s |"
+  ]
 
 
 def main():
@@ -50,14 +78,16 @@ def main():
   parser.add_argument("--kernel", choices=objective.KERNELS, default="xla", help="how the search's batches roll out")
   parser.add_argument("--search-loop", choices=solve.SEARCH_LOOPS, default="host", help="where the swarms' loop runs")
   parser.add_argument("--console-only", action="store_true", help="only the two console-script runs")
+  parser.add_argument("--compiles", action="store_true", help="log and tabulate the console runs' compiles")
   args = parser.parse_args()
-  rows = []
+  rows, compiles = [], []
   with tempfile.TemporaryDirectory() as tmp:
     cache = os.path.join(tmp, "cache")
     for label in ("console script, fresh process, empty cache", "console script, fresh process, warm cache"):
       run = os.path.join(tmp, label[-10:].replace(" ", "_"))
-      wall, doc = _console(args.preset, args.seed, args.kernel, args.search_loop, cache, run)
+      wall, doc, log = _console(args.preset, args.seed, args.kernel, args.search_loop, cache, run, args.compiles)
       rows.append((label, wall, doc["n_rollouts"], doc["wall_time"], doc["ball_velocity"][0]))
+      compiles += compile_rows(log, label) if log is not None else []
       stages = doc["stages"]
       print(rows[-1], flush=True)
   arm = pitchjax.load_model()
@@ -89,6 +119,18 @@ def main():
       *(f"| {label} | {wall:.1f} | {run:.1f} | {n} | {n / run:.0f} | {vx:.3f} |" for label, wall, n, run, vx in rows),
       "",
       f"The last run, by stage: {by_stage}.",
+      *(
+        [
+          "",
+          "Compiles (`JAX_LOG_COMPILES`; with the cache warm, a compile is the cache's load):",
+          "",
+          "| run | programs | compile (s) | tracing (s) | costliest | the rest |",
+          "| --- | --- | --- | --- | --- | --- |",
+          *compiles,
+        ]
+        if compiles
+        else []
+      ),
     ],
   )
 

@@ -101,7 +101,7 @@ def shard(batch):
 
   def one(x):
     # A concrete batch is padded on the host: in jnp, each batch size's concatenation was a program of its own to
-    # compile (five a size, 60 of a default run's 195 on a GPU: docs/speed.md, "a cold run").
+    # compile (five a size, 60 of a default run's 195 on a GPU: docs/speed.md, "A cold run's compiles").
     xp = jnp if isinstance(x, jax.core.Tracer) else np
     x = xp.asarray(x)
     if pad:

@@ -391,7 +391,7 @@ def _step_loads(model: Model, wanted: tuple, records, integrator: str, h):
   """
   weights = _RK4_W if integrator == "rk4" else np.ones(1)
   # Every evaluation of every stage in one batch, so that the loads are traced (and compiled) once, not once a
-  # stage: RK4's four copies were more than half of a trajectory program (docs/speed.md, "Compile time").
+  # stage: RK4's four copies were more than half of a trajectory program (docs/speed.md, "A cold run's compiles").
   evaluations = [jnp.stack([_stack(r[i]) for r in records]) for i in range(3)]  # (stages, steps, nv) each
   stages, n = evaluations[0].shape[:2]
   flat = jax.vmap(functools.partial(joint_loads, model, wanted))(*(e.reshape(stages * n, -1) for e in evaluations))

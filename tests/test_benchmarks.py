@@ -197,3 +197,20 @@ def test_the_best_known_under_each_limit_is_the_fastest_point_feasible_under_it(
   assert tight == (pytest.approx(saved[1], abs=1e-3), files[1])  # its varus peaks at 38 N m, the other's at 153
   assert free == (pytest.approx(saved[0], abs=1e-3), files[0])
   assert check.best_known(arm, "elbow_varus", [1.0], files) == [None]
+
+
+def test_the_default_runs_compile_table_counts_every_compile_and_names_the_costly():
+  (default_run,) = (_load(p) for p in _BENCHMARKS if p.stem == "default_run")
+  log = "\n".join(
+    [
+      "Finished tracing <lambda> for jit in 2.5 sec",
+      "Finished XLA compilation of jit(<lambda>) in 24.0 sec",
+      "Finished tracing reshape for jit in 0.001 sec",
+      *["Finished XLA compilation of jit(reshape) in 0.04 sec"] * 3,
+      "Compiling jit(add) with global shapes and types (ShapedArray(float32[8]),).",  # no time: not a compile's end
+    ]
+  )
+  (row,) = default_run.compile_rows(log, "cold")
+  cells = [c.strip() for c in row.strip("|").split("|")]
+  assert cells[:4] == ["cold", "4", "24.1", "2.5"]
+  assert cells[4] == "`jit(<lambda>)` 24.0 s" and cells[5] == "3 programs, 0.1 s"
