@@ -18,8 +18,14 @@ checkpoints in ``DIR/searches/`` as its units end (the start points, each polish
 a run stopped (a GPU call's time limit) and started again with the same arguments goes on from there; the folder goes
 once ``fronts.json`` is written.
 
+Across processes (``--coordinator``, ``--num-processes``, ``--process-id``: JAX's multi-process runtime, as ``pitchjax
+sweep`` takes them), each process searches every ``num-processes``-th band side by side and writes its fronts to
+``DIR/shares/``; once every share is there, process 0 writes the fronts, table and figure.  ``DIR`` must be a folder
+every process sees.  A share written is read again by a run that goes on, not searched again.
+
     python benchmarks/band_fronts.py --angle shoulder_abduction --levels=-20,-10,0,10,20,30 --limits 30,40,50
         --start-from FILE... --out DIR [--budget N] [--polish N] [--by trunk_lateral_tilt --by-levels=-10,0,10]
+    python benchmarks/band_fronts.py ... --coordinator HOST:PORT --num-processes N --process-id I   # one per process
     python benchmarks/band_fronts.py --check --out DIR
 
 Writes ``DIR/fronts.json``, ``DIR/table.md`` and ``DIR/figure.png`` (the fronts and the least varus at each speed
@@ -34,10 +40,11 @@ import pathlib
 import shutil
 import time
 
+import jax
 import numpy as np
 
 import pitchjax
-from pitchjax import loads, objective, reference, results, solve, studies, timings
+from pitchjax import loads, objective, reference, results, solve, studies, sweeps, timings
 
 _RESULTS = pathlib.Path(__file__).resolve().parent / "results"
 _VARUS = loads.NAMES.index("elbow_varus")
@@ -307,11 +314,20 @@ def _run(args, parser, out):
   bands = [None, *({a: (v - hw, v + hw) for a, v in zip(angles, cell, strict=True)} for cell in cells)]
   configs = [dataclasses.replace(base, release_limits=b) for b in bands]
   speeds = [args.fraction * _speed_of(f) for f in args.of]
-  t0 = time.perf_counter()
-  fronts = studies.fronts(model, "elbow_varus", limits, configs, progress=_progress(), checkpoints=out / "searches")
-  wall = time.perf_counter() - t0
+  entries = [
+    {
+      "level": None if b is None else (cell[0] if len(cell) == 1 else list(cell)),
+      "label": "none" if b is None else ", ".join(f"{b[a][0]:g} to {b[a][1]:g}" for a in angles),
+    }
+    for b, cell in zip(bands, [None, *cells], strict=True)
+  ]
+  mine = _share(out, configs, entries, limits, model)
+  if mine is None:
+    return None  # another process writes the fronts
+  fronts, wall = mine
   env = results.environment()
   d, v = env["device"], env["versions"]
+  processes = f", {jax.process_count()} processes" if jax.process_count() > 1 else ""
   doc = {
     "angle": args.angle,
     "by": args.by,
@@ -321,21 +337,42 @@ def _run(args, parser, out):
     "of": [str(f) for f in args.of],
     "method": f"pattern search (MATLAB's rules, the paper's cost) from the best {args.polish} of "
     f"{len(starts)} start points, at most {args.budget} rollouts a search, warm starts included",
-    "searched_on": f"{d['kind']} ({d['platform']}) x {d['count']}, jax {v['jax']}, mujoco {v['mujoco']}",
-    "rollouts": int(sum(p.result.n_rollouts for f in fronts for p in f.points)),
-    "wall_time": wall,  # this process's: a run resumed from checkpoints counts its own
-    "fronts": [
-      {
-        "level": None if b is None else (cell[0] if len(cell) == 1 else list(cell)),
-        "label": "none" if b is None else ", ".join(f"{b[a][0]:g} to {b[a][1]:g}" for a in angles),
-        "points": [_point(p) for p in f.points],
-      }
-      for b, cell, f in zip(bands, [None, *cells], fronts, strict=True)
-    ],
+    "searched_on": f"{d['kind']} ({d['platform']}) x {d['count']}{processes}, jax {v['jax']}, mujoco {v['mujoco']}",
+    "rollouts": int(sum(p["rollouts"] for f in fronts for p in f["points"])),
+    "wall_time": wall,  # the slowest process's: a run resumed from checkpoints counts its own
+    "fronts": fronts,
   }
   results.write_json(out / "fronts.json", doc)
-  shutil.rmtree(out / "searches")  # the fronts written: nothing left to resume
+  for folder in ("searches", "shares"):  # the fronts written: nothing left to resume
+    shutil.rmtree(out / folder)
   return doc
+
+
+def _share(out, configs, entries, limits, model):
+  """This process's share of the fronts (every ``process_count``-th band, ``sweeps``' split), searched side by side
+  and written to ``DIR/shares/``; on process 0, once every process's is there, every front in the bands' order and
+  the slowest share's wall time; None on the others.  A share already written is read, not searched again."""
+  index, count = jax.process_index(), jax.process_count()
+  path = out / "shares" / f"{index}_of_{count}.json"
+  if not path.exists():
+    mine = list(range(index, len(configs), count))
+    t0 = time.perf_counter()
+    searches = [configs[k] for k in mine]
+    checkpoints = out / "searches" / f"{index}_of_{count}"
+    found = (
+      studies.fronts(model, "elbow_varus", limits, searches, progress=_progress(), checkpoints=checkpoints)
+      if mine
+      else []
+    )
+    fronts = [entries[k] | {"points": [_point(p) for p in f.points]} for k, f in zip(mine, found, strict=True)]
+    path.parent.mkdir(exist_ok=True)
+    results.write_json(path, {"bands": mine, "fronts": fronts, "wall_time": time.perf_counter() - t0})
+  sweeps.barrier("band_fronts done")
+  if index:
+    return None
+  shares = [json.loads((out / "shares" / f"{i}_of_{count}.json").read_text()) for i in range(count)]
+  by_band = dict(kv for share in shares for kv in zip(share["bands"], share["fronts"], strict=True))
+  return [by_band[k] for k in range(len(configs))], max(share["wall_time"] for share in shares)
 
 
 def main():
@@ -366,6 +403,9 @@ def main():
   parser.add_argument("--preset", choices=solve.PRESETS, default="default")
   parser.add_argument("--fraction", type=float, default=0.95, help="the speeds: this fraction of each --of's v_x")
   parser.add_argument("--of", nargs="+", default=[str(f) for f in _OF], metavar="FILE", help="result files")
+  parser.add_argument("--coordinator", metavar="HOST:PORT", default=None, help="JAX's multi-process coordinator")
+  parser.add_argument("--num-processes", type=int, default=None, help="with --coordinator: the processes in all")
+  parser.add_argument("--process-id", type=int, default=None, help="with --coordinator: this process's index")
   args = parser.parse_args()
   out = pathlib.Path(args.out)
   if args.check:
@@ -381,8 +421,14 @@ def main():
   else:
     if not args.start_from:
       parser.error("--start-from FILE... is needed to search (or --check a run's fronts)")
+    try:
+      sweeps.initialize(args.coordinator, args.num_processes, args.process_id)
+    except ValueError as e:
+      parser.error(str(e))
     out.mkdir(parents=True, exist_ok=True)
     doc, checks, known = _run(args, parser, out), {}, None
+    if doc is None:
+      return
   _write(doc, out, checks, known)
 
 

@@ -706,16 +706,7 @@ class _SweepProgress(_StatusLine):
 def _sweep(args):
   spec = sweeps.load_spec(args.spec)
   sweeps.variants(spec)  # checked before the runtime starts
-  distributed = (args.coordinator, args.num_processes, args.process_id)
-  if any(v is not None for v in distributed):
-    if any(v is None for v in distributed):
-      raise ValueError("--coordinator, --num-processes and --process-id go together")
-    if args.num_processes < 1:
-      raise ValueError(f"--num-processes must be >= 1, got {args.num_processes}")
-    if not 0 <= args.process_id < args.num_processes:
-      raise ValueError(f"--process-id must be in [0, {args.num_processes}), got {args.process_id}")
-    jax.config.update("jax_cpu_collectives_implementation", "gloo")  # the end's barrier, between CPU processes
-    jax.distributed.initialize(args.coordinator, num_processes=args.num_processes, process_id=args.process_id)
+  sweeps.initialize(args.coordinator, args.num_processes, args.process_id)
   bar = _SweepProgress()
   with _interrupts() as signals:
     try:

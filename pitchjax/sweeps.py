@@ -220,20 +220,35 @@ def run(
       done += 1
       if progress is not None:
         progress(done, sum(map(len, mine)), vs[i], row(vs[i], _read(folder, vs[i])))
-  if jax.process_count() > 1:
-    _barrier("pitchjax sweep done")
+  barrier("pitchjax sweep done")
   rows = [row(v, _read(folder, v)) for v in vs]
   if jax.process_index() == 0:
     results.write_atomic(out / "sweep.csv", table(rows))
   return rows
 
 
-# How long a process waits at the end for the others (ms): their shares may take hours longer than its own.
-_BARRIER_TIMEOUT_MS = 2**31 - 1
+def initialize(coordinator: str | None, num_processes: int | None, process_id: int | None) -> None:
+  """Joins JAX's multi-process runtime (``jax.distributed.initialize``) when the three are given, for a study
+  whose processes each take a share: nothing when none is.
+
+  Raises:
+    ValueError: some given and not all, or a count or index out of range.
+  """
+  given = (coordinator, num_processes, process_id)
+  if all(v is None for v in given):
+    return
+  if any(v is None for v in given):
+    raise ValueError("--coordinator, --num-processes and --process-id go together")
+  if num_processes < 1:
+    raise ValueError(f"--num-processes must be >= 1, got {num_processes}")
+  if not 0 <= process_id < num_processes:
+    raise ValueError(f"--process-id must be in [0, {num_processes}), got {process_id}")
+  jax.config.update("jax_cpu_collectives_implementation", "gloo")  # the end's barrier, between CPU processes
+  jax.distributed.initialize(coordinator, num_processes=num_processes, process_id=process_id)
 
 
-def _barrier(name: str) -> None:
-  """Waits until every process of the multi-process runtime has come here.
+def barrier(name: str) -> None:
+  """Waits until every process of the multi-process runtime has come here (nothing in a single process).
 
   The runtime's own barrier (its coordination service), not
   ``multihost_utils.sync_global_devices``: that one is a collective whose
@@ -241,9 +256,15 @@ def _barrier(name: str) -> None:
   before another's crashed there (seen in the duration sweep).  JAX 0.10 has
   no public barrier that is not a collective, hence the private client.
   """
+  if jax.process_count() == 1:
+    return
   from jax._src import distributed  # noqa: PLC0415 (multi-process runs only)
 
   distributed.global_state.client.wait_at_barrier(name, _BARRIER_TIMEOUT_MS)
+
+
+# How long a process waits at the end for the others (ms): their shares may take hours longer than its own.
+_BARRIER_TIMEOUT_MS = 2**31 - 1
 
 
 def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) -> None:

@@ -1,3 +1,5 @@
+import socket
+
 import jax
 import numpy as np
 import pytest
@@ -28,6 +30,14 @@ def paper_x():
 def random_x():
   """Three random valid timing vectors, (3, 14) (s)."""
   return pitchjax.timings.random_valid(1, 3)
+
+
+@pytest.fixture
+def free_port() -> int:
+  """A port of this machine nothing listens on: a multi-process runtime's coordinator."""
+  with socket.socket() as s:
+    s.bind(("localhost", 0))
+    return s.getsockname()[1]
 
 
 def pytest_collection_modifyitems(config, items):

@@ -4,7 +4,9 @@ and reads its timing files."""
 
 import importlib.util
 import json
+import os
 import pathlib
+import subprocess
 import sys
 from unittest import mock
 
@@ -154,6 +156,36 @@ def test_a_map_holds_two_angles_a_band_and_reads_the_least_varus_in_each_cell():
   assert bands._band(one, one["fronts"][1]) == {"shoulder_abduction": (-5.0, 5.0)} and "## The map at" not in "\n".join(
     bands._table(one, {})
   )
+
+
+@pytest.mark.end_to_end
+def test_two_processes_split_a_band_study_and_the_first_writes_every_front(tmp_path, free_port):
+  # The paper's arm, its elbow at release held in two bands (the best known point releases at 14.4 deg: in the
+  # first), one limit, pattern search from that point on a tiny budget, over two processes through JAX's
+  # multi-process runtime: the first searches the bands "none" and 30 to 50, the second 0 to 20 (that a search
+  # side by side ends as it would alone, tests/test_solve.py shows).
+  best = str(_ROOT / "benchmarks" / "results" / "best_known.json")
+  study = ["--model", "paper", "--angle", "elbow", "--levels=10,40", "--half-width", "10", "--limits", "200"]
+  study += ["--start-from", best, "--of", best, "--polish", "1", "--budget", "60", "--out", str(tmp_path)]
+  cmd = [sys.executable, str(_ROOT / "benchmarks" / "band_fronts.py"), *study]
+  env = os.environ | {"JAX_PLATFORMS": "cpu", "PYTHONPATH": str(_ROOT)}
+  distributed = [
+    ["--coordinator", f"localhost:{free_port}", "--num-processes", "2", "--process-id", str(i)] for i in (0, 1)
+  ]
+  procs = [subprocess.Popen([*cmd, *d], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env) for d in distributed]
+  for p in procs:
+    output = p.communicate(timeout=600)[0].decode()
+    assert p.returncode == 0, output
+  doc = json.loads((tmp_path / "fronts.json").read_text())
+  fronts = {f["label"]: f["points"] for f in doc["fronts"]}
+  assert list(fronts) == ["none", "0 to 20", "30 to 50"] and all(len(p) == 2 for p in fronts.values())
+  start = json.loads(pathlib.Path(best).read_text())["ball_velocity_x"]
+  for label in ("none", "0 to 20"):  # the start point meets the band and the limit: a search only improves on it
+    assert all(p["feasible"] and p["vx"] >= start - 1e-3 for p in fronts[label])
+  assert not any(p["feasible"] for p in fronts["30 to 50"])
+  assert doc["rollouts"] == sum(p["rollouts"] for points in fronts.values() for p in points)
+  assert "2 processes" in doc["searched_on"] and (tmp_path / "table.md").exists()
+  assert not any((tmp_path / folder).exists() for folder in ("searches", "shares"))  # written: nothing to resume
 
 
 def test_the_duration_sweep_stretches_its_starts_and_tables_the_slope(arm):

@@ -4,7 +4,6 @@ import json
 import os
 import pathlib
 import signal
-import socket
 import subprocess
 import sys
 import types
@@ -35,21 +34,15 @@ bmi = 24.08
 _TOL_VS_C = 1e-4
 
 
-def _free_port() -> int:
-  with socket.socket() as s:
-    s.bind(("localhost", 0))
-    return s.getsockname()[1]
-
-
 @pytest.mark.end_to_end
-def test_a_sweep_resumes_and_two_processes_write_one_processs_table(tmp_path):
+def test_a_sweep_resumes_and_two_processes_write_one_processs_table(tmp_path, free_port):
   spec = tmp_path / "tiny.toml"
   spec.write_text(_TINY)
   one, two = tmp_path / "one", tmp_path / "two"
   # One process, and two through JAX's multi-process runtime on this machine, all three at once (their
   # compiles overlap): each of the two its share of the groups, the same table.
   cmd = [sys.executable, "-c", "from pitchjax import cli; cli.run()", "sweep", str(spec), "--out"]
-  port = _free_port()
+  port = free_port
   distributed = [["--coordinator", f"localhost:{port}", "--num-processes", "2", "--process-id", str(i)] for i in (0, 1)]
   procs = [
     subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=os.environ | {"JAX_PLATFORMS": "cpu"})
