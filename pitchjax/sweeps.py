@@ -247,6 +247,10 @@ def initialize(coordinator: str | None, num_processes: int | None, process_id: i
   jax.distributed.initialize(coordinator, num_processes=num_processes, process_id=process_id)
 
 
+# How long a process waits at the end for the others (ms): their shares may take hours longer than its own.
+_BARRIER_TIMEOUT_MS = 2**31 - 1
+
+
 def barrier(name: str) -> None:
   """Waits until every process of the multi-process runtime has come here (nothing in a single process).
 
@@ -261,10 +265,6 @@ def barrier(name: str) -> None:
   from jax._src import distributed  # noqa: PLC0415 (multi-process runs only)
 
   distributed.global_state.client.wait_at_barrier(name, _BARRIER_TIMEOUT_MS)
-
-
-# How long a process waits at the end for the others (ms): their shares may take hours longer than its own.
-_BARRIER_TIMEOUT_MS = 2**31 - 1
 
 
 def _optimize_group(folder: pathlib.Path, vs: list[Variant], search_progress) -> None:

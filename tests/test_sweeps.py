@@ -42,8 +42,9 @@ def test_a_sweep_resumes_and_two_processes_write_one_processs_table(tmp_path, fr
   # One process, and two through JAX's multi-process runtime on this machine, all three at once (their
   # compiles overlap): each of the two its share of the groups, the same table.
   cmd = [sys.executable, "-c", "from pitchjax import cli; cli.run()", "sweep", str(spec), "--out"]
-  port = free_port
-  distributed = [["--coordinator", f"localhost:{port}", "--num-processes", "2", "--process-id", str(i)] for i in (0, 1)]
+  distributed = [
+    ["--coordinator", f"localhost:{free_port}", "--num-processes", "2", "--process-id", str(i)] for i in (0, 1)
+  ]
   procs = [
     subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=os.environ | {"JAX_PLATFORMS": "cpu"})
     for args in ([*cmd, str(one)], *([*cmd, str(two), *d] for d in distributed))
