@@ -7,6 +7,7 @@
 #   bash benchmarks/gpu.sh default      # the default run, cold and warm, with --kernel xla and --kernel pallas
 #   bash benchmarks/gpu.sh loops        # the default run, cold and warm, the swarms' loop on the host and on the device
 #   bash benchmarks/gpu.sh profile      # where a warm run's time goes: imports, then cProfile of a warm run
+#   bash benchmarks/gpu.sh cold         # the default run with the kernel, cold and warm, every compile tabulated
 #   bash benchmarks/gpu.sh cmaes        # pycma's share of the CMA-ES preset's run (benchmarks/cmaes_host.py)
 #   bash benchmarks/gpu.sh upper "2 3"  # the upper body's default search, the seeds given
 #   bash benchmarks/gpu.sh sweep SPEC... # committed sweep specs (their variants side by side), as $out/NAME.tgz;
@@ -18,9 +19,9 @@
 #                                        # the same command again to go on
 set -uo pipefail
 case "${1:-}" in
-  generation | default | loops | profile | cmaes | upper | sweep | bands) ;;
+  generation | default | loops | profile | cold | cmaes | upper | sweep | bands) ;;
   *)
-    echo "usage: bash benchmarks/gpu.sh generation|default|loops|profile|cmaes|upper [SEEDS]|sweep SPEC...|bands ARGS..." >&2
+    echo "usage: bash benchmarks/gpu.sh generation|default|loops|profile|cold|cmaes|upper [SEEDS]|sweep SPEC...|bands ARGS..." >&2
     exit 2 ;;
 esac
 cd "$(dirname "$0")/.."
@@ -62,6 +63,9 @@ cProfile.run('from pitchjax import cli; cli.run()', '$out/warm.prof')" > /dev/nu
     python3 -c "import pstats; s = pstats.Stats('$out/warm.prof'); s.sort_stats('cumulative').print_stats(40)
 s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
     head -120 "$out/warm_profile.txt" ;;
+  cold)
+    python3 benchmarks/default_run.py --console-only --kernel pallas --compiles --out "$out/default_run_pallas_compiles.md"
+    cat "$out/default_run_pallas_compiles.md" ;;
   cmaes)
     python3 benchmarks/cmaes_host.py --out "$out/cmaes_host.md" ;;
   upper)
