@@ -321,10 +321,10 @@ def _run(args, parser, out):
     }
     for b, cell in zip(bands, [None, *cells], strict=True)
   ]
-  mine = _share(out, configs, entries, limits, model)
-  if mine is None:
+  shared = _share(out, configs, entries, limits, model)
+  if shared is None:
     return None  # another process writes the fronts
-  fronts, wall = mine
+  fronts, wall = shared
   env = results.environment()
   d, v = env["device"], env["versions"]
   processes = f", {jax.process_count()} processes" if jax.process_count() > 1 else ""
@@ -349,13 +349,13 @@ def _run(args, parser, out):
 
 
 def _share(out, configs, entries, limits, model):
-  """This process's share of the fronts (every ``process_count``-th band, ``sweeps``' split), searched side by side
+  """This process's share of the fronts (``sweeps.share``: every ``process_count``-th band), searched side by side
   and written to ``DIR/shares/``; on process 0, once every process's is there, every front in the bands' order and
   the slowest share's wall time; None on the others.  A share already written is read, not searched again."""
   index, count = jax.process_index(), jax.process_count()
   path = out / "shares" / f"{index}_of_{count}.json"
   if not path.exists():
-    mine = list(range(index, len(configs), count))
+    mine = sweeps.share(len(configs))
     t0 = time.perf_counter()
     searches = [configs[k] for k in mine]
     checkpoints = out / "searches" / f"{index}_of_{count}"

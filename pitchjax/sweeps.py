@@ -210,7 +210,7 @@ def run(
   folder = out / "variants"
   results.check_writable(folder, "the sweep's results")  # makes it
   groups = _groups(vs)
-  mine = [g for k, g in enumerate(groups) if k % jax.process_count() == jax.process_index()]
+  mine = [groups[k] for k in share(len(groups))]
   done = 0
   for group in mine:
     todo = [i for i in group if _read(folder, vs[i]) is None]
@@ -245,6 +245,12 @@ def initialize(coordinator: str | None, num_processes: int | None, process_id: i
     raise ValueError(f"--process-id must be in [0, {num_processes}), got {process_id}")
   jax.config.update("jax_cpu_collectives_implementation", "gloo")  # the end's barrier, between CPU processes
   jax.distributed.initialize(coordinator, num_processes=num_processes, process_id=process_id)
+
+
+def share(n: int) -> list[int]:
+  """The indices of this process's share of ``n`` independent pieces of work: every ``process_count``-th, from its
+  own index (all of them in a single process)."""
+  return list(range(jax.process_index(), n, jax.process_count()))
 
 
 # How long a process waits at the end for the others (ms): their shares may take hours longer than its own.
