@@ -52,8 +52,8 @@ def _console(preset, seed, kernel, loop, cache, out, compiles):
     return wall, json.load(f), done.stderr
 
 
-def compile_rows(log: str, label: str, shown: float = 1.0) -> list[str]:
-  """Table rows of a ``JAX_LOG_COMPILES`` log: the programs compiled, their compile and tracing times, and each
+def compile_row(log: str, label: str, shown: float = 1.0) -> str:
+  """A table row of a ``JAX_LOG_COMPILES`` log: the programs compiled, their compile and tracing times, and each
   program whose compiles took more than ``shown`` s in all."""
   compiled = [(n, float(t)) for n, t in re.findall(r"Finished XLA compilation of (\S+) in ([0-9.]+) sec", log)]
   traced = sum(float(t) for t in re.findall(r"Finished tracing \S+ for jit in ([0-9.]+) sec", log))
@@ -64,10 +64,10 @@ def compile_rows(log: str, label: str, shown: float = 1.0) -> list[str]:
   big = sorted(((t, n, name) for name, (n, t) in by_name.items() if t > shown), reverse=True)
   rest = [(n, t) for name, (n, t) in by_name.items() if t <= shown]
   costliest = ", ".join(f"`{name}` {t:.1f} s" + (f" ({n} programs)" if n > 1 else "") for t, n, name in big)
-  return [
+  return (
     f"| {label} | {len(compiled)} | {sum(t for _, t in compiled):.1f} | {traced:.1f} | {costliest} | "
     f"{sum(n for n, _ in rest)} programs, {sum(t for _, t in rest):.1f} s |"
-  ]
+  )
 
 
 def main():
@@ -87,7 +87,8 @@ def main():
       run = os.path.join(tmp, label[-10:].replace(" ", "_"))
       wall, doc, log = _console(args.preset, args.seed, args.kernel, args.search_loop, cache, run, args.compiles)
       rows.append((label, wall, doc["n_rollouts"], doc["wall_time"], doc["ball_velocity"][0]))
-      compiles += compile_rows(log, label) if log is not None else []
+      if log is not None:
+        compiles.append(compile_row(log, label))
       stages = doc["stages"]
       print(rows[-1], flush=True)
   arm = pitchjax.load_model()

@@ -242,7 +242,7 @@ def test_the_default_runs_compile_table_counts_every_compile_and_names_the_costl
       "Compiling jit(add) with global shapes and types (ShapedArray(float32[8]),).",  # no time: not a compile's end
     ]
   )
-  (row,) = default_run.compile_rows(log, "cold")
+  row = default_run.compile_row(log, "cold")
   cells = [c.strip() for c in row.strip("|").split("|")]
   assert cells[:4] == ["cold", "4", "24.1", "2.5"]
   assert cells[4] == "`jit(<lambda>)` 24.0 s" and cells[5] == "3 programs, 0.1 s"
