@@ -39,8 +39,11 @@ def _console(preset, seed, kernel, loop, cache, out, compiles):
     env["JAX_LOG_COMPILES"] = "1"
   t0 = time.perf_counter()
   cmd = ["optimize", "--preset", preset, "--seed", str(seed), "--kernel", kernel, "--search-loop", loop, "--out", out]
+  # -P: the package on the environment's path (PYTHONPATH, the install), not one in the working folder, so that a
+  # PYTHONPATH of another version of the package measures that version (on 2026-12-25 a GPU call's "before" runs
+  # imported the working tree's package from the folder the command ran in).
   done = subprocess.run(
-    [sys.executable, "-c", "from pitchjax import cli; cli.run()", *cmd],
+    [sys.executable, "-P", "-c", "from pitchjax import cli; cli.run()", *cmd],
     env=env,
     check=True,
     stdout=subprocess.DEVNULL,

@@ -173,7 +173,14 @@ def pitch(
   """
   field = field_of(model) if field is None else field
   check_aim(Aim(spin=spin, rpm=rpm, axis=axis, air=air, field=field))
-  ball = _spun(release(model, traj), spin, rpm, axis)
+  ball, spun, spinless = _pitch(model, spin, float(rpm), float(axis), air, field, n_steps)(traj)
+  return Pitch(ball, spun, spinless, ball_constants(model)[1], field)
+
+
+@functools.cache
+def _pitch(model: Model, spin: str, rpm: float, axis: float, air: Air, field: Field, n_steps: int):
+  """``pitch``'s ball and its two flights as one jitted function of a trajectory, for these settings: run eagerly,
+  each of its small operations would compile a program of its own (docs/speed.md, "A cold run's compiles")."""
   mass, radius, gravity = ball_constants(model)
 
   def batched(fn, b):
@@ -185,8 +192,11 @@ def pitch(
   def flights(b):
     return to_plate(b, mass, radius, gravity, air, field, n_steps)
 
-  spinless = ball._replace(spin=jnp.zeros_like(ball.spin))
-  return Pitch(ball, batched(flights, ball), batched(flights, spinless), radius, field)
+  def run(traj):
+    ball = _spun(release(model, traj), spin, rpm, axis)
+    return ball, batched(flights, ball), batched(flights, ball._replace(spin=jnp.zeros_like(ball.spin)))
+
+  return jax.jit(run)
 
 
 def _spun(ball: Ball, spin: str, rpm: float, axis: float) -> Ball:

@@ -426,7 +426,8 @@ def _evaluator(
 @functools.cache
 def _evaluated_trajectories(model, n_steps, dt, integrator, cost, aim, banded):
   """``_evaluator``'s program with the trajectories (factors ignored) as two: ``sim.trajectories``, shared with
-  ``sim.simulate``, then the evaluation of its trajectories (a small program of its own)."""
+  ``sim.simulate``, then the evaluation of its trajectories (a small program of its own); and the function that
+  compiles both for given inputs without running them."""
   rollout = sim.trajectories(model, n_steps, dt, integrator)
 
   def one(x, traj, limits, bands):
@@ -438,7 +439,11 @@ def _evaluated_trajectories(model, n_steps, dt, integrator, cost, aim, banded):
     traj = rollout(x, jnp.zeros((), x.dtype))
     return evaluate(x, traj, load_limits, bands), traj
 
-  return run
+  def compile(x, load_limits, factors, bands):
+    traj = rollout.lower(x, jnp.zeros((), x.dtype)).compile().out_info  # its shapes and shardings
+    evaluate.lower(x, traj, load_limits, bands).compile()
+
+  return run, compile
 
 
 # How the search's program rolls out: XLA's program of ``sim.rollout`` (the default) or one Pallas kernel
@@ -608,8 +613,9 @@ class Problem:
     # simulate's program (sim.trajectories) and the evaluation of its trajectories apart: one program less.
     if self.parameters:
       self._rollout = _evaluator(*args, True, aim, banded, with_trajectory=True, parameters=self.parameters)
+      self._compile_rollout = lambda *inputs: self._rollout.lower(*inputs).compile()
     else:
-      self._rollout = _evaluated_trajectories(*args, aim, banded)
+      self._rollout, self._compile_rollout = _evaluated_trajectories(*args, aim, banded)
     self._linearize = _linearizer(*args, self._components, aim, banded)
 
   def _inputs(self, x, load_limits, factors=None, release_bands=None):
@@ -648,6 +654,12 @@ class Problem:
     *inputs, b = self._inputs(x, load_limits, factors, release_bands)
     ev, traj = devices.to_host(self._rollout(*inputs), b)
     return self._penalized(ev), traj
+
+  def compile_rollout(self, batch: int = 1):
+    """Compiles ``rollout``'s programs for a batch of ``batch`` without running them, so that its first call waits
+    for no compile (``solve`` does this on a thread while a search runs: docs/speed.md, "A cold run's compiles")."""
+    *inputs, _ = self._inputs(np.zeros((batch, self.model.n_timings)), None)
+    self._compile_rollout(*inputs)
 
   def device_costs(self):
     """A traceable function of a batch (B, dim) to its search cost and the paper's (walled) cost, (B,) each, for a

@@ -13,8 +13,10 @@ result is the best point evaluated by the paper's cost, so a hybrid keeps
 only an improvement.
 """
 
+import contextlib
 import dataclasses
 import itertools
+import threading
 import time
 from collections.abc import Callable
 
@@ -390,14 +392,15 @@ def optimize(
   problem = objective_of(model, config)
   run = run_lib.Run(problem, config, progress, checkpoint, resume)
   work = _stages(run, jax.random.key(config.seed))
-  try:
-    request = next(work, None)
-    while request is not None:
-      request = _send(work, _answer(problem, request))
-  except KeyboardInterrupt:
-    if run.best_x is None:
-      raise
-    run.stop("interrupted")
+  with _result_compiled_beside(problem):
+    try:
+      request = next(work, None)
+      while request is not None:
+        request = _send(work, _answer(problem, request))
+    except KeyboardInterrupt:
+      if run.best_x is None:
+        raise
+      run.stop("interrupted")
   return _result(run, problem)
 
 
@@ -414,6 +417,26 @@ def _stages(run, key):
       starts = yield from STAGES[name].run(run, key, starts)
   except run_lib.OutOfBudget as e:
     run.stop("budget", e.args[0])
+
+
+@contextlib.contextmanager
+def _result_compiled_beside(problem):
+  """Compiles the result's rollout (``Problem.compile_rollout``) on a thread while the body (a search) runs, and waits
+  for it at the end: a cold run's costliest program compiles beside the search, not after it (docs/speed.md, "A cold
+  run's compiles")."""
+
+  def compile_rollout():
+    try:
+      problem.compile_rollout()
+    except Exception:  # the result's own rollout compiles it again, and raises what this would have
+      pass
+
+  thread = threading.Thread(target=compile_rollout, daemon=True)
+  thread.start()
+  try:
+    yield
+  finally:
+    thread.join()
 
 
 def _answer(problem, request):
@@ -566,6 +589,13 @@ class SideBySide:
     return self._drive({i: work(self.runs[i], x) for i, x in starts.items()})
 
   def _drive(self, works):
+    with _result_compiled_beside(self.problem):
+      self._answer(works)
+    runs = zip(self.runs, self.limits, self.factors, self.bands, strict=True)
+    return [_result(r, self.problem, *inputs) for r, *inputs in runs]
+
+  def _answer(self, works):
+    """Answers the searches' requests (``works``, by index) until every one has ended."""
     pending = {i: r for i, w in works.items() if (r := next(w, None)) is not None}
     while pending:
       answers = {}
@@ -594,8 +624,6 @@ class SideBySide:
       if self.progress is not None:
         rollouts = sum(r.rollouts for r in self.runs)
         self.progress(len(works) - len(pending), len(works), rollouts, time.perf_counter() - self.start)
-    runs = zip(self.runs, self.limits, self.factors, self.bands, strict=True)
-    return [_result(r, self.problem, *inputs) for r, *inputs in runs]
 
   @staticmethod
   def _rows(per_search, members, rows):

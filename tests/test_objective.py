@@ -1,8 +1,10 @@
 """The cost, each constraint's penalty, and the batch objective (paper, section III.A)."""
 
 import json
+import logging
 import pathlib
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -213,3 +215,15 @@ def test_problems_of_one_configuration_share_one_compiled_objective(arm):
   assert objective.Problem(arm)._eval is objective.Problem(arm)._eval
   assert objective.Problem(arm)._eval is not objective.Problem(arm, cost="inverse")._eval
   assert objective.Problem(arm)._eval is objective.Problem(arm, penalty=0.3)._eval  # applied on the host
+
+
+def test_a_compiled_rollout_compiles_nothing_at_its_first_call(arm, good_x, caplog):
+  # What solve compiles on a thread while a search runs must be the program the result's rollout then calls: else
+  # the result compiles it again, after the search.  A duration of its own: a program no other test compiled.
+  problem = objective.Problem(arm, duration=0.05)
+  problem.compile_rollout()
+  with jax.log_compiles(), caplog.at_level(logging.WARNING):
+    ev, traj = problem.rollout(good_x[None])
+  assert not [r for r in caplog.records if "Finished XLA compilation" in r.getMessage()]
+  np.testing.assert_allclose(traj.time[0, -1], 0.05, rtol=1e-6)
+  assert np.isfinite(ev.ball_velocity).all()

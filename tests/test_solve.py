@@ -4,6 +4,7 @@ import dataclasses
 import json
 import pathlib
 import sys
+import threading
 
 import numpy as np
 import pytest
@@ -152,6 +153,23 @@ def test_bad_configuration(overrides, message):
     solve.preset("matlab", **overrides)
   with pytest.raises(ValueError, match="preset"):
     solve.preset("fast")
+
+
+def test_the_results_rollout_compiles_on_a_thread_the_run_waits_for(arm, monkeypatch):
+  # While the search runs, the result's rollout compiles on a thread (docs/speed.md, "A cold run's compiles"); the
+  # run waits for it, and what goes wrong there is the result's own rollout's to raise: here it compiles itself.
+  seen = []
+
+  def compile_rollout(problem, batch=1):
+    seen.append(threading.current_thread())
+    raise RuntimeError("a compile that failed")
+
+  monkeypatch.setattr(objective.Problem, "compile_rollout", compile_rollout)
+  threads = threading.active_count()
+  r = solve.optimize(arm, _TINY)
+  assert len(seen) == 1 and seen[0] is not threading.main_thread()
+  assert threading.active_count() == threads  # joined
+  assert np.isfinite(r.evaluation.cost) and r.trajectory.time[-1] == pytest.approx(arm.definition.duration)
 
 
 @pytest.mark.end_to_end
