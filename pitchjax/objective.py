@@ -658,7 +658,7 @@ class Problem:
   def compile_rollout(self, batch: int = 1):
     """Compiles ``rollout``'s programs for a batch of ``batch`` without running them, so that its first call waits
     for no compile (``solve`` does this on a thread while a search runs: docs/speed.md, "A cold run's compiles")."""
-    *inputs, _ = self._inputs(np.zeros((batch, self.model.n_timings)), None)
+    *inputs, _ = self._inputs(np.zeros((batch, self.dim)), None)
     self._compile_rollout(*inputs)
 
   def device_costs(self):

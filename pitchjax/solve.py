@@ -425,11 +425,15 @@ def _result_compiled_beside(problem):
   for it at the end: a cold run's costliest program compiles beside the search, not after it (docs/speed.md, "A cold
   run's compiles")."""
 
+  # JAX's settings by context (float64, the default device) are a thread's own: the run's, handed on.
+  x64, device = jax.config.jax_enable_x64, jax.config.jax_default_device
+
   def compile_rollout():
-    try:
-      problem.compile_rollout()
-    except Exception:  # the result's own rollout compiles it again, and raises what this would have
-      pass
+    with jax.enable_x64(x64), jax.default_device(device):
+      try:
+        problem.compile_rollout()
+      except Exception:  # the result's own rollout compiles it again, and raises what this would have
+        pass
 
   thread = threading.Thread(target=compile_rollout, daemon=True)
   thread.start()

@@ -6,6 +6,7 @@ import pathlib
 import sys
 import threading
 
+import jax
 import numpy as np
 import pytest
 
@@ -170,6 +171,22 @@ def test_the_results_rollout_compiles_on_a_thread_the_run_waits_for(arm, monkeyp
   assert len(seen) == 1 and seen[0] is not threading.main_thread()
   assert threading.active_count() == threads  # joined
   assert np.isfinite(r.evaluation.cost) and r.trajectory.time[-1] == pytest.approx(arm.definition.duration)
+
+
+def test_the_thread_compiles_in_the_runs_precision_and_on_its_device():
+  # JAX's settings by context are a thread's own: the thread must compile what the run's own call would.
+  seen = []
+
+  class Problem:
+    def compile_rollout(self):
+      seen.append((jax.config.jax_enable_x64, jax.config.jax_default_device))
+
+  device = jax.devices()[-1]
+  with jax.enable_x64(not jax.config.jax_enable_x64), jax.default_device(device):
+    x64 = jax.config.jax_enable_x64
+    with solve._result_compiled_beside(Problem()):
+      pass
+  assert seen == [(x64, device)]
 
 
 @pytest.mark.end_to_end
