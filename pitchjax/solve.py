@@ -429,11 +429,11 @@ def _result_compiled_beside(problem):
   x64, device = jax.config.jax_enable_x64, jax.config.jax_default_device
 
   def compile_rollout():
-    with jax.enable_x64(x64), jax.default_device(device):
-      try:
+    try:
+      with jax.enable_x64(x64), jax.default_device(device):
         problem.compile_rollout()
-      except Exception:  # the result's own rollout compiles it again, and raises what this would have
-        pass
+    except Exception:  # the result's own rollout compiles it again, and raises what this would have
+      pass
 
   thread = threading.Thread(target=compile_rollout, daemon=True)
   thread.start()
