@@ -429,6 +429,13 @@ def spin_axis(vel, spin):
   return (180.0 + jnp.rad2deg(jnp.arctan2(-right, up))) % 360.0
 
 
+@functools.cache
+def _reported(radius: float, field: Field):
+  """``report``'s miss of the zone and spin axis as one jitted function of the crossing, velocity and spin (eagerly,
+  a program for each of their operations)."""
+  return jax.jit(lambda cross, vel, spin: (zone_miss(cross, radius, field), spin_axis(vel, spin)))
+
+
 def report(p: Pitch) -> dict:
   """One pitch (a ``Pitch`` of a single rollout) as a baseball analyst reads it: Statcast's names and units
   beside SI ones.
@@ -445,7 +452,7 @@ def report(p: Pitch) -> dict:
   cross = flight.pos[-1]
   speed = float(np.linalg.norm(ball.vel))
   spin = float(np.linalg.norm(ball.spin))
-  miss = float(zone_miss(jnp.asarray(cross), p.radius, field))
+  miss, axis = map(float, _reported(float(p.radius), field)(cross, ball.vel, ball.spin))
   brk = cross - spinless.pos[-1]
   lowest = float(np.min(flight.pos[:, 1]) + field.mound)
   return {
@@ -467,7 +474,7 @@ def report(p: Pitch) -> dict:
     # Statcast's fields (catcher's view: x to the catcher's right = -z, z up from the plate's ground).
     "release_speed": speed / MPH,
     "release_spin_rate": spin / RPM,
-    "spin_axis": float(spin_axis(ball.vel, ball.spin)) if spin > 0 else None,
+    "spin_axis": axis if spin > 0 else None,
     "release_extension": float(ball.pos[0] + field.stride) / FOOT,
     "release_pos_x": float(-ball.pos[2]) / FOOT,
     "release_pos_z": float(ball.pos[1] + field.mound) / FOOT,
