@@ -7,7 +7,9 @@
 #   bash benchmarks/gpu.sh default      # the default run, cold and warm, with --kernel xla and --kernel pallas
 #   bash benchmarks/gpu.sh loops        # the default run, cold and warm, the swarms' loop on the host and on the device
 #   bash benchmarks/gpu.sh profile      # where a warm run's time goes: imports, then cProfile of a warm run
-#   bash benchmarks/gpu.sh cold         # the default run with the kernel, cold and warm, every compile tabulated
+#   bash benchmarks/gpu.sh cold         # the default run with the kernel, cold and warm, every compile tabulated; with
+#                                       # .gpu/before/ (a package's pitchjax/ and assets/, carry .gpu) that one first:
+#                                       # a before/after pair on one card
 #   bash benchmarks/gpu.sh cmaes        # pycma's share of the CMA-ES preset's run (benchmarks/cmaes_host.py)
 #   bash benchmarks/gpu.sh upper "2 3"  # the upper body's default search, the seeds given
 #   bash benchmarks/gpu.sh sweep SPEC... # committed sweep specs (their variants side by side), as $out/NAME.tgz;
@@ -64,6 +66,11 @@ cProfile.run('from pitchjax import cli; cli.run()', '$out/warm.prof')" > /dev/nu
 s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
     head -120 "$out/warm_profile.txt" ;;
   cold)
+    if [ -d .gpu/before/pitchjax ]; then
+      PYTHONPATH="$PWD/.gpu/before:${PYTHONPATH:-}" python3 benchmarks/default_run.py --console-only --kernel pallas \
+        --compiles --out "$out/default_run_pallas_compiles_before.md"
+      cat "$out/default_run_pallas_compiles_before.md"
+    fi
     python3 benchmarks/default_run.py --console-only --kernel pallas --compiles --out "$out/default_run_pallas_compiles.md"
     cat "$out/default_run_pallas_compiles.md" ;;
   cmaes)
