@@ -67,7 +67,7 @@ s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
     head -120 "$out/warm_profile.txt" ;;
   cold)
     if [ -d .gpu/before/pitchjax ]; then
-      PYTHONPATH="$PWD/.gpu/before:${PYTHONPATH:-}" python3 benchmarks/default_run.py --console-only --kernel pallas \
+      PYTHONPATH="$PWD/.gpu/before${PYTHONPATH:+:$PYTHONPATH}" python3 benchmarks/default_run.py --console-only --kernel pallas \
         --compiles --out "$out/default_run_pallas_compiles_before.md"
       cat "$out/default_run_pallas_compiles_before.md"
     fi

@@ -173,8 +173,14 @@ def pitch(
   """
   field = field_of(model) if field is None else field
   check_aim(Aim(spin=spin, rpm=rpm, axis=axis, air=air, field=field))
-  ball, spun, spinless = _pitch(model, spin, float(rpm), float(axis), air, field, n_steps)(traj)
+  given = (float(rpm), float(axis)) if spin == "given" else (0.0, 0.0)  # a program for each spin read
+  ball, spun, spinless = _pitch(model, spin, *given, _hashable(air), _hashable(field), n_steps)(traj)
   return Pitch(ball, spun, spinless, ball_constants(model)[1], field)
+
+
+def _hashable(settings):
+  """An ``Air`` or ``Field`` as floats and tuples of floats, whatever numbers or arrays it holds: a cache key."""
+  return type(settings)(*(tuple(map(float, v)) if np.ndim(v) else float(v) for v in settings))
 
 
 @functools.cache
@@ -452,7 +458,7 @@ def report(p: Pitch) -> dict:
   cross = flight.pos[-1]
   speed = float(np.linalg.norm(ball.vel))
   spin = float(np.linalg.norm(ball.spin))
-  miss, axis = map(float, _reported(float(p.radius), field)(cross, ball.vel, ball.spin))
+  miss, axis = map(float, _reported(float(p.radius), _hashable(field))(cross, ball.vel, ball.spin))
   brk = cross - spinless.pos[-1]
   lowest = float(np.min(flight.pos[:, 1]) + field.mound)
   return {

@@ -422,8 +422,8 @@ def _stages(run, key):
 @contextlib.contextmanager
 def _result_compiled_beside(problem):
   """Compiles the result's rollout (``Problem.compile_rollout``) on a thread while the body (a search) runs, and waits
-  for it at the end: a cold run's costliest program compiles beside the search, not after it (docs/speed.md, "A cold
-  run's compiles")."""
+  for it at the body's end: a cold run's costliest program compiles beside the search, not after it (docs/speed.md,
+  "A cold run's compiles")."""
 
   # JAX's settings by context (float64, the default device) are a thread's own: the run's, handed on.
   x64, device = jax.config.jax_enable_x64, jax.config.jax_default_device
@@ -437,10 +437,8 @@ def _result_compiled_beside(problem):
 
   thread = threading.Thread(target=compile_rollout, daemon=True)
   thread.start()
-  try:
-    yield
-  finally:
-    thread.join()
+  yield
+  thread.join()  # not on an error: it propagates at once, the daemon thread left to its compile
 
 
 def _answer(problem, request):

@@ -166,10 +166,9 @@ def test_the_results_rollout_compiles_on_a_thread_the_run_waits_for(arm, monkeyp
     raise RuntimeError("a compile that failed")
 
   monkeypatch.setattr(objective.Problem, "compile_rollout", compile_rollout)
-  threads = threading.active_count()
   r = solve.optimize(arm, _TINY)
   assert len(seen) == 1 and seen[0] is not threading.main_thread()
-  assert threading.active_count() == threads  # joined
+  assert not seen[0].is_alive()  # joined
   assert np.isfinite(r.evaluation.cost) and r.trajectory.time[-1] == pytest.approx(arm.definition.duration)
 
 
