@@ -592,11 +592,11 @@ class SideBySide:
 
   def _drive(self, works):
     with _result_compiled_beside(self.problem):
-      self._answer(works)
+      self._serve(works)
     runs = zip(self.runs, self.limits, self.factors, self.bands, strict=True)
     return [_result(r, self.problem, *inputs) for r, *inputs in runs]
 
-  def _answer(self, works):
+  def _serve(self, works):
     """Answers the searches' requests (``works``, by index) until every one has ended."""
     pending = {i: r for i, w in works.items() if (r := next(w, None)) is not None}
     while pending:
