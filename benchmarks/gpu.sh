@@ -11,7 +11,8 @@
 #                                       # .gpu/before/ (a package's pitchjax/ and assets/, carry .gpu) that one first:
 #                                       # a before/after pair on one card
 #   bash benchmarks/gpu.sh cmaes        # pycma's share of the CMA-ES preset's run (benchmarks/cmaes_host.py)
-#   bash benchmarks/gpu.sh upper "2 3"  # the upper body's default search, the seeds given
+#   bash benchmarks/gpu.sh upper "2 3"  # the upper body's default search, the seeds given; KERNEL=pallas: with the
+#                                       # kernel (not yet run on a GPU for this model: owed before it is a default)
 #   bash benchmarks/gpu.sh sweep SPEC... # committed sweep specs (their variants side by side), as $out/NAME.tgz;
 #                                        # LIMIT=SECONDS stops each after that long (a stopped group keeps each
 #                                        # search's finished units in its variants' checkpoints, in the archive)
@@ -54,15 +55,17 @@ case "$1" in
   profile)
     python3 -X importtime -c "import pitchjax.cli" 2> "$out/importtime.txt"
     sort -t'|' -k2 -n -r "$out/importtime.txt" | head -15
-    export XDG_CACHE_HOME="$out/cache"
+    # The cache, the runs' folders and the raw profile outside $out: a call brings back at most 8 files.
+    work="$(mktemp -d)"
+    export XDG_CACHE_HOME="$work/cache"
     for run in cold warm; do
       t0=$(date +%s%N)
-      cli optimize --seed 0 --out "$out/$run" > /dev/null 2> "$out/$run.log"
+      cli optimize --seed 0 --out "$work/$run" > /dev/null 2> "$out/$run.log"
       echo "$run run: $(( ($(date +%s%N) - t0) / 1000000 )) ms"
     done
-    python3 -c "import cProfile, sys; sys.argv = ['pitchjax', 'optimize', '--seed', '0', '--out', '$out/profiled']
-cProfile.run('from pitchjax import cli; cli.run()', '$out/warm.prof')" > /dev/null 2> "$out/profiled.log"
-    python3 -c "import pstats; s = pstats.Stats('$out/warm.prof'); s.sort_stats('cumulative').print_stats(40)
+    python3 -c "import cProfile, sys; sys.argv = ['pitchjax', 'optimize', '--seed', '0', '--out', '$work/profiled']
+cProfile.run('from pitchjax import cli; cli.run()', '$work/warm.prof')" > /dev/null 2> "$out/profiled.log"
+    python3 -c "import pstats; s = pstats.Stats('$work/warm.prof'); s.sort_stats('cumulative').print_stats(40)
 s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
     head -120 "$out/warm_profile.txt" ;;
   cold)
@@ -81,7 +84,7 @@ s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
     for seed in ${2:-0}; do
       t0=$(date +%s)
       run="$(mktemp -d)/upper_body_s$seed"
-      cli optimize --model upper-body --seed "$seed" --out "$run" > "$out/upper_body_s$seed.log" 2>&1
+      cli optimize --model upper-body --seed "$seed" --kernel "${KERNEL:-xla}" --out "$run" > "$out/upper_body_s$seed.log" 2>&1
       echo "seed $seed: rc $?, $(( $(date +%s) - t0 )) s"
       for f in "$run"/*.json; do cp "$f" "$out/upper_body_s${seed}_$(basename "$f")"; done
     done ;;
