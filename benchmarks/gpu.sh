@@ -12,7 +12,7 @@
 #                                       # a before/after pair on one card
 #   bash benchmarks/gpu.sh cmaes        # pycma's share of the CMA-ES preset's run (benchmarks/cmaes_host.py)
 #   bash benchmarks/gpu.sh upper "2 3"  # the upper body's default search, the seeds given; KERNEL=pallas: with the
-#                                       # kernel (not yet run on a GPU for this model: owed before it is a default)
+#                                       # kernel; BUDGET=N: at most N rollouts a seed
 #   bash benchmarks/gpu.sh sweep SPEC... # committed sweep specs (their variants side by side), as $out/NAME.tgz;
 #                                        # LIMIT=SECONDS stops each after that long (a stopped group keeps each
 #                                        # search's finished units in its variants' checkpoints, in the archive)
@@ -84,7 +84,8 @@ s.sort_stats('tottime').print_stats(20)" > "$out/warm_profile.txt"
     for seed in ${2:-0}; do
       t0=$(date +%s)
       run="$(mktemp -d)/upper_body_s$seed"
-      cli optimize --model upper-body --seed "$seed" --kernel "${KERNEL:-xla}" --out "$run" > "$out/upper_body_s$seed.log" 2>&1
+      cli optimize --model upper-body --seed "$seed" --kernel "${KERNEL:-xla}" ${BUDGET:+--budget "$BUDGET"} \
+        --out "$run" > "$out/upper_body_s$seed.log" 2>&1
       echo "seed $seed: rc $?, $(( $(date +%s) - t0 )) s"
       for f in "$run"/*.json; do cp "$f" "$out/upper_body_s${seed}_$(basename "$f")"; done
     done ;;
