@@ -3,8 +3,9 @@
 Methods (``METHODS``): MATLAB's PSO and pattern search (``--preset matlab``),
 the default search, the augmented Lagrangian's gradient descent from random
 starts and from the best of a sample, the default's swarms polished by it,
-and many small CMA-ES runs (pycma) polished by pattern search, free or holding
-internal rotation off (``Config.held_off``).  Problems (``PROBLEMS``):
+and many small CMA-ES runs (pycma) polished by pattern search, free, holding
+internal rotation off (``Config.held_off``) or reading short windows as off
+(``Config.off_window``).  Problems (``PROBLEMS``):
 the paper's v_x, the fastest strike (``--objective strike``) and v_x under
 ``--max-elbow-varus 90``.  Each run is ``pitchjax.optimize`` of the method's
 configuration with the problem's settings and a seed, one JSON line appended
@@ -49,6 +50,9 @@ METHODS = {
   "pso+gradient": ("default", {"method": "pso+gradient", "starts": 3, "gradient_iterations": 40}),
   "cmaes": ("cmaes", {}),
   "cmaes-ir-off": ("cmaes", {"held_off": ("IR",)}),  # the CMA-ES runs told to hold internal rotation off
+  # The CMA-ES runs reading a window under 5 % (3 ms of the paper's 60) or 2 % of the duration as off.
+  "cmaes-off-0.05": ("cmaes", {"off_window": 0.05}),
+  "cmaes-off-0.02": ("cmaes", {"off_window": 0.02}),
 }
 # A method told something of one problem's answer runs on that problem alone (the best known under the varus limit
 # leaves internal rotation off; the other two need it).

@@ -122,6 +122,13 @@ def _parser():
     metavar="MTGS",
     help="MTGs the CMA-ES runs hold off, comma-separated (e.g. IR; --preset cmaes; the polish searches every timing)",
   )
+  o.add_argument(
+    "--off-window",
+    type=float,
+    default=None,
+    metavar="FRACTION",
+    help="the CMA-ES runs read a window shorter than this fraction of the duration as off (--preset cmaes; default 0)",
+  )
   for flag, name in _LOAD_FLAGS.items():
     unit = loads.COMPONENTS[name].unit
     o.add_argument(flag, type=float, default=None, metavar=unit.replace(" ", "_"), help=f"limit |{name}| ({unit})")
@@ -362,6 +369,7 @@ def _optimize(args):
       "target": args.target,
       "target_tolerance": args.target_tolerance,
       "held_off": None if args.held_off is None else tuple(n.strip() for n in args.held_off.split(",")),
+      "off_window": args.off_window,
       "start_points": None if args.start_from is None else timings_lib.load_points(args.start_from),
     }.items()
     if v is not None

@@ -86,6 +86,12 @@ class Config:
       the problem (the stages after it search every timing). A search told which
       MTG the best point leaves off (internal rotation under a varus limit:
       docs/optimizers.md, "An MTG held off") reaches it far more often.
+    off_window: the CMA-ES runs read an MTG whose window is shorter than this
+      fraction of the duration as off, its pair at (0, 0), so that off is a band
+      of the box, not its measure-zero diagonal; where a window opens, the
+      torque peaks jump by the onset's torque (docs/model.md), so no run comes
+      to an MTG off by shrinking its window (docs/optimizers.md, "A band of
+      off"); 0: none.  As ``held_off``, a restriction of that stage.
     start_points: None, or timing vectors (K, 2 nm) that the first stage (a
       pattern search or the gradient stage) starts from instead of its own (the
       box's middle, random timings, a sample): a search warm-started from
@@ -145,6 +151,7 @@ class Config:
   search_loop: str = "host"
   kernel: str = "xla"
   held_off: tuple = ()
+  off_window: float = 0.0
   start_points: tuple | None = None
   polish: int = 1
   starts: int = 8
@@ -180,6 +187,10 @@ class Config:
     object.__setattr__(self, "held_off", tuple(self.held_off))  # a list from JSON (a checkpoint) or TOML
     if self.held_off and "cmaes" not in stages:
       raise ValueError(f"held_off is the CMA-ES runs' restriction: the method needs a cmaes stage, got {self.method!r}")
+    if not (_is_number(self.off_window) and 0 <= self.off_window < 1):
+      raise ValueError(f"off_window must be a fraction of the duration in [0, 1), got {self.off_window!r}")
+    if self.off_window and "cmaes" not in stages:
+      raise ValueError(f"off_window is the CMA-ES runs' reading: the method needs a cmaes stage, got {self.method!r}")
     if self.start_points is not None:
       try:
         x = np.asarray(self.start_points, dtype=float)

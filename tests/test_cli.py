@@ -253,6 +253,8 @@ def test_optimize_writes_result_trajectory_and_plots_then_renders_and_repeats(tm
     (["--preset", "cmaes", "--held-off", "IR,KNEE"], "no MTG 'KNEE' in the paper model"),
     (["--preset", "cmaes", "--held-off", "IR,"], "no MTG '' in the paper model"),
     (["--held-off", "IR"], "needs a cmaes stage"),
+    (["--off-window", "0.05"], "needs a cmaes stage"),
+    (["--preset", "cmaes", "--off-window", "1"], "off_window must be a fraction"),
     (["--method", "patternsearch", "--start-from", "nowhere.json"], "no such file: nowhere.json"),
     (["--start-from", _OPTIMUM], "begins with patternsearch or gradient"),
     (["--method", "gradient", "--model", "upper-body", "--start-from", _OPTIMUM], "has 40 timings, got 14"),

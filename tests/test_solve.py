@@ -143,6 +143,9 @@ def test_penalized_swarms_then_pattern_search_from_several_ends(arm):
     ({"initial_mesh_size": 0}, "initial_mesh_size"),
     ({"method": "cmaes", "held_off": "IR"}, "held_off must be a sequence"),
     ({"method": "pso", "held_off": ("IR",)}, "needs a cmaes stage"),
+    ({"method": "cmaes", "off_window": 1.0}, "off_window must be a fraction"),
+    ({"method": "cmaes", "off_window": -0.1}, "off_window must be a fraction"),
+    ({"method": "pso", "off_window": 0.05}, "needs a cmaes stage"),
     ({"method": "patternsearch", "start_points": [[0.0, 0.01], [0.0]]}, "non-empty list of timing vectors"),
     ({"method": "patternsearch", "start_points": []}, "non-empty list of timing vectors"),
     ({"method": "patternsearch", "start_points": [[0.0, np.nan]]}, "non-empty list of timing vectors"),
@@ -304,6 +307,26 @@ def test_cmaes_runs_hold_off_the_mtgs_they_are_told_to(arm, held_off):
   assert np.all(np.delete(x, pairs) != 0.0)
   with pytest.raises(ValueError, match="no MTG 'KNEE' in the paper model"):
     solve.optimize(arm, config, held_off=("KNEE",))
+
+
+@pytest.mark.end_to_end
+def test_cmaes_runs_read_a_window_shorter_than_off_window_as_off(arm):
+  # Every run's end (a point it evaluated) has each MTG off at (0, 0) or on for at least off_window of the duration;
+  # the same runs without it end with windows shorter than that (so the reading is what keeps them out).
+  def windows(off_window):
+    states = []
+    config = solve.preset("matlab", method="cmaes", restarts=3, swarm_size=4, max_iterations=2, off_window=off_window)
+    solve.optimize(arm, config, penalty=0.3, checkpoint=states.append)
+    ends = [x for name, points in states[-1]["finished"].items() for x, _ in points]
+    x = np.asarray(ends) / arm.duration(None)
+    n = arm.n_timings // 2
+    return x[:, :n], x[:, n:] - x[:, :n]
+
+  on, window = windows(0.0)
+  assert np.any(window < 0.5)
+  on, window = windows(0.5)
+  off = window == 0.0
+  assert np.all(on[off] == 0.0) and np.all(window[~off] >= 0.5) and np.any(off)
 
 
 @pytest.mark.end_to_end

@@ -16,7 +16,8 @@ A run searches the search's cost (``Config.penalty``'s exact penalty, or the
 paper's wall); the timings a point stands for are its pairs read sorted, so
 that every point of the box is a valid timing vector (a derivative-free search
 does not mind the sort's kink); an MTG of ``Config.held_off`` is off in every
-point, its pair at (0, 0), whatever the run's two coordinates for it.  It stops
+point, its pair at (0, 0), whatever the run's two coordinates for it, and so is
+an MTG whose window is shorter than ``Config.off_window`` of the duration.  It stops
 on pycma's own tests, its best value moving less than
 ``Config.function_tolerance`` (relative) over
 ``Config.max_stall_iterations`` generations, or ``max_iterations``.  Its end
@@ -77,7 +78,7 @@ def run(run, key, starts=None):
   while slots:
     asked = [np.asarray(s.es.ask()) for s in slots]
     # pycma's bound transform keeps the points in the box, up to round-off
-    x = _timings(run.problem, np.clip(np.concatenate(asked), 0.0, 1.0), held)
+    x = _timings(run.problem, np.clip(np.concatenate(asked), 0.0, 1.0), held, c.off_window)
     ev, walled = yield from run.evaluate(x)
     rows = np.cumsum([len(a) for a in asked])[:-1]
     search = np.asarray(ev.cost, float)
@@ -168,10 +169,12 @@ def held_off(definition, names):
   return [definition.mtgs.index(n) for n in names]
 
 
-def _timings(problem, u, held):
+def _timings(problem, u, held, window=0.0):
   """The timing vectors (B, D) that unit-box points (B, D) stand for: each pair read sorted, the MTGs ``held``
-  (indices) off, their pairs at (0, 0)."""
+  (indices) and those whose window is shorter than ``window`` of the box off, their pairs at (0, 0)."""
   n = problem.dim // 2
   on, off = np.minimum(u[:, :n], u[:, n:]), np.maximum(u[:, :n], u[:, n:])
   on[:, held] = off[:, held] = 0.0
+  short = off - on < window
+  on[short] = off[short] = 0.0
   return problem.lower + (problem.upper - problem.lower) * np.concatenate([on, off], axis=1)
