@@ -317,12 +317,12 @@ def test_cmaes_runs_read_a_window_shorter_than_off_window_as_off(arm):
     states = []
     config = solve.preset("matlab", method="cmaes", restarts=3, swarm_size=4, max_iterations=2, off_window=off_window)
     solve.optimize(arm, config, penalty=0.3, checkpoint=states.append)
-    ends = [x for name, points in states[-1]["finished"].items() for x, _ in points]
+    ends = [x for points in states[-1]["finished"].values() for x, _ in points]
     x = np.asarray(ends) / arm.duration(None)
     n = arm.n_timings // 2
     return x[:, :n], x[:, n:] - x[:, :n]
 
-  on, window = windows(0.0)
+  _, window = windows(0.0)
   assert np.any(window < 0.5)
   on, window = windows(0.5)
   off = window == 0.0
