@@ -169,12 +169,12 @@ def held_off(definition, names):
   return [definition.mtgs.index(n) for n in names]
 
 
-def _timings(problem, u, held, window=0.0):
+def _timings(problem, u, held, window):
   """The timing vectors (B, D) that unit-box points (B, D) stand for: each pair read sorted, the MTGs ``held``
   (indices) and those whose window is shorter than ``window`` of the box off, their pairs at (0, 0)."""
   n = problem.dim // 2
   on, off = np.minimum(u[:, :n], u[:, n:]), np.maximum(u[:, :n], u[:, n:])
-  on[:, held] = off[:, held] = 0.0
-  short = off - on < window
-  on[short] = off[short] = 0.0
+  dead = off - on < window
+  dead[:, held] = True
+  on[dead] = off[dead] = 0.0
   return problem.lower + (problem.upper - problem.lower) * np.concatenate([on, off], axis=1)
